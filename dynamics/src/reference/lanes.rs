@@ -366,15 +366,29 @@ const PI_A: f64 = 3.141592651605606;
 const PI_B: f64 = 1.9841871479187034e-09;
 const PI_C: f64 = 1.1442377452219664e-17;
 
+/// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Estrin's scheme: pairs of
+/// terms combined with s, then pairs of pairs with s^2, s^4, ... The dependency chain is
+/// about log2(N) multiply-adds deep instead of Horner's N, which is what bounds a kernel on
+/// four lanes in one register (there is no other work to overlap within a lane).
 #[inline(always)]
-fn horner<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
-    let mut r = V::splat(c[N - 1]);
-    let mut k = N - 1;
-    while k > 0 {
-        k -= 1;
-        r = r * s + c[k];
+fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
+    let mut a: [V; N] = std::array::from_fn(|k| V::splat(c[k]));
+    let mut n = N;
+    let mut x = s;
+    while n > 1 {
+        let half = n / 2;
+        for j in 0..half {
+            a[j] = a[2 * j] + a[2 * j + 1] * x;
+        }
+        if n % 2 == 1 {
+            a[half] = a[n - 1];
+        }
+        n = half + n % 2;
+        if n > 1 {
+            x = x * x;
+        }
     }
-    r
+    a[0]
 }
 
 /// min(x, c) lane-wise (x where x <= c or x is NaN).
@@ -437,7 +451,7 @@ pub fn atan<V: Lanes4>(x: V) -> V {
     );
     let t = num / den;
     let s = t * t;
-    (base + (t + t * s * horner(&ATAN_POLY, s))).copysign(x)
+    (base + (t + t * s * poly(&ATAN_POLY, s))).copysign(x)
 }
 
 /// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
@@ -454,7 +468,7 @@ fn reduce_pi<V: Lanes4>(x: V) -> (V, V) {
 #[inline(always)]
 fn sin_kernel<V: Lanes4>(y: V) -> V {
     let s = y * y;
-    y + y * s * horner(&SIN_POLY, s)
+    y + y * s * poly(&SIN_POLY, s)
 }
 
 /// Sine of any finite argument.
@@ -482,7 +496,7 @@ pub fn exp<V: Lanes4>(x: V) -> V {
     let kf = xc * LOG2E + SHIFT;
     let k = kf - SHIFT;
     let r = (xc - k * LN2_HI) - k * LN2_LO;
-    let v = (r * r * horner(&EXP_POLY, r) + r + 1.0) * V::pow2_shifted(kf);
+    let v = (r * r * poly(&EXP_POLY, r) + r + 1.0) * V::pow2_shifted(kf);
     V::select(x.lt(V::splat(-708.0)), V::splat(0.0), v)
 }
 
