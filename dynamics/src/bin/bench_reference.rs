@@ -2,7 +2,8 @@
 //! step on one core (internal sub-steps of 0.5 ms), for each lane backend and integrator.
 //!
 //! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optionally
-//! `-- <repetitions>` of a 9 s run, default 20). A 9 s FMVSS 126-like sine with dwell at
+//! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
+//! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
 //! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time
 //! and the thread's CPU time (Linux schedstat), the better number on a shared machine; the
 //! real-time factor is simulated time over CPU time. Results go to BENCHMARKS.md by hand.
@@ -81,24 +82,27 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(20);
+    // optional second argument: run only the configurations whose name contains it
+    let only = std::env::args().nth(2).unwrap_or_default();
     #[cfg(target_arch = "x86_64")]
-    let avx2 = std::arch::is_x86_feature_detected!("avx2");
+    let avx2 =
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
     #[cfg(not(target_arch = "x86_64"))]
     let avx2 = false;
     println!(
         "reference plant, 1 ms communication step, sub-steps <= 0.5 ms, {reps} x 9 s \
-         (AVX2 available: {avx2})"
+         (AVX2+FMA available: {avx2})"
     );
     println!(
         "{:<28} {:>12} {:>12} {:>14}",
         "configuration", "wall us/step", "cpu us/step", "real-time x"
     );
     for (name, integrator, portable) in [
-        ("AB2 (default), AVX2 lanes", Integrator::Ab2, false),
+        ("AB2 (default), AVX2+FMA", Integrator::Ab2, false),
         ("AB2, portable lanes", Integrator::Ab2, true),
-        ("Heun, AVX2 lanes", Integrator::Heun, false),
+        ("Heun, AVX2+FMA", Integrator::Heun, false),
     ] {
-        if !avx2 && !portable {
+        if (!avx2 && !portable) || !name.contains(only.as_str()) {
             continue;
         }
         let (wall, cpu) = measure(integrator, portable, reps);

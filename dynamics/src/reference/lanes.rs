@@ -7,15 +7,19 @@
 //! would hold the reference plant to well under a hundred times real time. The kernels are
 //! multiply-add polynomials and bitwise selects written once, generic over [`Lanes4`], with
 //! two backends: [`L4`] (plain `[f64; 4]`, any CPU) and, on x86_64, `Avx4` (one 256-bit AVX2
-//! register), chosen at run time by [`super::model`]. Both perform the same IEEE operations in
-//! the same order (no fused multiply-add), so they give identical results.
+//! register, used with FMA), chosen at run time by [`super::model`]. Both perform the same
+//! IEEE operations in the same order, fused multiply-adds included ([`Lanes4::mul_add`]:
+//! `vfmadd` in `Avx4`, `f64::mul_add` in `L4`), so they give identical results. (`L4`
+//! therefore calls libm's `fma` where the build target lacks FMA: correct, but slow; it is
+//! the fallback and the tests' reference, not the fast path.)
 //!
 //! Accuracy (checked in the tests against std): atan and exp within 1e-15 relative, sin and
 //! cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
 //! Chebyshev nodes made by `dynamics/tools/fit_fast_math.py` (numpy).
 //!
-//! Domains: `sin` and `cos` reduce by multiples of pi with a three-part pi (Cody-Waite;
-//! accurate for |x| up to about 1e6, the model's arguments stay below 10 rad); `atan` and
+//! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi and fused
+//! multiply-adds (the first step is exact; accurate for |x| up to about 1e6, the model's
+//! arguments stay below 10 rad); `atan` and
 //! `exp` take any finite argument (`exp` is 0 below -708 and saturates above 709).
 
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
@@ -59,6 +63,8 @@ pub trait Lanes4:
     fn parity_sign(kf: Self) -> Self;
     /// For `kf = k + 1.5 * 2^52`, |k| <= 1022: 2^k.
     fn pow2_shifted(kf: Self) -> Self;
+    /// self * a + b with one rounding (fused multiply-add; both backends give the same bits).
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 /// Four f64 values, one per wheel in the order FL, FR, RL, RR (portable backend).
@@ -139,6 +145,10 @@ impl Lanes4 for L4 {
     fn pow2_shifted(kf: Self) -> Self {
         lanes!(|i| f64::from_bits(kf.0[i].to_bits().wrapping_add(1023) << 52))
     }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        lanes!(|i| self.0[i].mul_add(a.0[i], b.0[i]))
+    }
 }
 
 macro_rules! binop {
@@ -191,7 +201,7 @@ impl L4 {
 }
 
 /// AVX2 backend: one 256-bit register. Only ever created and used inside functions compiled
-/// with `#[target_feature(enable = "avx2")]` after a run-time check (see
+/// with `#[target_feature(enable = "avx2,fma")]` (or more) after a run-time check (see
 /// [`super::model`]); its methods are `#[inline(always)]` so they compile into that code.
 #[cfg(target_arch = "x86_64")]
 pub mod avx {
@@ -204,8 +214,8 @@ pub mod avx {
     pub struct Avx4(pub __m256d);
 
     // SAFETY (for every `unsafe` block in this module): values of Avx4 exist only inside
-    // code compiled with AVX2 enabled and entered after `is_x86_feature_detected!("avx2")`,
-    // so the AVX/AVX2 instructions behind these intrinsics are available.
+    // code compiled with AVX2 and FMA enabled and entered after a run-time check of both,
+    // so the AVX/AVX2/FMA instructions behind these intrinsics are available.
 
     macro_rules! binop {
         ($tr:ident, $f:ident, $intr:ident) => {
@@ -303,6 +313,10 @@ pub mod avx {
                 Avx4(_mm256_castsi256_pd(e))
             }
         }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            unsafe { Avx4(_mm256_fmadd_pd(self.0, a.0, b.0)) }
+        }
     }
 }
 
@@ -361,10 +375,11 @@ const FRAC_PI_2_LO: f64 = 6.123_233_995_736_766e-17;
 /// 1.5 * 2^52: adding it rounds a double to an integer held in the low mantissa bits.
 const SHIFT: f64 = 6_755_399_441_055_744.0;
 
-/// pi in three parts of 27, 27 and 53 bits (k PI_A and k PI_B are exact for |k| < 2^26).
-const PI_A: f64 = 3.141592651605606;
-const PI_B: f64 = 1.9841871479187034e-09;
-const PI_C: f64 = 1.1442377452219664e-17;
+/// pi as a double and the double nearest to the rest. For |x| < 2^52 ulp(pi) and k the
+/// nearest integer to x / pi, x - k PI_HI is a multiple of min(ulp(x), ulp(PI_HI)) below
+/// pi/2 in magnitude, hence exact, so a fused multiply-add computes it without rounding.
+const PI_HI: f64 = std::f64::consts::PI;
+const PI_LO: f64 = 1.2246467991473532e-16;
 
 /// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Estrin's scheme: pairs of
 /// terms combined with s, then pairs of pairs with s^2, s^4, ... The dependency chain is
@@ -378,7 +393,7 @@ fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
     while n > 1 {
         let half = n / 2;
         for j in 0..half {
-            a[j] = a[2 * j] + a[2 * j + 1] * x;
+            a[j] = a[2 * j + 1].mul_add(x, a[2 * j]);
         }
         if n % 2 == 1 {
             a[half] = a[n - 1];
@@ -451,16 +466,19 @@ pub fn atan<V: Lanes4>(x: V) -> V {
     );
     let t = num / den;
     let s = t * t;
-    (base + (t + t * s * poly(&ATAN_POLY, s))).copysign(x)
+    (base + (t * s).mul_add(poly(&ATAN_POLY, s), t)).copysign(x)
 }
 
 /// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
 /// carrying the sign of (-1)^k.
 #[inline(always)]
 fn reduce_pi<V: Lanes4>(x: V) -> (V, V) {
-    let kf = x * std::f64::consts::FRAC_1_PI + SHIFT;
+    let kf = x.mul_add(V::splat(std::f64::consts::FRAC_1_PI), V::splat(SHIFT));
     let k = kf - SHIFT;
-    let y = ((x - k * PI_A) - k * PI_B) - k * PI_C;
+    // x - k PI_HI is exact (see the constants), so two fused steps leave only k (pi - PI_HI
+    // - PI_LO), below 1e-32 k.
+    let y = (-k).mul_add(V::splat(PI_HI), x);
+    let y = (-k).mul_add(V::splat(PI_LO), y);
     (y, V::parity_sign(kf))
 }
 
@@ -468,7 +486,7 @@ fn reduce_pi<V: Lanes4>(x: V) -> (V, V) {
 #[inline(always)]
 fn sin_kernel<V: Lanes4>(y: V) -> V {
     let s = y * y;
-    y + y * s * poly(&SIN_POLY, s)
+    (y * s).mul_add(poly(&SIN_POLY, s), y)
 }
 
 /// Sine of any finite argument.
@@ -493,10 +511,11 @@ pub fn exp<V: Lanes4>(x: V) -> V {
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let xc = min_c(max_c(x, -708.0), 709.0);
-    let kf = xc * LOG2E + SHIFT;
+    let kf = xc.mul_add(V::splat(LOG2E), V::splat(SHIFT));
     let k = kf - SHIFT;
-    let r = (xc - k * LN2_HI) - k * LN2_LO;
-    let v = (r * r * poly(&EXP_POLY, r) + r + 1.0) * V::pow2_shifted(kf);
+    let r = (-k).mul_add(V::splat(LN2_HI), xc);
+    let r = (-k).mul_add(V::splat(LN2_LO), r);
+    let v = ((r * r).mul_add(poly(&EXP_POLY, r), r) + 1.0) * V::pow2_shifted(kf);
     V::select(x.lt(V::splat(-708.0)), V::splat(0.0), v)
 }
 
@@ -609,10 +628,12 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_backend_is_bit_identical() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
             return;
         }
-        #[target_feature(enable = "avx2")]
+        #[target_feature(enable = "avx2,fma")]
         unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 6] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
@@ -641,7 +662,7 @@ mod tests {
                 smooth_sign(v).0,
                 min_c(max_c(v, -0.5), 2.0).0,
             ];
-            // SAFETY: AVX2 is available (checked above).
+            // SAFETY: AVX2 and FMA are available (checked above).
             let q = unsafe { all(x) };
             for (a, b) in p.iter().zip(&q) {
                 for (x, y) in a.iter().zip(b) {

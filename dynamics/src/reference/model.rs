@@ -653,6 +653,123 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     dx
 }
 
+/// Tyre constants in lanes of `V`.
+pub type LaneTyre<V> = (TyreConsts<V>, MfExtras<V>);
+
+/// A lane backend with its one compiled copy of [`evaluate`]: the integrators call it through
+/// here, so the sub-step loop holds no inlined copies of the model (one copy fits the
+/// instruction cache; five did not).
+pub trait Backend {
+    /// The lane type.
+    type V: Lanes4 + MfNum;
+    /// [`evaluate`] with lanes of [`Backend::V`].
+    fn eval(
+        p: &RefParams,
+        d: &Derived,
+        tyre: &LaneTyre<Self::V>,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        diag: Option<&mut Eval>,
+    ) -> [f64; REF_NX];
+}
+
+/// The portable backend ([`L4`]).
+pub struct Portable;
+
+impl Backend for Portable {
+    type V = L4;
+    #[inline(never)]
+    fn eval(
+        p: &RefParams,
+        d: &Derived,
+        tyre: &LaneTyre<L4>,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        diag: Option<&mut Eval>,
+    ) -> [f64; REF_NX] {
+        evaluate(p, d, tyre, pre, s, diag)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+use super::lanes::avx::Avx4;
+
+/// AVX2 + FMA registers ([`Avx4`]).
+#[cfg(target_arch = "x86_64")]
+pub struct Avx2;
+
+/// The same [`Avx4`] code compiled with AVX-512VL as well: the same operations, but LLVM may
+/// use the EVEX encodings (broadcast constants folded into the arithmetic, mask-register
+/// selects), so fewer instructions; 256-bit registers only.
+#[cfg(target_arch = "x86_64")]
+pub struct Avx512;
+
+#[cfg(target_arch = "x86_64")]
+impl Backend for Avx2 {
+    type V = Avx4;
+    #[inline(always)]
+    fn eval(
+        p: &RefParams,
+        d: &Derived,
+        tyre: &LaneTyre<Avx4>,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        diag: Option<&mut Eval>,
+    ) -> [f64; REF_NX] {
+        // SAFETY: this backend is only used from `substeps_avx2` and `eval_fast`, entered
+        // after `has_avx2_fma()`.
+        unsafe { evaluate_avx2(p, d, tyre, pre, s, diag) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Backend for Avx512 {
+    type V = Avx4;
+    #[inline(always)]
+    fn eval(
+        p: &RefParams,
+        d: &Derived,
+        tyre: &LaneTyre<Avx4>,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        diag: Option<&mut Eval>,
+    ) -> [f64; REF_NX] {
+        // SAFETY: this backend is only used from `substeps_avx512` and `eval_fast`, entered
+        // after `has_avx512vl()`.
+        unsafe { evaluate_avx512(p, d, tyre, pre, s, diag) }
+    }
+}
+
+/// [`evaluate`] on AVX2 + FMA registers, compiled once.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn evaluate_avx2(
+    p: &RefParams,
+    d: &Derived,
+    tyre: &LaneTyre<Avx4>,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+) -> [f64; REF_NX] {
+    evaluate(p, d, tyre, pre, s, diag)
+}
+
+/// [`evaluate`] on AVX2 + FMA registers with AVX-512VL encodings, compiled once.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[inline(never)]
+unsafe fn evaluate_avx512(
+    p: &RefParams,
+    d: &Derived,
+    tyre: &LaneTyre<Avx4>,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+) -> [f64; REF_NX] {
+    evaluate(p, d, tyre, pre, s, diag)
+}
+
 /// Fixed-step scheme of the sub-steps.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Integrator {
@@ -685,16 +802,16 @@ fn axpy(x: &[f64; REF_NX], a: f64, k: &[f64; REF_NX]) -> [f64; REF_NX] {
 
 /// A Heun step of length `h` from `s` whose first stage `k1` is known.
 #[inline(always)]
-fn heun<V: Lanes4 + MfNum>(
+fn heun<B: Backend>(
     p: &RefParams,
     d: &Derived,
-    tyre: &(TyreConsts<V>, MfExtras<V>),
+    tyre: &LaneTyre<B::V>,
     pre: &Prepared,
     s: &[f64; REF_NX],
     k1: &[f64; REF_NX],
     h: f64,
 ) -> [f64; REF_NX] {
-    let k2 = evaluate(p, d, tyre, pre, &axpy(s, h, k1), None);
+    let k2 = B::eval(p, d, tyre, pre, &axpy(s, h, k1), None);
     let h2 = 0.5 * h;
     let mut out = *s;
     for i in 0..REF_NX {
@@ -706,17 +823,17 @@ fn heun<V: Lanes4 + MfNum>(
 /// One sub-step of length `h` from `s`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn substep<V: Lanes4 + MfNum>(
+fn substep<B: Backend>(
     method: Integrator,
     p: &RefParams,
     d: &Derived,
-    tyre: &(TyreConsts<V>, MfExtras<V>),
+    tyre: &LaneTyre<B::V>,
     pre: &Prepared,
     s: &[f64; REF_NX],
     h: f64,
     memory: &mut Ab2Memory,
 ) -> [f64; REF_NX] {
-    let k1 = evaluate(p, d, tyre, pre, s, None);
+    let k1 = B::eval(p, d, tyre, pre, s, None);
     match method {
         Integrator::Ab2 => {
             let next = match memory {
@@ -729,16 +846,16 @@ fn substep<V: Lanes4 + MfNum>(
                     }
                     out
                 }
-                None => heun(p, d, tyre, pre, s, &k1, h),
+                None => heun::<B>(p, d, tyre, pre, s, &k1, h),
             };
             *memory = Some((k1, h));
             next
         }
-        Integrator::Heun => heun(p, d, tyre, pre, s, &k1, h),
+        Integrator::Heun => heun::<B>(p, d, tyre, pre, s, &k1, h),
         Integrator::Rk4 => {
-            let k2 = evaluate(p, d, tyre, pre, &axpy(s, 0.5 * h, &k1), None);
-            let k3 = evaluate(p, d, tyre, pre, &axpy(s, 0.5 * h, &k2), None);
-            let k4 = evaluate(p, d, tyre, pre, &axpy(s, h, &k3), None);
+            let k2 = B::eval(p, d, tyre, pre, &axpy(s, 0.5 * h, &k1), None);
+            let k3 = B::eval(p, d, tyre, pre, &axpy(s, 0.5 * h, &k2), None);
+            let k4 = B::eval(p, d, tyre, pre, &axpy(s, h, &k3), None);
             let h6 = h / 6.0;
             let mut out = *s;
             for i in 0..REF_NX {
@@ -753,7 +870,7 @@ fn substep<V: Lanes4 + MfNum>(
 /// (one entry of `delayed` per sub-step).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn substeps_impl<V: Lanes4 + MfNum>(
+fn substeps_impl<B: Backend>(
     method: Integrator,
     p: &RefParams,
     d: &Derived,
@@ -763,16 +880,16 @@ fn substeps_impl<V: Lanes4 + MfNum>(
     h: f64,
     memory: &mut Ab2Memory,
 ) {
-    let tyre = splat_tyre::<V>(d);
+    let tyre = splat_tyre::<B::V>(d);
     let mut pre = *pre;
     for pd in delayed {
         pre.pressure_delayed = *pd;
-        *s = substep(method, p, d, &tyre, &pre, s, h, memory);
+        *s = substep::<B>(method, p, d, &tyre, &pre, s, h, memory);
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn substeps_avx2(
     method: Integrator,
@@ -784,7 +901,39 @@ unsafe fn substeps_avx2(
     h: f64,
     memory: &mut Ab2Memory,
 ) {
-    substeps_impl::<super::lanes::avx::Avx4>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Avx2>(method, p, d, pre, delayed, s, h, memory)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn substeps_avx512(
+    method: Integrator,
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    delayed: &[L4],
+    s: &mut [f64; REF_NX],
+    h: f64,
+    memory: &mut Ab2Memory,
+) {
+    substeps_impl::<Avx512>(method, p, d, pre, delayed, s, h, memory)
+}
+
+/// True when the CPU has AVX2 and FMA (the fast lane backend).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// True when the CPU has AVX2, FMA, AVX-512F and AVX-512VL.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn has_avx512vl() -> bool {
+    has_avx2_fma()
+        && std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vl")
 }
 
 /// Run the sub-steps, with 256-bit vectors where the CPU has them (same IEEE operations,
@@ -803,14 +952,68 @@ fn substeps(
 ) {
     #[cfg(target_arch = "x86_64")]
     {
-        if !force_portable && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
+        if !force_portable && has_avx512vl() {
+            // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
+            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory) };
+            return;
+        }
+        if !force_portable && has_avx2_fma() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
             unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory) };
             return;
         }
     }
     let _ = force_portable;
-    substeps_impl::<L4>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory)
+}
+
+/// One evaluation of the model with the fastest backend the CPU has (the portable one with
+/// `force_portable`); all give the same bits.
+pub fn evaluate_once(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+    force_portable: bool,
+) -> [f64; REF_NX] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !force_portable && has_avx512vl() {
+            // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
+            return unsafe { evaluate_once_avx512(p, d, pre, s, diag) };
+        }
+        if !force_portable && has_avx2_fma() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+            return unsafe { evaluate_once_avx2(p, d, pre, s, diag) };
+        }
+    }
+    let _ = force_portable;
+    Portable::eval(p, d, &splat_tyre::<L4>(d), pre, s, diag)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn evaluate_once_avx2(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+) -> [f64; REF_NX] {
+    Avx2::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+unsafe fn evaluate_once_avx512(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+) -> [f64; REF_NX] {
+    Avx512::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
 }
 
 /// Everything the reference plant reports at a communication point.
@@ -1060,13 +1263,13 @@ impl ReferenceVehicle {
         pre.pressure_delayed = L4(self.delayed_command(self.time));
         let mut e = Eval::default();
         let s = &self.state;
-        evaluate::<L4>(
+        evaluate_once(
             &self.params,
             &self.derived,
-            &splat_tyre::<L4>(&self.derived),
             &pre,
             s,
             Some(&mut e),
+            self.force_portable,
         );
         let arr = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
         RefOutputs {
@@ -1206,9 +1409,8 @@ pub fn equilibrium_straight(p: &RefParams, d: &Derived, vx0: f64) -> [f64; REF_N
         drive: L4::default(),
         pressure_delayed: L4::default(),
     };
-    let tyre = splat_tyre::<L4>(d);
     let res = |s: &[f64; REF_NX]| -> [f64; 15] {
-        let dx = evaluate(p, d, &tyre, &pre, s, None);
+        let dx = evaluate_once(p, d, &pre, s, None, false);
         std::array::from_fn(|k| dx[residual_of[k]])
     };
     for _ in 0..8 {
