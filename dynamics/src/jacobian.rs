@@ -1,10 +1,11 @@
 //! Exact Jacobians of one model step by forward-mode dual numbers (num-dual): with respect to
 //! state and input together, and with respect to any subset of the parameters.
 
-use num_dual::{Derivative, DualSVec64};
+use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
-use crate::vehicle::{step_with, Input, Integrator, State, NU, NX};
+use crate::vehicle::{derivative, step_with, Input, Integrator, State, NU, NX};
+use crate::wheel::spin_input_partials;
 
 /// Number of directions of the state+input Jacobian.
 pub const NXU: usize = NX + NU;
@@ -27,22 +28,75 @@ fn eps_vec<const N: usize>(d: &DualSVec64<N>) -> [f64; N] {
     }
 }
 
-/// The state+input Jacobian of one default step ([`crate::step`]): 21 dual directions.
+/// The state+input Jacobian of one default step ([`crate::step`]).
 pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) -> StepJacobian {
     step_jacobian_with(Integrator::default(), p, x, u, h)
 }
 
-/// Directions per dual pass of the state+input Jacobian: small enough that a dual number
-/// stays cheap to copy, large enough that few passes are needed.
-pub const STATE_INPUT_CHUNK: usize = 10;
+/// The dual directions of one stage: the state entries the right-hand side depends on (all
+/// but the ground-frame position x, y, which nothing depends on) and the steering input.
+/// Brake pressures and drive torques enter only their own wheel's spin equation; their
+/// columns come from [`spin_input_partials`].
+const STAGE_SEEDS: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, NX];
 
-/// The state+input variables that get a dual direction: all but the ground-frame position
-/// (x, y), which nothing depends on, so their columns are unit vectors.
-const SEEDED: [usize; NXU - 2] = [
-    0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20,
-];
+/// Number of dual directions per stage.
+pub const STAGE_DIRECTIONS: usize = STAGE_SEEDS.len();
+
+type StageDual = DualSVec64<STAGE_DIRECTIONS>;
+
+/// A 12 x 21 matrix: derivatives of 12 state-sized quantities w.r.t. (state, input).
+type Mat = [[f64; NXU]; NX];
+
+/// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du].
+fn stage_partials(
+    pd: &Params<StageDual>,
+    p1: &Params<Dual64>,
+    s: &[f64; NX],
+    u: &Input<f64>,
+) -> ([f64; NX], Mat) {
+    let ua = u.to_array();
+    let value = |v: usize| if v < NX { s[v] } else { ua[v - NX] };
+    let seed = |v: usize| match STAGE_SEEDS.iter().position(|&c| c == v) {
+        Some(k) => StageDual::from_re(value(v)).derivative(k),
+        None => StageDual::from_re(value(v)),
+    };
+    let xd: [StageDual; NX] = std::array::from_fn(seed);
+    let ud: [StageDual; NU] = std::array::from_fn(|j| seed(NX + j));
+    let f = derivative(pd, &State::from_array(&xd), &Input::from_array(&ud));
+    let mut m = [[0.0; NXU]; NX];
+    for (row, fi) in m.iter_mut().zip(&f) {
+        let e = eps_vec(fi);
+        for (k, &v) in STAGE_SEEDS.iter().enumerate() {
+            row[v] = e[k];
+        }
+    }
+    let omega = [s[6], s[7], s[8], s[9]];
+    let (d_pressure, d_drive) = spin_input_partials(p1, omega, u);
+    for w in 0..4 {
+        m[6 + w][NX + 1 + w] = d_pressure[w];
+        m[6 + w][NX + 5 + w] = d_drive[w];
+    }
+    (f.map(|v| v.re), m)
+}
+
+/// The Butcher tableau (a, b) of an explicit scheme, stage by stage.
+fn tableau(method: Integrator) -> (&'static [&'static [f64]], &'static [f64]) {
+    match method {
+        Integrator::Heun => (&[&[], &[1.0]], &[0.5, 0.5]),
+        Integrator::Rk4 => (
+            &[&[], &[0.5], &[0.0, 0.5], &[0.0, 0.0, 1.0]],
+            &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
+        ),
+    }
+}
 
 /// The state+input Jacobian of one step with scheme `method`.
+///
+/// Stage by stage (s_i = x + h sum a_ij k_j, k_i = f(s_i, u)): one pass of
+/// [`STAGE_DIRECTIONS`] dual directions gives the partials [df/ds | df/du] at s_i, and the
+/// chain rule ds_i/dz = [I 0] + h sum a_ij dk_j/dz, dk_i/dz = df/ds ds_i/dz + [0 df/du]
+/// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Exact (no finite
+/// differences); `next` is the `f64` step itself.
 pub fn step_jacobian_with(
     method: Integrator,
     p: &Params<f64>,
@@ -50,41 +104,62 @@ pub fn step_jacobian_with(
     u: &Input<f64>,
     h: f64,
 ) -> StepJacobian {
-    type D = DualSVec64<STATE_INPUT_CHUNK>;
-    let pd: Params<D> = p.cast();
-    let xa = x.to_array();
-    let ua = u.to_array();
+    let pd: Params<StageDual> = p.cast();
+    let p1: Params<Dual64> = p.cast();
+    let (a, b) = tableau(method);
+    let x0 = x.to_array();
+    let mut k: Vec<[f64; NX]> = Vec::with_capacity(b.len());
+    let mut dk: Vec<Mat> = Vec::with_capacity(b.len());
+    for ai in a {
+        // stage point and its derivative w.r.t. z
+        let mut si = x0;
+        let mut ds: Mat = [[0.0; NXU]; NX];
+        for (r, row) in ds.iter_mut().enumerate() {
+            row[r] = 1.0;
+        }
+        for (j, &aij) in ai.iter().enumerate() {
+            if aij == 0.0 {
+                continue;
+            }
+            let ha = h * aij;
+            for r in 0..NX {
+                si[r] += ha * k[j][r];
+                for (d, g) in ds[r].iter_mut().zip(&dk[j][r]) {
+                    *d += ha * g;
+                }
+            }
+        }
+        let (ki, f) = stage_partials(&pd, &p1, &si, u);
+        // dk = f_s ds + [0 f_u]
+        let mut dki: Mat = [[0.0; NXU]; NX];
+        for r in 0..NX {
+            let row = &mut dki[r];
+            row[NX..].copy_from_slice(&f[r][NX..]);
+            for (c, &fc) in f[r][..NX].iter().enumerate() {
+                if fc != 0.0 {
+                    for (o, d) in row.iter_mut().zip(&ds[c]) {
+                        *o += fc * d;
+                    }
+                }
+            }
+        }
+        k.push(ki);
+        dk.push(dki);
+    }
     let mut jac = StepJacobian {
-        next: *x,
+        next: step_with(method, p, x, u, h),
         dx: [[0.0; NX]; NX],
         du: [[0.0; NU]; NX],
     };
-    jac.dx[3][3] = 1.0;
-    jac.dx[4][4] = 1.0;
-    for chunk in SEEDED.chunks(STATE_INPUT_CHUNK) {
-        let seed = |v: usize, val: f64| match chunk.iter().position(|&c| c == v) {
-            Some(k) => D::from_re(val).derivative(k),
-            None => D::from_re(val),
-        };
-        let xd: [D; NX] = std::array::from_fn(|i| seed(i, xa[i]));
-        let ud: [D; NU] = std::array::from_fn(|j| seed(NX + j, ua[j]));
-        let out = step_with(
-            method,
-            &pd,
-            &State::from_array(&xd),
-            &Input::from_array(&ud),
-            h,
-        )
-        .to_array();
-        jac.next = State::from_array(&out.map(|v| v.re));
-        for (i, o) in out.iter().enumerate() {
-            let e = eps_vec(o);
-            for (k, &v) in chunk.iter().enumerate() {
-                if v < NX {
-                    jac.dx[i][v] = e[k];
-                } else {
-                    jac.du[i][v - NX] = e[k];
-                }
+    for r in 0..NX {
+        jac.dx[r][r] = 1.0;
+        for (bi, dki) in b.iter().zip(&dk) {
+            let hb = h * bi;
+            for (o, d) in jac.dx[r].iter_mut().zip(&dki[r][..NX]) {
+                *o += hb * d;
+            }
+            for (o, d) in jac.du[r].iter_mut().zip(&dki[r][NX..]) {
+                *o += hb * d;
             }
         }
     }

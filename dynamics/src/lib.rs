@@ -53,6 +53,7 @@ pub mod reference;
 pub mod scalar;
 pub mod steering;
 pub mod tyre;
+pub mod tyre4;
 pub mod vehicle;
 pub mod wheel;
 

@@ -6,7 +6,8 @@
 
 use num_dual::{Derivative, Dual64, DualNum, DualSVec64};
 
-use crate::tyre::{mf_core, tyre_forces_chained, TyreForces, TyreModel};
+use crate::tyre::{mf_core, TyreForces, TyreModel};
+use crate::tyre4::{chain4, forces4};
 
 /// A real number type the model can run with: `f64`, [`Dual64`], or [`DualSVec64<N>`].
 ///
@@ -71,6 +72,22 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {
     ) -> TyreForces<Self> {
         mf_core(&m.consts, fz, tan_alpha, kappa)
     }
+
+    /// Magic Formula forces of the four tyres (FL, FR, RL, RR) in one lane evaluation
+    /// ([`crate::tyre4`]): dual types with constant tyre coefficients take the local
+    /// derivatives from lanes and apply the chain rule; otherwise the formula runs per tyre.
+    #[inline(always)]
+    fn tyre_forces4(
+        m: &TyreModel<Self>,
+        fz: [Self; 4],
+        tan_alpha: [Self; 4],
+        kappa: [Self; 4],
+    ) -> [TyreForces<Self>; 4] {
+        match &m.const_re {
+            Some(k) => chain4(k, fz, tan_alpha, kappa),
+            None => std::array::from_fn(|i| mf_core(&m.consts, fz[i], tan_alpha[i], kappa[i])),
+        }
+    }
 }
 
 impl Scalar for f64 {
@@ -108,6 +125,15 @@ impl Scalar for f64 {
     fn is_constant(&self) -> bool {
         true
     }
+    #[inline(always)]
+    fn tyre_forces4(
+        m: &TyreModel<Self>,
+        fz: [Self; 4],
+        tan_alpha: [Self; 4],
+        kappa: [Self; 4],
+    ) -> [TyreForces<Self>; 4] {
+        forces4(&m.consts, fz, tan_alpha, kappa, false)
+    }
 }
 
 impl Scalar for Dual64 {
@@ -133,18 +159,6 @@ impl<const N: usize> Scalar for DualSVec64<N> {
         match &self.eps {
             Derivative(None) => true,
             Derivative(Some(v)) => v.iter().all(|d| *d == 0.0),
-        }
-    }
-    #[inline]
-    fn tyre_forces(
-        m: &TyreModel<Self>,
-        fz: Self,
-        tan_alpha: Self,
-        kappa: Self,
-    ) -> TyreForces<Self> {
-        match &m.const_re {
-            Some(k) => tyre_forces_chained(k, fz, tan_alpha, kappa),
-            None => mf_core(&m.consts, fz, tan_alpha, kappa),
         }
     }
 }

@@ -35,8 +35,6 @@
 //! negative). Slip ratio kappa = (omega R - v_x) / |v_x|, negative when braking. The MF 2006
 //! form uses alpha* = tan(alpha) as its slip input, and so does this module.
 
-use num_dual::DualSVec64;
-
 use crate::params::Params;
 use crate::scalar::{atan, cos, exp, max_c, min_c, sin, sqrt, Scalar};
 use std::ops::{Add, Mul, Neg, Sub};
@@ -204,7 +202,7 @@ pub fn magic_formula<T: Scalar>(p: &Params<T>, fz: T, tan_alpha: T, kappa: T) ->
 
 /// The formula itself, for any scalar (see the module documentation for the equations used).
 #[inline(always)]
-pub fn mf_core<T: Scalar>(k: &TyreConsts<T>, fz: T, tan_alpha: T, kappa: T) -> TyreForces<T> {
+pub fn mf_core<T: MfNum>(k: &TyreConsts<T>, fz: T, tan_alpha: T, kappa: T) -> TyreForces<T> {
     mf_eval::<T, false>(k, None, fz, tan_alpha, kappa)
 }
 
@@ -409,96 +407,6 @@ fn mf_eval<T: MfNum, const FULL: bool>(
     };
 
     TyreForces { fx, fy, mz }
-}
-
-/// Value and partial derivatives w.r.t. (load, tan alpha, kappa) of (Fx, Fy, Mz).
-type LocalJet = [[f64; 4]; 3];
-
-/// Slots of the memo of [`tyre_local_jet`].
-const MEMO_SLOTS: usize = 8;
-
-/// A memo entry: the exact inputs (constants and slips) and the local jet they give.
-#[derive(Clone, Copy)]
-struct MemoEntry {
-    consts: [f64; NC],
-    slips: [f64; 3],
-    jet: LocalJet,
-}
-
-thread_local! {
-    /// Jacobians run the same real trajectory once per pass of dual directions; the tyre's local
-    /// derivatives at a stage are the same in every pass, so they are remembered here (keyed
-    /// by the exact bits of all inputs, so a hit returns exactly what a recomputation would).
-    static MEMO: std::cell::RefCell<(usize, [Option<MemoEntry>; MEMO_SLOTS])> =
-        const { std::cell::RefCell::new((0, [None; MEMO_SLOTS])) };
-}
-
-/// The tyre's value and local derivatives by 3-direction dual numbers (memoised).
-fn tyre_local_jet(k: &TyreConsts<f64>, slips: [f64; 3]) -> LocalJet {
-    let same = |e: &MemoEntry| {
-        e.slips
-            .iter()
-            .zip(&slips)
-            .all(|(a, b)| a.to_bits() == b.to_bits())
-            && e.consts
-                .iter()
-                .zip(&k.c)
-                .all(|(a, b)| a.to_bits() == b.to_bits())
-    };
-    if let Some(jet) = MEMO.with(|m| {
-        m.borrow()
-            .1
-            .iter()
-            .flatten()
-            .find(|e| same(e))
-            .map(|e| e.jet)
-    }) {
-        return jet;
-    }
-    type D3 = DualSVec64<3>;
-    let k3: TyreConsts<D3> = k.cast();
-    let f = mf_core(
-        &k3,
-        D3::from_re(slips[0]).derivative(0),
-        D3::from_re(slips[1]).derivative(1),
-        D3::from_re(slips[2]).derivative(2),
-    );
-    let jet = [f.fx, f.fy, f.mz].map(|o| match &o.eps.0 {
-        Some(v) => [o.re, v[0], v[1], v[2]],
-        None => [o.re, 0.0, 0.0, 0.0],
-    });
-    MEMO.with(|m| {
-        let mut m = m.borrow_mut();
-        let slot = m.0;
-        m.1[slot] = Some(MemoEntry {
-            consts: k.c,
-            slips,
-            jet,
-        });
-        m.0 = (slot + 1) % MEMO_SLOTS;
-    });
-    jet
-}
-
-/// Tyre forces for a dual-number type through 3 local directions (load, tan alpha, kappa) and
-/// the chain rule: exact, and much cheaper than carrying all N directions through the formula.
-#[inline]
-pub fn tyre_forces_chained<const N: usize>(
-    k: &TyreConsts<f64>,
-    fz: DualSVec64<N>,
-    tan_alpha: DualSVec64<N>,
-    kappa: DualSVec64<N>,
-) -> TyreForces<DualSVec64<N>> {
-    let jet = tyre_local_jet(k, [fz.re, tan_alpha.re, kappa.re]);
-    let chain = |g: [f64; 4]| -> DualSVec64<N> {
-        let eps = fz.eps * g[1] + (tan_alpha.eps * g[2] + kappa.eps * g[3]);
-        DualSVec64::new(g[0], eps)
-    };
-    TyreForces {
-        fx: chain(jet[0]),
-        fy: chain(jet[1]),
-        mz: chain(jet[2]),
-    }
 }
 
 /// What the Magic Formula needs from a number type: arithmetic, the transcendental functions

@@ -319,11 +319,6 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
     let zero = T::c(0.0);
     let mut kappa = [zero; 4];
     let mut tan_alpha = [zero; 4];
-    let mut tyre = [TyreForces {
-        fx: zero,
-        fy: zero,
-        mz: zero,
-    }; 4];
     let mut fxb = [zero; 4];
     let mut fyb = [zero; 4];
     let mut mzb = [zero; 4];
@@ -338,8 +333,13 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         } else {
             (vxc, vyc)
         };
-        let (k, ta) = slips(p, s[6 + i], vxw, vyw);
-        let f = T::tyre_forces(&pre.tyre, fz[i], ta, k);
+        (kappa[i], tan_alpha[i]) = slips(p, s[6 + i], vxw, vyw);
+    }
+    // the four tyres in one (SIMD) evaluation of the formula
+    let tyre = T::tyre_forces4(&pre.tyre, fz, tan_alpha, kappa);
+    for i in 0..4 {
+        let (px, py) = pre.pos[i];
+        let f = tyre[i];
         let (bx, by) = if i < 2 {
             let (sd, cd) = trig[i];
             (f.fx * cd - f.fy * sd, f.fx * sd + f.fy * cd)
@@ -350,9 +350,6 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         fyb[i] = by;
         mzb[i] = px * by - py * bx + f.mz;
         domega[i] = spin_acceleration(p, s[6 + i], f.fx, fz[i], pre.brake[i], pre.drive[i]);
-        kappa[i] = k;
-        tan_alpha[i] = ta;
-        tyre[i] = f;
     }
 
     // aero and body; sums pair left and right so the model is exactly mirror symmetric

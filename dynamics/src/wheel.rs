@@ -10,8 +10,11 @@
 //! integration at step h needs h times that below 2 (Heun) or 2.78 (RK4). The defaults
 //! (v_low 5 m/s, ε 12 rad/s, J 1.7 kg.m2) give about 1.5 at 200 bar and 1 ms.
 
+use num_dual::Dual64;
+
 use crate::params::Params;
 use crate::scalar::{max_c, smooth_abs, smooth_max, smooth_sign, Scalar};
+use crate::vehicle::Input;
 
 /// Width [m/s] of the rounded corner between |v_x| and `slip_v_low` in the slip denominator.
 pub const SLIP_V_ROUND: f64 = 1.0;
@@ -69,6 +72,32 @@ pub fn spin_acceleration<T: Scalar>(
     let friction = (brake_torque + p.rolling_resistance() * fz * r)
         * smooth_sign(omega * p.brake_omega_eps().recip());
     (drive_torque - friction - r * fx - p.wheel_damping() * omega) * p.wheel_inertia().recip()
+}
+
+/// Partial derivatives of each wheel's spin acceleration with respect to its brake pressure
+/// \[rad/s^2/bar\] and its drive torque \[rad/s^2/(N.m)\] at wheel speeds `omega` and input `u`.
+///
+/// Brake pressures and drive torques enter the model only here (through [`brake_torques`] and
+/// [`spin_acceleration`], where the torques add linearly), so the state+input Jacobian takes
+/// these columns from this function instead of carrying 8 more dual directions.
+pub fn spin_input_partials(
+    p: &Params<Dual64>,
+    omega: [f64; 4],
+    u: &Input<f64>,
+) -> ([f64; 4], [f64; 4]) {
+    let c = Dual64::from;
+    let seeded = |v: f64| Dual64::new(v, 1.0);
+    let tb = brake_torques(p, &u.brake_pressure.map(seeded));
+    let mut d_pressure = [0.0; 4];
+    let mut d_drive = [0.0; 4];
+    for w in 0..4 {
+        let (om, drive) = (c(omega[w]), u.drive_torque[w]);
+        let zero = c(0.0);
+        let by_torque = spin_acceleration(p, om, zero, zero, seeded(tb[w].re), c(drive)).eps;
+        d_pressure[w] = by_torque * tb[w].eps;
+        d_drive[w] = spin_acceleration(p, om, zero, zero, c(tb[w].re), seeded(drive)).eps;
+    }
+    (d_pressure, d_drive)
 }
 
 #[cfg(test)]

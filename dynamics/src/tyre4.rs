@@ -1,0 +1,426 @@
+//! Vehicle7's four tyres in one evaluation of the Magic Formula on SIMD lanes.
+//!
+//! Why: with `f64` the formula calls about 14 transcendental functions per tyre, and libm's
+//! cost ~15 ns each; that alone held a Vehicle7 step above 1 us. The formula
+//! ([`crate::tyre::mf_core`], the one formula of the crate) runs here on the four-lane types
+//! of [`crate::reference::lanes`] (polynomial kernels, within 1e-15 of libm), once for all
+//! four tyres: AVX2 registers where the CPU has them, plain arrays elsewhere, with the same
+//! IEEE operations in both, so the results do not depend on the machine.
+//!
+//! For dual numbers (Jacobians) the same lane evaluation runs on [`Jet4`], a value with its
+//! derivatives along the tyre's three local inputs (load, tan alpha, kappa); the vehicle's
+//! directions then follow by the chain rule ([`Scalar::tyre_forces4`]).
+
+use std::ops::{Add, Mul, Neg, Sub};
+
+use crate::reference::lanes::{self, Lanes4, L4};
+use crate::scalar::Scalar;
+use crate::tyre::{mf_core, MfNum, TyreConsts, TyreForces};
+
+/// Value and partial derivatives along (load, tan alpha, kappa) of (Fx, Fy, Mz), per tyre.
+pub type LocalJet = [[f64; 4]; 3];
+
+/// A first-order jet on four lanes: value `v` and derivatives `d` along three directions.
+#[derive(Clone, Copy, Debug)]
+pub struct Jet4<V> {
+    /// Values.
+    pub v: V,
+    /// Derivatives along the three local directions.
+    pub d: [V; 3],
+}
+
+impl<V: Lanes4> Jet4<V> {
+    #[inline(always)]
+    fn constant(v: V) -> Self {
+        let z = V::splat(0.0);
+        Jet4 { v, d: [z; 3] }
+    }
+    /// The jet of `f(self)` given f(v) and f'(v).
+    #[inline(always)]
+    fn chain(self, f: V, df: V) -> Self {
+        Jet4 {
+            v: f,
+            d: [self.d[0] * df, self.d[1] * df, self.d[2] * df],
+        }
+    }
+}
+
+impl<V: Lanes4> Add for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Jet4 {
+            v: self.v + o.v,
+            d: [self.d[0] + o.d[0], self.d[1] + o.d[1], self.d[2] + o.d[2]],
+        }
+    }
+}
+
+impl<V: Lanes4> Sub for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Jet4 {
+            v: self.v - o.v,
+            d: [self.d[0] - o.d[0], self.d[1] - o.d[1], self.d[2] - o.d[2]],
+        }
+    }
+}
+
+impl<V: Lanes4> Mul for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        let (a, b) = (self, o);
+        Jet4 {
+            v: a.v * b.v,
+            d: [
+                a.d[0] * b.v + a.v * b.d[0],
+                a.d[1] * b.v + a.v * b.d[1],
+                a.d[2] * b.v + a.v * b.d[2],
+            ],
+        }
+    }
+}
+
+impl<V: Lanes4> Neg for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Jet4 {
+            v: -self.v,
+            d: [-self.d[0], -self.d[1], -self.d[2]],
+        }
+    }
+}
+
+impl<V: Lanes4> Add<f64> for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: f64) -> Self {
+        Jet4 {
+            v: self.v + o,
+            d: self.d,
+        }
+    }
+}
+
+impl<V: Lanes4> Sub<f64> for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, o: f64) -> Self {
+        Jet4 {
+            v: self.v - o,
+            d: self.d,
+        }
+    }
+}
+
+impl<V: Lanes4> Mul<f64> for Jet4<V> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: f64) -> Self {
+        Jet4 {
+            v: self.v * o,
+            d: [self.d[0] * o, self.d[1] * o, self.d[2] * o],
+        }
+    }
+}
+
+impl<V: Lanes4 + MfNum> MfNum for Jet4<V> {
+    #[inline(always)]
+    fn mf_atan(self) -> Self {
+        let x = self.v;
+        self.chain(lanes::atan(x), V::splat(1.0) / (x * x + 1.0))
+    }
+    #[inline(always)]
+    fn mf_sin(self) -> Self {
+        self.chain(lanes::sin(self.v), lanes::cos(self.v))
+    }
+    #[inline(always)]
+    fn mf_cos(self) -> Self {
+        self.chain(lanes::cos(self.v), -lanes::sin(self.v))
+    }
+    #[inline(always)]
+    fn mf_exp(self) -> Self {
+        let e = lanes::exp(self.v);
+        self.chain(e, e)
+    }
+    #[inline(always)]
+    fn mf_sqrt(self) -> Self {
+        let r = Lanes4::sqrt(self.v);
+        self.chain(r, V::splat(0.5) / r)
+    }
+    #[inline(always)]
+    fn mf_recip(self) -> Self {
+        let r = V::splat(1.0) / self.v;
+        self.chain(r, -(r * r))
+    }
+    #[inline(always)]
+    fn mf_min_c(self, c: f64) -> Self {
+        // c where x > c (derivative 0), else x: the branch rule of `scalar::min_c`
+        let m = V::splat(c).lt(self.v);
+        let z = V::splat(0.0);
+        Jet4 {
+            v: V::select(m, V::splat(c), self.v),
+            d: self.d.map(|d| V::select(m, z, d)),
+        }
+    }
+    #[inline(always)]
+    fn mf_max_c(self, c: f64) -> Self {
+        let m = self.v.lt(V::splat(c));
+        let z = V::splat(0.0);
+        Jet4 {
+            v: V::select(m, V::splat(c), self.v),
+            d: self.d.map(|d| V::select(m, z, d)),
+        }
+    }
+    #[inline(always)]
+    fn mf_sign(self) -> Self {
+        Jet4::constant(lanes::sign(self.v))
+    }
+    #[inline(always)]
+    fn mf_abs(self) -> Self {
+        // -x where x < 0, as `MfNum for Scalar`
+        let s = lanes::sign(self.v);
+        Jet4 {
+            v: self.v * s,
+            d: self.d.map(|d| d * s),
+        }
+    }
+}
+
+#[inline(always)]
+fn values_in<V: Lanes4 + MfNum>(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+) -> [TyreForces<f64>; 4] {
+    let kv = k.map(V::splat);
+    let f = mf_core(
+        &kv,
+        V::from_array(fz),
+        V::from_array(tan_alpha),
+        V::from_array(kappa),
+    );
+    let (x, y, z) = (f.fx.to_array(), f.fy.to_array(), f.mz.to_array());
+    std::array::from_fn(|i| TyreForces {
+        fx: x[i],
+        fy: y[i],
+        mz: z[i],
+    })
+}
+
+#[inline(always)]
+fn jets_in<V: Lanes4 + MfNum>(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+) -> [LocalJet; 4] {
+    let z = V::splat(0.0);
+    let one = V::splat(1.0);
+    let seed = |v: [f64; 4], dir: usize| {
+        let mut d = [z; 3];
+        d[dir] = one;
+        Jet4 {
+            v: V::from_array(v),
+            d,
+        }
+    };
+    let kv = k.map(|c| Jet4::constant(V::splat(c)));
+    let f = mf_core(&kv, seed(fz, 0), seed(tan_alpha, 1), seed(kappa, 2));
+    let parts = |j: Jet4<V>| {
+        [
+            j.v.to_array(),
+            j.d[0].to_array(),
+            j.d[1].to_array(),
+            j.d[2].to_array(),
+        ]
+    };
+    let (x, y, m) = (parts(f.fx), parts(f.fy), parts(f.mz));
+    std::array::from_fn(|i| {
+        [
+            [x[0][i], x[1][i], x[2][i], x[3][i]],
+            [y[0][i], y[1][i], y[2][i], y[3][i]],
+            [m[0][i], m[1][i], m[2][i], m[3][i]],
+        ]
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn values_avx2(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+) -> [TyreForces<f64>; 4] {
+    values_in::<lanes::avx::Avx4>(k, fz, tan_alpha, kappa)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn jets_avx2(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+) -> [LocalJet; 4] {
+    jets_in::<lanes::avx::Avx4>(k, fz, tan_alpha, kappa)
+}
+
+/// True when the AVX2 lane backend can run here (checked once, then cached by std).
+#[inline(always)]
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Forces of four tyres (loads `fz` \[N\], `tan_alpha`, `kappa`, wheel order FL, FR, RL, RR)
+/// by one lane evaluation of [`mf_core`]; `portable` skips the AVX2 backend (tests).
+pub fn forces4(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+    portable: bool,
+) -> [TyreForces<f64>; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if !portable && avx2() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        return unsafe { values_avx2(k, fz, tan_alpha, kappa) };
+    }
+    let _ = portable;
+    values_in::<L4>(k, fz, tan_alpha, kappa)
+}
+
+/// Values and local derivatives (along load, tan alpha, kappa) of four tyres' forces by one
+/// lane evaluation of [`mf_core`] on [`Jet4`]; `portable` as in [`forces4`].
+pub fn local_jets4(
+    k: &TyreConsts<f64>,
+    fz: [f64; 4],
+    tan_alpha: [f64; 4],
+    kappa: [f64; 4],
+    portable: bool,
+) -> [LocalJet; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if !portable && avx2() {
+        // SAFETY: the CPU has AVX2 and FMA (checked just above).
+        return unsafe { jets_avx2(k, fz, tan_alpha, kappa) };
+    }
+    let _ = portable;
+    jets_in::<L4>(k, fz, tan_alpha, kappa)
+}
+
+/// Four tyres' forces for any scalar: lanes for `f64` and for dual numbers whose tyre
+/// constants carry no derivatives (chain rule through [`local_jets4`]); the generic formula
+/// per tyre otherwise (parameter Jacobians).
+#[inline(always)]
+pub fn chain4<T: Scalar>(
+    k: &TyreConsts<f64>,
+    fz: [T; 4],
+    tan_alpha: [T; 4],
+    kappa: [T; 4],
+) -> [TyreForces<T>; 4] {
+    let re = |a: [T; 4]| a.map(|v| v.re());
+    let jets = local_jets4(k, re(fz), re(tan_alpha), re(kappa), false);
+    std::array::from_fn(|i| {
+        // the increments of the inputs (real part exactly 0) carry their derivatives
+        let dfz = fz[i] - T::c(fz[i].re());
+        let dta = tan_alpha[i] - T::c(tan_alpha[i].re());
+        let dk = kappa[i] - T::c(kappa[i].re());
+        let g = |j: [f64; 4]| T::c(j[0]) + ((dfz * j[1] + dta * j[2]) + dk * j[3]);
+        TyreForces {
+            fx: g(jets[i][0]),
+            fy: g(jets[i][1]),
+            mz: g(jets[i][2]),
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+    use crate::tyre::TyreConsts;
+    use num_dual::DualSVec64;
+
+    /// Loads, tan(slip angle) and slip ratios over the range the model sees, high slip
+    /// and near-zero load included.
+    fn cases() -> Vec<([f64; 4], [f64; 4], [f64; 4])> {
+        let mut v = Vec::new();
+        for i in 0..200 {
+            let t = i as f64 / 199.0;
+            v.push((
+                [4000.0, 200.0 + 9000.0 * t, 1.0, 6500.0 * (1.0 - t) + 10.0],
+                [(t - 0.5) * 0.6, -(t - 0.5) * 2.0, 0.05, (t * 7.0).sin() * 0.3],
+                [-(t - 0.3) * 0.4, (t * 3.0).cos() * 0.2, -1.0 + t, 0.0],
+            ));
+        }
+        v
+    }
+
+    #[test]
+    fn lanes_match_the_scalar_formula() {
+        let k = TyreConsts::new(&Params::defaults());
+        let mut worst: f64 = 0.0;
+        for (fz, ta, kap) in cases() {
+            let lane = forces4(&k, fz, ta, kap, false);
+            let portable = forces4(&k, fz, ta, kap, true);
+            for i in 0..4 {
+                let s = mf_core(&k, fz[i], ta[i], kap[i]);
+                let scale = fz[i].max(100.0);
+                for (a, b) in [(lane[i].fx, s.fx), (lane[i].fy, s.fy), (lane[i].mz, s.mz)] {
+                    worst = worst.max((a - b).abs() / scale);
+                }
+                // the AVX2 and portable backends perform the same operations
+                assert_eq!(lane[i].fx.to_bits(), portable[i].fx.to_bits());
+                assert_eq!(lane[i].fy.to_bits(), portable[i].fy.to_bits());
+                assert_eq!(lane[i].mz.to_bits(), portable[i].mz.to_bits());
+            }
+        }
+        assert!(worst < 1e-13, "lanes vs libm: {worst:e} of the load");
+    }
+
+    #[test]
+    fn jets_match_dual_numbers() {
+        type D3 = DualSVec64<3>;
+        let k = TyreConsts::new(&Params::defaults());
+        let k3: TyreConsts<D3> = k.cast();
+        let mut worst: f64 = 0.0;
+        for (fz, ta, kap) in cases() {
+            let jets = local_jets4(&k, fz, ta, kap, false);
+            assert_eq!(
+                jets.map(|j| j.map(|o| o.map(f64::to_bits))),
+                local_jets4(&k, fz, ta, kap, true).map(|j| j.map(|o| o.map(f64::to_bits)))
+            );
+            for i in 0..4 {
+                let f = mf_core(
+                    &k3,
+                    D3::from_re(fz[i]).derivative(0),
+                    D3::from_re(ta[i]).derivative(1),
+                    D3::from_re(kap[i]).derivative(2),
+                );
+                for (o, d) in [f.fx, f.fy, f.mz].iter().enumerate() {
+                    let e = match &d.eps.0 {
+                        Some(v) => [d.re, v[0], v[1], v[2]],
+                        None => [d.re, 0.0, 0.0, 0.0],
+                    };
+                    for c in 0..4 {
+                        let scale = e[c].abs().max(if c == 1 { 1.0 } else { fz[i].max(100.0) });
+                        worst = worst.max((jets[i][o][c] - e[c]).abs() / scale);
+                    }
+                }
+            }
+        }
+        assert!(worst < 1e-12, "jets vs dual numbers: {worst:e}");
+    }
+}
