@@ -13,7 +13,7 @@ use crate::tyre4::{chain4, forces4};
 ///
 /// A thin layer over [`num_dual::DualNum`] (always `Copy`, primitive `f64`) plus what the model
 /// needs for exact shortcuts: whether a value carries derivatives, and the tyre evaluation,
-/// which vector duals do in 3 local directions with the chain rule.
+/// of all four tyres at once ([`Scalar::tyre_forces4`]: SIMD lanes, see [`crate::tyre4`]).
 pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {
     /// True for dual-number types (worth the tyre chain-rule shortcut).
     const IS_DUAL: bool;

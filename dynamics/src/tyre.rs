@@ -171,8 +171,8 @@ impl TyreConsts<f64> {
 }
 
 /// The tyre model of one step: the constants, and their real parts when they carry no
-/// derivatives (then dual-number types evaluate the formula in 3 local directions and apply
-/// the chain rule, see [`Scalar::tyre_forces`]).
+/// derivatives (then dual-number types take the tyre's local derivatives from one lane
+/// evaluation of the four tyres and apply the chain rule, see [`Scalar::tyre_forces4`]).
 #[derive(Clone, Copy, Debug)]
 pub struct TyreModel<T> {
     /// Constants of the formula.
