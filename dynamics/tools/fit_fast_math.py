@@ -9,6 +9,10 @@ A, S and E are fitted to their Taylor series (summed to convergence), so the lea
 and the fit sees no cancellation. Run with numpy installed:
 `python dynamics/tools/fit_fast_math.py`; it prints the coefficient arrays (lowest order
 first) and the largest relative error of each kernel against numpy.
+
+Degrees: atan 9 coefficients (about 4e-15 relative; 8 would give 1e-13) and exp 10 (2e-16;
+9 would give 7e-14) are the lowest inside 1e-14; sin keeps 8 (2e-16): with 7 (9e-16) cos(0)
+would be 4 ulp from 1, and small roll and pitch angles take their cosines there.
 """
 
 import math
@@ -49,7 +53,7 @@ def show(name, coef, err):
 
 T8 = math.tan(math.pi / 8)
 atan_q = lambda s: series(lambda k: (-1) ** k / (2 * k + 1), s)
-a = fit(atan_q, 0.0, T8 * T8, 9)
+a = fit(atan_q, 0.0, T8 * T8, 8)
 t = np.linspace(-T8, T8, 400001)
 approx = t + t * (t * t) * horner(a, t * t)
 show("ATAN_POLY", a, np.max(np.abs(approx - np.arctan(t)) / np.maximum(np.abs(np.arctan(t)), 1e-300)))
@@ -63,7 +67,7 @@ show("SIN_POLY", sp, np.max(np.abs(approx - np.sin(x)) / np.maximum(np.abs(np.si
 
 L = math.log(2) / 2
 exp_q = lambda r: series(lambda k: 1.0 / math.factorial(k + 1), r, 25)
-e = fit(exp_q, -L * 1.0001, L * 1.0001, 10)
+e = fit(exp_q, -L * 1.0001, L * 1.0001, 9)
 r = np.linspace(-L, L, 400001)
 approx = 1.0 + r + r * r * horner(e, r)
 show("EXP_POLY", e, np.max(np.abs(approx - np.exp(r)) / np.exp(r)))

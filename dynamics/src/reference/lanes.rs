@@ -13,8 +13,9 @@
 //! therefore calls libm's `fma` where the build target lacks FMA: correct, but slow; it is
 //! the fallback and the tests' reference, not the fast path.)
 //!
-//! Accuracy (checked in the tests against std): atan and exp within 1e-15 relative, sin and
-//! cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
+//! Accuracy (checked in the tests against std): atan within 4e-15 relative (its polynomial
+//! has the lowest degree inside the project's bound of 1e-14; the test checks 5e-15), exp
+//! within 1e-15 relative, sin and cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
 //! Chebyshev nodes made by `dynamics/tools/fit_fast_math.py` (numpy).
 //!
 //! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi and fused
@@ -323,19 +324,18 @@ pub mod avx {
 // ---------------------------------------------------------------------------------------
 // Kernels, generic over the backend.
 
-// ATAN_POLY: max relative error 2.83e-16
+// ATAN_POLY: max relative error 3.96e-15
 /// atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8); see `dynamics/tools/fit_fast_math.py`.
-const ATAN_POLY: [f64; 10] = [
-    -0.3333333333333324,
-    0.1999999999990116,
-    -0.14285714266499105,
-    0.11111109659927397,
-    -0.09090853243604483,
-    0.07691066503846766,
-    -0.06649724027156304,
-    0.05736958298995511,
-    -0.044852528794090296,
-    0.0227750373413263,
+const ATAN_POLY: [f64; 9] = [
+    -0.33333333333331006,
+    0.19999999997787218,
+    -0.14285713937957675,
+    0.11111090000948917,
+    -0.09090263978260854,
+    0.076811447226927,
+    -0.06551591366271865,
+    0.05171284363070699,
+    -0.027268527140300335,
 ];
 
 /// sin(x) = x + x s S(s), s = x^2, on |x| <= pi/2.
@@ -351,18 +351,17 @@ const SIN_POLY: [f64; 8] = [
 ];
 
 /// exp(r) = 1 + r + r^2 E(r) on |r| <= ln(2)/2.
-const EXP_POLY: [f64; 11] = [
-    0.5000000000000001,
+const EXP_POLY: [f64; 10] = [
+    0.5000000000000002,
     0.1666666666666668,
-    0.04166666666667382,
-    0.008333333333300861,
-    0.001388888888571196,
-    0.00019841269983574109,
-    2.480159350553035e-05,
-    2.7557109205718293e-06,
-    2.755197005154875e-07,
-    2.5166310316960945e-08,
-    2.2554802237191e-09,
+    0.04166666666661977,
+    0.008333333333316248,
+    0.001388888891922682,
+    0.00019841269904169714,
+    2.4801518524379685e-05,
+    2.755722510667422e-06,
+    2.7621267229845403e-07,
+    2.511537831412022e-08,
 ];
 
 /// tan(pi/8) and tan(3 pi/8): the bounds of the three reduction ranges of [`atan`].
@@ -466,7 +465,8 @@ pub fn atan<V: Lanes4>(x: V) -> V {
     );
     let t = num / den;
     let s = t * t;
-    (base + (t * s).mul_add(poly(&ATAN_POLY, s), t)).copysign(x)
+    // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
+    (base + (t * s).mul_add(poly(&ATAN_POLY, s), t)).xor_sign(x)
 }
 
 /// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
@@ -500,7 +500,32 @@ pub fn sin<V: Lanes4>(x: V) -> V {
 #[inline(always)]
 pub fn cos<V: Lanes4>(x: V) -> V {
     let (y, sign) = reduce_pi(x);
-    sin_kernel((V::splat(FRAC_PI_2) - y.abs()) + FRAC_PI_2_LO).xor_sign(sign)
+    sin_kernel(cos_arg(y)).xor_sign(sign)
+}
+
+/// The argument of [`sin_kernel`] that gives the cosine of the reduced `y`.
+#[inline(always)]
+fn cos_arg<V: Lanes4>(y: V) -> V {
+    (V::splat(FRAC_PI_2) - y.abs()) + FRAC_PI_2_LO
+}
+
+/// Sine and cosine of any finite argument with one range reduction (the same values as
+/// [`sin`] and [`cos`]).
+#[inline(always)]
+pub fn sin_cos<V: Lanes4>(x: V) -> (V, V) {
+    let (y, sign) = reduce_pi(x);
+    (
+        sin_kernel(y).xor_sign(sign),
+        sin_kernel(cos_arg(y)).xor_sign(sign),
+    )
+}
+
+/// The cosine in the lanes of `use_cos`, the sine in the others: one reduction and one
+/// polynomial for four values (the same values as [`sin`] and [`cos`]).
+#[inline(always)]
+pub fn sin_or_cos<V: Lanes4>(x: V, use_cos: V::Mask) -> V {
+    let (y, sign) = reduce_pi(x);
+    sin_kernel(V::select(use_cos, cos_arg(y), y)).xor_sign(sign)
 }
 
 /// Exponential: 2^k E(x - k ln 2), k the nearest integer to x / ln 2; 0 below -708,
@@ -600,7 +625,8 @@ mod tests {
             let x = (u - 0.5) * 60.0;
             worst[3] = worst[3].max((one(exp, x) - x.exp()).abs() / x.exp());
         }
-        assert!(worst[0] < 1e-15, "atan {}", worst[0]);
+        println!("worst errors: atan, sin, cos, exp {worst:?}");
+        assert!(worst[0] < 5e-15, "atan {}", worst[0]);
         assert!(worst[1] < 1e-15, "sin {}", worst[1]);
         assert!(worst[2] < 1e-15, "cos {}", worst[2]);
         assert!(worst[3] < 1e-15, "exp {}", worst[3]);
@@ -634,9 +660,10 @@ mod tests {
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 6] {
+        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 8] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
+            let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
             [
                 atan(v).to_array(),
                 sin(v).to_array(),
@@ -644,6 +671,8 @@ mod tests {
                 exp(v).to_array(),
                 smooth_sign(v).to_array(),
                 min_c(max_c(v, -0.5), 2.0).to_array(),
+                sin_cos(v).1.to_array(),
+                sin_or_cos(v, m).to_array(),
             ]
         }
         for k in 0..2000 {
@@ -661,7 +690,14 @@ mod tests {
                 exp(v).0,
                 smooth_sign(v).0,
                 min_c(max_c(v, -0.5), 2.0).0,
+                sin_cos(v).1 .0,
+                sin_or_cos(v, L4([0.0, 1.0, 1.0, 0.0]).lt(L4::splat(0.5))).0,
             ];
+            // the fused kernels give exactly what sin and cos give
+            let (sc, cc) = sin_cos(v);
+            let m = sin_or_cos(v, [false, true, true, false]);
+            assert_eq!((sc.0, cc.0), (p[1], p[2]));
+            assert_eq!(m.0, [p[1][0], p[2][1], p[2][2], p[1][3]]);
             // SAFETY: AVX2 and FMA are available (checked above).
             let q = unsafe { all(x) };
             for (a, b) in p.iter().zip(&q) {

@@ -158,6 +158,8 @@ pub struct Derived {
     pub ms: f64,
     /// Unsprung mass of each wheel [kg].
     pub mu: L4,
+    /// Its reciprocal [1/kg].
+    pub inv_mu: L4,
     /// Contact-point x relative to the whole car's CG [m].
     pub x: L4,
     /// Contact-point y [m].
@@ -200,6 +202,24 @@ pub struct Derived {
     pub inv_j: f64,
     /// Front kingpin compliance [rad/(N.m)].
     pub inv_kingpin: f64,
+    /// 1 / Fz0 [1/N].
+    pub inv_fz0: f64,
+    /// Fz0 / tyre vertical stiffness [m].
+    pub fz0_over_kt: f64,
+    /// 1 / tyre vertical stiffness [m/N].
+    pub inv_kt: f64,
+    /// R0 / Fz0 [m/N].
+    pub r0_over_fz0: f64,
+    /// 1 / (PTY2 Fz0) [1/N].
+    pub inv_pty2_fz0: f64,
+    /// 2 PTY1 R0 [m].
+    pub two_pty1_r0: f64,
+    /// QSY1 R0 [m].
+    pub qsy1_r0: f64,
+    /// 1 / brake_omega_eps [s/rad].
+    pub inv_omega_eps: f64,
+    /// 1 / brake_lag [1/s].
+    pub inv_brake_lag: f64,
 }
 
 impl Derived {
@@ -234,6 +254,7 @@ impl Derived {
             m,
             ms,
             mu,
+            inv_mu: L4(mu.0.map(|v| 1.0 / v)),
             x: L4([xf, xf, xr, xr]),
             y: L4([tf * 0.5, -tf * 0.5, tr * 0.5, -tr * 0.5]),
             xb: L4([a, a, -b, -b]),
@@ -278,6 +299,15 @@ impl Derived {
             ]),
             inv_j: 1.0 / p.wheel_inertia(),
             inv_kingpin: 1.0 / p.kingpin_stiffness(),
+            inv_fz0: 1.0 / p.tyre_fz0(),
+            fz0_over_kt: p.tyre_fz0() / p.tyre_vertical_stiffness(),
+            inv_kt: 1.0 / p.tyre_vertical_stiffness(),
+            r0_over_fz0: p.tyre_r0() * (1.0 / p.tyre_fz0()),
+            inv_pty2_fz0: (1.0 / p.tyre_fz0()) / p.pty2(),
+            two_pty1_r0: 2.0 * p.pty1() * p.tyre_r0(),
+            qsy1_r0: p.qsy1() * p.tyre_r0(),
+            inv_omega_eps: 1.0 / p.brake_omega_eps(),
+            inv_brake_lag: 1.0 / p.brake_lag(),
         }
     }
 }
@@ -486,10 +516,12 @@ pub fn evaluate<V: Lanes4 + MfNum>(
         four::<V>(s, TAN_ALPHA),
         four::<V>(s, PRESSURE),
     );
-    let trig = V::from_array([phi, th, yaw, 0.0]);
-    let (sn, cs) = (lanes::sin(trig).to_array(), lanes::cos(trig).to_array());
-    let (sphi, cphi, sth, cth) = (sn[0], cs[0], sn[1], cs[1]);
-    let (sy, cy) = (sn[2], cs[2]);
+    // lanes 0, 1 (the front wheels; lanes 2, 3 the rear)
+    let front = V::from_array([0.0, 0.0, 1.0, 1.0]).lt(sp(0.5));
+    let rear = sp(0.5).lt(V::from_array([0.0, 0.0, 1.0, 1.0]));
+    // sin and cos of roll and pitch in one kernel call
+    let trig = lanes::sin_or_cos(V::from_array([phi, th, phi, th]), rear).to_array();
+    let (sphi, sth, cphi, cth) = (trig[0], trig[1], trig[2], trig[3]);
     let (xb, y, x): (V, V, V) = (ld(d.xb), ld(d.y), ld(d.x));
 
     // ---- suspension: compressions, spring + damper forces (static preload excluded)
@@ -520,10 +552,17 @@ pub fn evaluate<V: Lanes4 + MfNum>(
         0.0,
         0.0,
     ]);
-    // rear lanes exactly (0, 1)
-    let front = V::from_array([0.0, 0.0, 1.0, 1.0]).lt(sp(0.5));
-    let sd = V::select(front, lanes::sin(delta), sp(0.0));
-    let cd = V::select(front, lanes::cos(delta), sp(1.0));
+    // sin and cos of the two front road-wheel angles and of the yaw angle in one call; rear
+    // lanes exactly (0, 1)
+    let (sdy, cdy) = lanes::sin_cos(V::from_array([
+        pre.delta_kin[0] + mk[0] * d.inv_kingpin,
+        pre.delta_kin[1] + mk[1] * d.inv_kingpin,
+        yaw,
+        0.0,
+    ]));
+    let sd = V::select(front, sdy, sp(0.0));
+    let cd = V::select(front, cdy, sp(1.0));
+    let (sy, cy) = (sdy.to_array()[2], cdy.to_array()[2]);
 
     // ---- forces in the yaw frame, contact-point velocities in wheel axes
     let fxb = fx * cd - fy * sd;
@@ -539,21 +578,20 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     );
 
     // ---- rolling radii, relaxation lengths (PAC2002)
-    let inv_fz0 = 1.0 / p.tyre_fz0();
+    let inv_fz0 = d.inv_fz0;
     let r0 = p.tyre_r0();
     let rho = fz * inv_fz0;
-    let re = sp(r0)
-        - (lanes::atan(rho * p.breff()) * p.dreff() + rho * p.freff()) * (p.tyre_fz0() / d.kt);
-    let rl = sp(r0) - fz * (1.0 / d.kt);
+    let re = sp(r0) - (lanes::atan(rho * p.breff()) * p.dreff() + rho * p.freff()) * d.fz0_over_kt;
+    let rl = sp(r0) - fz * d.inv_kt;
     let dfz = rho - 1.0;
     let smin = p.relaxation_length_min();
     let sig_k = lanes::max_c(
-        fz * (dfz * p.ptx2() + p.ptx1()) * lanes::exp(dfz * -p.ptx3()) * (r0 * inv_fz0),
+        fz * (dfz * p.ptx2() + p.ptx1()) * lanes::exp(dfz * -p.ptx3()) * d.r0_over_fz0,
         smin,
     );
-    let xk = fz * (inv_fz0 / p.pty2());
+    let xk = fz * d.inv_pty2_fz0;
     let sig_a = lanes::max_c(
-        xk * (2.0 * p.pty1() * r0) / (xk * xk + 1.0) * (sp(1.0) - Lanes4::abs(camber) * p.pky3()),
+        xk * d.two_pty1_r0 / (xk * xk + 1.0) * (sp(1.0) - Lanes4::abs(camber) * p.pky3()),
         smin,
     );
     let slip_num = om * re - vxw;
@@ -562,10 +600,10 @@ pub fn evaluate<V: Lanes4 + MfNum>(
 
     // ---- wheel spin, brakes
     let tb = ld::<V>(d.brake_gain) * lanes::max_c(pb, 0.0);
-    let my = fz * (p.qsy1() * r0);
-    let sgn = lanes::smooth_sign(om * (1.0 / p.brake_omega_eps()));
+    let my = fz * d.qsy1_r0;
+    let sgn = lanes::smooth_sign(om * d.inv_omega_eps);
     let dom = (ld::<V>(pre.drive) - (tb + my) * sgn - rl * fx - om * p.wheel_damping()) * d.inv_j;
-    let dpb = (ld::<V>(pre.pressure_delayed) - pb) * (1.0 / p.brake_lag());
+    let dpb = (ld::<V>(pre.pressure_delayed) - pb) * d.inv_brake_lag;
 
     // ---- aero
     let v2 = vx * vx + vy * vy;
@@ -609,7 +647,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
 
     // ---- unsprung masses (their own load transfer goes straight to the tyres)
     let du = ld::<V>(d.du_lat) * ay_o + ld::<V>(d.du_lon) * ax_o;
-    let dwu = (fz - fz_static - fs - farb - jack - du) / ld::<V>(d.mu);
+    let dwu = (fz - fz_static - fs - farb - jack - du) * ld::<V>(d.inv_mu);
 
     let mut dx = [0.0; REF_NX];
     dx[VX] = ax_o + vy * r;
@@ -1226,7 +1264,7 @@ impl ReferenceVehicle {
         self.memory = None;
         let n = ((h / self.max_substep) - 1e-9).ceil().max(1.0) as usize;
         let dt = h / n as f64;
-        let mut delayed = [L4::default(); 64];
+        let mut delayed = [L4::default(); 8];
         let pre = self.prepared();
         let mut k = 0;
         while k < n {
