@@ -66,6 +66,12 @@ pub trait Lanes4:
     fn pow2_shifted(kf: Self) -> Self;
     /// self * a + b with one rounding (fused multiply-add; both backends give the same bits).
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// `c` where self < c, else self (also for NaN): max(self, c).
+    fn at_least(self, c: Self) -> Self;
+    /// `c` where c < self, else self (also for NaN): min(self, c).
+    fn at_most(self, c: Self) -> Self;
+    /// `v` where `m` is set, +0.0 elsewhere (a bitwise and with the mask).
+    fn masked(m: Self::Mask, v: Self) -> Self;
 }
 
 /// Four f64 values, one per wheel in the order FL, FR, RL, RR (portable backend).
@@ -149,6 +155,26 @@ impl Lanes4 for L4 {
     #[inline(always)]
     fn mul_add(self, a: Self, b: Self) -> Self {
         lanes!(|i| self.0[i].mul_add(a.0[i], b.0[i]))
+    }
+    #[inline(always)]
+    fn at_least(self, c: Self) -> Self {
+        lanes!(|i| if self.0[i] < c.0[i] {
+            c.0[i]
+        } else {
+            self.0[i]
+        })
+    }
+    #[inline(always)]
+    fn at_most(self, c: Self) -> Self {
+        lanes!(|i| if c.0[i] < self.0[i] {
+            c.0[i]
+        } else {
+            self.0[i]
+        })
+    }
+    #[inline(always)]
+    fn masked(m: [bool; 4], v: Self) -> Self {
+        lanes!(|i| if m[i] { v.0[i] } else { 0.0 })
     }
 }
 
@@ -318,6 +344,20 @@ pub mod avx {
         fn mul_add(self, a: Self, b: Self) -> Self {
             unsafe { Avx4(_mm256_fmadd_pd(self.0, a.0, b.0)) }
         }
+        // maxpd / minpd return their second operand when either is NaN, else the larger /
+        // smaller one, the second when equal: exactly `at_least` / `at_most`.
+        #[inline(always)]
+        fn at_least(self, c: Self) -> Self {
+            unsafe { Avx4(_mm256_max_pd(c.0, self.0)) }
+        }
+        #[inline(always)]
+        fn at_most(self, c: Self) -> Self {
+            unsafe { Avx4(_mm256_min_pd(c.0, self.0)) }
+        }
+        #[inline(always)]
+        fn masked(m: __m256d, v: Self) -> Self {
+            unsafe { Avx4(_mm256_and_pd(m, v.0)) }
+        }
     }
 }
 
@@ -408,21 +448,19 @@ fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
 /// min(x, c) lane-wise (x where x <= c or x is NaN).
 #[inline(always)]
 pub fn min_c<V: Lanes4>(x: V, c: f64) -> V {
-    let c = V::splat(c);
-    V::select(c.lt(x), c, x)
+    x.at_most(V::splat(c))
 }
 
 /// max(x, c) lane-wise (x where x >= c or x is NaN).
 #[inline(always)]
 pub fn max_c<V: Lanes4>(x: V, c: f64) -> V {
-    let c = V::splat(c);
-    V::select(x.lt(c), c, x)
+    x.at_least(V::splat(c))
 }
 
 /// +1 for x >= 0, -1 otherwise, lane-wise.
 #[inline(always)]
 pub fn sign<V: Lanes4>(x: V) -> V {
-    V::select(x.lt(V::splat(0.0)), V::splat(-1.0), V::splat(1.0))
+    V::splat(1.0).xor_sign(V::masked(x.lt(V::splat(0.0)), V::splat(-0.0)))
 }
 
 /// sqrt(x^2 + eps^2), as [`crate::scalar::smooth_abs`].
@@ -453,16 +491,14 @@ pub fn smooth_sign<V: Lanes4>(x: V) -> V {
 #[inline(always)]
 pub fn atan<V: Lanes4>(x: V) -> V {
     let ax = x.abs();
-    let big = V::splat(TAN_3PI_8).lt(ax);
     let mid = V::splat(TAN_PI_8).lt(ax);
-    let one = V::splat(1.0);
-    let num = V::select(big, V::splat(-1.0), V::select(mid, ax - 1.0, ax));
-    let den = V::select(big, ax, V::select(mid, ax + 1.0, one));
-    let base = V::select(
-        big,
-        V::splat(FRAC_PI_2),
-        V::select(mid, V::splat(FRAC_PI_4), V::splat(0.0)),
-    );
+    let big = V::splat(TAN_3PI_8).lt(ax);
+    // (num, den) = (|x|, 1), (|x| - 1, |x| + 1) or (-1, |x|); base 0, pi/4 or pi/2 (= pi/4 +
+    // pi/4 exactly: `big` implies `mid`); and-masks instead of selects where possible
+    let one_mid = V::masked(mid, V::splat(1.0));
+    let num = V::select(big, V::splat(-1.0), ax - one_mid);
+    let den = V::select(big, ax, ax.mul_add(one_mid, V::splat(1.0)));
+    let base = V::masked(mid, V::splat(FRAC_PI_4)) + V::masked(big, V::splat(FRAC_PI_4));
     let t = num / den;
     let s = t * t;
     // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
@@ -648,6 +684,10 @@ mod tests {
         assert_eq!((a * 2.0).0, [2.0, -4.0, 7.0, 0.5]);
         assert_eq!(min_c(a, 1.0).0, [1.0, -2.0, 1.0, 0.25]);
         assert_eq!(sign(a).0, [1.0, -1.0, 1.0, 1.0]);
+        assert_eq!(
+            sign(L4([-0.0, 0.0, f64::NEG_INFINITY, 1e-300])).0,
+            [1.0, 1.0, -1.0, 1.0]
+        );
         assert_eq!(atan(a).0[1], one(atan, -2.0));
     }
 
@@ -660,7 +700,7 @@ mod tests {
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 8] {
+        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 9] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
             let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
@@ -673,11 +713,16 @@ mod tests {
                 min_c(max_c(v, -0.5), 2.0).to_array(),
                 sin_cos(v).1.to_array(),
                 sin_or_cos(v, m).to_array(),
+                sign(v).to_array(),
             ]
         }
         for k in 0..2000 {
             let x = [
-                (k as f64 - 1000.0) * 0.0137,
+                if k == 0 {
+                    -0.0
+                } else {
+                    (k as f64 - 1000.0) * 0.0137
+                },
                 (k as f64) * 1e-4,
                 -(k as f64) * 0.37,
                 (k as f64 - 7.0) * 3.1,
@@ -692,6 +737,7 @@ mod tests {
                 min_c(max_c(v, -0.5), 2.0).0,
                 sin_cos(v).1 .0,
                 sin_or_cos(v, L4([0.0, 1.0, 1.0, 0.0]).lt(L4::splat(0.5))).0,
+                sign(v).0,
             ];
             // the fused kernels give exactly what sin and cos give
             let (sc, cc) = sin_cos(v);

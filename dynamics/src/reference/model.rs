@@ -220,6 +220,10 @@ pub struct Derived {
     pub inv_omega_eps: f64,
     /// 1 / brake_lag [1/s].
     pub inv_brake_lag: f64,
+    /// 1 / sprung mass [1/kg].
+    pub inv_ms: f64,
+    /// 1 / yaw inertia [1/(kg.m2)].
+    pub inv_yaw_inertia: f64,
 }
 
 impl Derived {
@@ -308,6 +312,8 @@ impl Derived {
             qsy1_r0: p.qsy1() * p.tyre_r0(),
             inv_omega_eps: 1.0 / p.brake_omega_eps(),
             inv_brake_lag: 1.0 / p.brake_lag(),
+            inv_ms: 1.0 / ms,
+            inv_yaw_inertia: 1.0 / p.yaw_inertia(),
         }
     }
 }
@@ -589,14 +595,17 @@ pub fn evaluate<V: Lanes4 + MfNum>(
         fz * (dfz * p.ptx2() + p.ptx1()) * lanes::exp(dfz * -p.ptx3()) * d.r0_over_fz0,
         smin,
     );
+    // sigma_alpha = max(n / q, smin) with q = xk^2 + 1 >= 1, i.e. max(n, smin q) / q
     let xk = fz * d.inv_pty2_fz0;
-    let sig_a = lanes::max_c(
-        xk * d.two_pty1_r0 / (xk * xk + 1.0) * (sp(1.0) - Lanes4::abs(camber) * p.pky3()),
-        smin,
-    );
+    let q_a = xk.mul_add(xk, sp(1.0));
+    let n_a = xk * d.two_pty1_r0 * (sp(1.0) - Lanes4::abs(camber) * p.pky3());
+    let smin_q = q_a * smin;
+    let sig_a_q = V::select(n_a.lt(smin_q), smin_q, n_a);
+    // dkappa = a / sigma_kappa, dtan = b q / (sigma_alpha q): one division for both
     let slip_num = om * re - vxw;
-    let dkap = (slip_num - den * kap) / sig_k;
-    let dtal = (vyw - den * tal) / sig_a;
+    let inv = sp(1.0) / (sig_k * sig_a_q);
+    let dkap = (slip_num - den * kap) * sig_a_q * inv;
+    let dtal = (vyw - den * tal) * q_a * sig_k * inv;
 
     // ---- wheel spin, brakes
     let tb = ld::<V>(d.brake_gain) * lanes::max_c(pb, 0.0);
@@ -623,7 +632,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     // ---- sprung mass: jacking, heave, roll (about the roll axis), pitch (ground-level axis)
     let jack = ld::<V>(d.jack) * fyb;
     let fv = fs + farb + jack;
-    let dws = (sum(fv) + lift[0] + lift[1]) / ms;
+    let dws = (sum(fv) + lift[0] + lift[1]) * d.inv_ms;
     let mx = sum(y * (fs + farb));
     let my_p = -sum(xb * fv) - d.xb.0[0] * lift[0] - d.xb.0[2] * lift[1] - drag * d.h_pitch;
     // lateral / roll: [m, -ms h c; -ms h c, Ix + ms h^2 c^2] [ay_o; p'] = [r1; r2]
@@ -633,8 +642,6 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let r1 = sfy - ms * h * pr * pr * sphi;
     let r2 = ms * g * h * sphi + mx + ms * h * h * cphi * sphi * pr * pr;
     let det = m * a22 - b12 * b12;
-    let ay_o = (r1 * a22 - b12 * r2) / det;
-    let dp = (m * r2 - b12 * r1) / det;
     // longitudinal / pitch: [m, ms h c; ms h c, Iy + ms h^2 c^2] [ax_o; q'] = [s1; s2]
     let hp = d.h_pitch;
     let c12 = ms * hp * cth;
@@ -642,8 +649,13 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let s1 = sfx + ms * hp * q * q * sth;
     let s2 = ms * g * hp * sth + my_p + ms * hp * hp * cth * sth * q * q;
     let det_p = m * b22 - c12 * c12;
-    let ax_o = (s1 * b22 - c12 * s2) / det_p;
-    let dq = (m * s2 - c12 * s1) / det_p;
+    // one division for both determinants
+    let inv = 1.0 / (det * det_p);
+    let (inv_det, inv_det_p) = (det_p * inv, det * inv);
+    let ay_o = (r1 * a22 - b12 * r2) * inv_det;
+    let dp = (m * r2 - b12 * r1) * inv_det;
+    let ax_o = (s1 * b22 - c12 * s2) * inv_det_p;
+    let dq = (m * s2 - c12 * s1) * inv_det_p;
 
     // ---- unsprung masses (their own load transfer goes straight to the tyres)
     let du = ld::<V>(d.du_lat) * ay_o + ld::<V>(d.du_lon) * ax_o;
@@ -652,7 +664,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let mut dx = [0.0; REF_NX];
     dx[VX] = ax_o + vy * r;
     dx[VY] = ay_o - vx * r;
-    dx[R] = smz / p.yaw_inertia();
+    dx[R] = smz * d.inv_yaw_inertia;
     dx[X] = vx * cy - vy * sy;
     dx[Y] = vx * sy + vy * cy;
     dx[YAW] = r;
