@@ -4,14 +4,17 @@
 //! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optionally
 //! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
 //! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
-//! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time
-//! and the thread's CPU time (Linux schedstat), the better number on a shared machine; the
-//! real-time factor is simulated time over CPU time. Results go to BENCHMARKS.md by hand.
+//! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time,
+//! the thread's CPU time (Linux schedstat), that CPU time less the hypervisor's steal time on
+//! the pinned CPU (/proc/stat), and the CPU time of the fastest single 9 s run (on a shared
+//! virtual machine whose other guests or sibling vCPU load the core, the least disturbed
+//! measurement); the real-time factor is simulated time over CPU time. Results go to
+//! BENCHMARKS.md by hand.
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use dynamics::reference::{Integrator, RefParams, ReferenceVehicle};
+use dynamics::reference::{fast_backend_name, Integrator, RefParams, ReferenceVehicle};
 use dynamics::Input;
 
 /// Steering and braking of the benchmark run at time `t`.
@@ -46,8 +49,25 @@ fn thread_cpu_time() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
-/// Wall and CPU seconds per 1 ms step over `reps` runs of 9 s.
-fn measure(integrator: Integrator, portable: bool, reps: usize) -> (f64, f64) {
+/// Time the hypervisor ran other guests on the CPU this thread is on [s] (the `steal` column
+/// of /proc/stat, in USER_HZ = 100 ticks); `None` elsewhere. On a shared virtual machine the
+/// thread's CPU time includes it.
+fn steal_time() -> Option<f64> {
+    let st = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // field 39 (processor), counted after the command name's closing parenthesis
+    let after = &st[st.rfind(')')? + 1..];
+    let cpu: usize = after.split_whitespace().nth(36)?.parse().ok()?;
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(&format!("cpu{cpu}")))?;
+    let ticks: f64 = line.split_whitespace().nth(8)?.parse().ok()?;
+    Some(ticks * 0.01)
+}
+
+/// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, CPU time less steal, and the
+/// CPU time of the fastest single run (the least disturbed one on a shared machine).
+fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
     let h = 1e-3;
     let n = 9000;
     let inputs: Vec<Input<f64>> = (0..n).map(|k| input_at(k as f64 * h)).collect();
@@ -60,21 +80,39 @@ fn measure(integrator: Integrator, portable: bool, reps: usize) -> (f64, f64) {
         v.step(u, h);
     }
     let c0 = thread_cpu_time();
+    let s0 = steal_time();
     let t0 = Instant::now();
+    let mut best = f64::INFINITY;
     for _ in 0..reps {
+        let r0 = thread_cpu_time();
+        let w0 = Instant::now();
         v.reset_straight(80.0 / 3.6, 0.0);
         for u in &inputs {
             v.step(black_box(u), h);
         }
         black_box(v.state);
+        let run = match (r0, thread_cpu_time()) {
+            (Some(a), Some(b)) => b - a,
+            _ => w0.elapsed().as_secs_f64(),
+        };
+        best = best.min(run);
     }
     let wall = t0.elapsed().as_secs_f64();
     let cpu = match (c0, thread_cpu_time()) {
         (Some(a), Some(b)) => b - a,
         _ => wall,
     };
+    let steal = match (s0, steal_time()) {
+        (Some(a), Some(b)) => (b - a).clamp(0.0, cpu),
+        _ => 0.0,
+    };
     let steps = (reps * n) as f64;
-    (wall / steps, cpu / steps)
+    [
+        wall / steps,
+        cpu / steps,
+        (cpu - steal) / steps,
+        best / n as f64,
+    ]
 }
 
 fn main() {
@@ -90,28 +128,33 @@ fn main() {
     #[cfg(not(target_arch = "x86_64"))]
     let avx2 = false;
     println!(
-        "reference plant, 1 ms communication step, sub-steps <= 0.5 ms, {reps} x 9 s \
-         (AVX2+FMA available: {avx2})"
+        "reference plant, 1 ms communication step, sub-steps <= 0.5 ms, {reps} x 9 s; \
+         fast lanes: {}",
+        fast_backend_name()
     );
+    println!("per 1 ms step [us]; real-time factor = 1 ms / CPU time");
     println!(
-        "{:<28} {:>12} {:>12} {:>14}",
-        "configuration", "wall us/step", "cpu us/step", "real-time x"
+        "{:<26} {:>9} {:>9} {:>11} {:>9} {:>10} {:>10}",
+        "configuration", "wall us", "cpu us", "cpu-steal", "best run", "RT x (cpu)", "RT x (best)"
     );
     for (name, integrator, portable) in [
-        ("AB2 (default), AVX2+FMA", Integrator::Ab2, false),
+        ("AB2 (default), fast lanes", Integrator::Ab2, false),
         ("AB2, portable lanes", Integrator::Ab2, true),
-        ("Heun, AVX2+FMA", Integrator::Heun, false),
+        ("Heun, fast lanes", Integrator::Heun, false),
     ] {
         if (!avx2 && !portable) || !name.contains(only.as_str()) {
             continue;
         }
-        let (wall, cpu) = measure(integrator, portable, reps);
+        let [wall, cpu, net, best] = measure(integrator, portable, reps);
         println!(
-            "{:<28} {:>12.3} {:>12.3} {:>14.0}",
+            "{:<26} {:>9.3} {:>9.3} {:>11.3} {:>9.3} {:>10.0} {:>10.0}",
             name,
             wall * 1e6,
             cpu * 1e6,
-            1e-3 / cpu
+            net * 1e6,
+            best * 1e6,
+            1e-3 / cpu,
+            1e-3 / best
         );
     }
 }

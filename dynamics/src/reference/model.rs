@@ -898,7 +898,13 @@ fn substep<B: Backend>(
                 }
                 None => heun::<B>(p, d, tyre, pre, s, &k1, h),
             };
-            *memory = Some((k1, h));
+            match memory {
+                Some((f0, h0)) => {
+                    f0.copy_from_slice(&k1);
+                    *h0 = h;
+                }
+                None => *memory = Some((k1, h)),
+            }
             next
         }
         Integrator::Heun => heun::<B>(p, d, tyre, pre, s, &k1, h),
@@ -975,6 +981,20 @@ unsafe fn substeps_avx512(
 #[inline]
 pub fn has_avx2_fma() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// The lane backend [`ReferenceVehicle::step`] uses on this CPU (unless `force_portable`).
+pub fn fast_backend_name() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if has_avx512vl() {
+            return "AVX2+FMA, AVX-512VL encodings";
+        }
+        if has_avx2_fma() {
+            return "AVX2+FMA";
+        }
+    }
+    "portable"
 }
 
 /// True when the CPU has AVX2, FMA, AVX-512F and AVX-512VL.
@@ -1156,6 +1176,8 @@ pub struct ReferenceVehicle {
     pub memory: Ab2Memory,
     /// Use the portable lane backend even where AVX2 is available (for tests).
     pub force_portable: bool,
+    /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
+    kinematic_cache: Option<(f64, [f64; 2])>,
 }
 
 /// What determines a [`ReferenceVehicle`] (its serialised form; derived data is rebuilt).
@@ -1197,6 +1219,7 @@ impl ReferenceVehicle {
             max_substep: MAX_SUBSTEP,
             memory: None,
             force_portable: false,
+            kinematic_cache: None,
         };
         v.reset_straight(0.0, 0.0);
         v
@@ -1217,6 +1240,7 @@ impl ReferenceVehicle {
         self.params = params;
         self.derived = Derived::new(&self.params);
         self.memory = None;
+        self.kinematic_cache = None;
     }
 
     /// The held input.
@@ -1244,8 +1268,12 @@ impl ReferenceVehicle {
 
     fn prepared(&self) -> Prepared {
         let u = &self.input;
+        let swa = u.steering_wheel_angle;
         Prepared {
-            delta_kin: kinematic_angles(&self.params, u.steering_wheel_angle),
+            delta_kin: match self.kinematic_cache {
+                Some((a, delta)) if a.to_bits() == swa.to_bits() => delta,
+                _ => kinematic_angles(&self.params, swa),
+            },
             drive: L4(u.drive_torque),
             pressure_delayed: L4::default(),
         }
@@ -1278,6 +1306,7 @@ impl ReferenceVehicle {
         let dt = h / n as f64;
         let mut delayed = [L4::default(); 8];
         let pre = self.prepared();
+        self.kinematic_cache = Some((u.steering_wheel_angle, pre.delta_kin));
         let mut k = 0;
         while k < n {
             let m = (n - k).min(delayed.len());
