@@ -72,6 +72,12 @@ pub trait Lanes4:
     fn at_most(self, c: Self) -> Self;
     /// `v` where `m` is set, +0.0 elsewhere (a bitwise and with the mask).
     fn masked(m: Self::Mask, v: Self) -> Self;
+    /// b - self * a with one rounding.
+    fn neg_mul_add(self, a: Self, b: Self) -> Self;
+    /// Lanes (1, 0, 3, 2): the other wheel of the same axle.
+    fn swap_pairs(self) -> Self;
+    /// The lane sums (a0 + a1) + (a2 + a3) of four vectors, as the lanes of one.
+    fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self;
 }
 
 /// Four f64 values, one per wheel in the order FL, FR, RL, RR (portable backend).
@@ -175,6 +181,20 @@ impl Lanes4 for L4 {
     #[inline(always)]
     fn masked(m: [bool; 4], v: Self) -> Self {
         lanes!(|i| if m[i] { v.0[i] } else { 0.0 })
+    }
+    #[inline(always)]
+    fn neg_mul_add(self, a: Self, b: Self) -> Self {
+        lanes!(|i| (-self.0[i]).mul_add(a.0[i], b.0[i]))
+    }
+    #[inline(always)]
+    fn swap_pairs(self) -> Self {
+        let a = self.0;
+        L4([a[1], a[0], a[3], a[2]])
+    }
+    #[inline(always)]
+    fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self {
+        let s = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
+        L4([s(a.0), s(b.0), s(c.0), s(d.0)])
     }
 }
 
@@ -357,6 +377,26 @@ pub mod avx {
         #[inline(always)]
         fn masked(m: __m256d, v: Self) -> Self {
             unsafe { Avx4(_mm256_and_pd(m, v.0)) }
+        }
+        #[inline(always)]
+        fn neg_mul_add(self, a: Self, b: Self) -> Self {
+            unsafe { Avx4(_mm256_fnmadd_pd(self.0, a.0, b.0)) }
+        }
+        #[inline(always)]
+        fn swap_pairs(self) -> Self {
+            unsafe { Avx4(_mm256_permute_pd::<0b0101>(self.0)) }
+        }
+        #[inline(always)]
+        fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self {
+            unsafe {
+                // [a0+a1, b0+b1, a2+a3, b2+b3] and [c0+c1, d0+d1, c2+c3, d2+d3]
+                let ab = _mm256_hadd_pd(a.0, b.0);
+                let cd = _mm256_hadd_pd(c.0, d.0);
+                // [a0+a1, b0+b1, c0+c1, d0+d1] + [a2+a3, b2+b3, c2+c3, d2+d3]
+                let lo = _mm256_permute2f128_pd::<0x20>(ab, cd);
+                let hi = _mm256_permute2f128_pd::<0x31>(ab, cd);
+                Avx4(_mm256_add_pd(lo, hi))
+            }
         }
     }
 }
@@ -700,7 +740,7 @@ mod tests {
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 9] {
+        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 10] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
             let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
@@ -714,6 +754,13 @@ mod tests {
                 sin_cos(v).1.to_array(),
                 sin_or_cos(v, m).to_array(),
                 sign(v).to_array(),
+                Lanes4::sum4(
+                    v,
+                    v * 0.3,
+                    v.swap_pairs(),
+                    v.neg_mul_add(v, Avx4::splat(0.7)),
+                )
+                .to_array(),
             ]
         }
         for k in 0..2000 {
@@ -738,6 +785,7 @@ mod tests {
                 sin_cos(v).1 .0,
                 sin_or_cos(v, L4([0.0, 1.0, 1.0, 0.0]).lt(L4::splat(0.5))).0,
                 sign(v).0,
+                Lanes4::sum4(v, v * 0.3, v.swap_pairs(), v.neg_mul_add(v, L4::splat(0.7))).0,
             ];
             // the fused kernels give exactly what sin and cos give
             let (sc, cc) = sin_cos(v);

@@ -186,6 +186,10 @@ pub struct Derived {
     pub du_lat: L4,
     /// Unsprung load-transfer force per unit longitudinal acceleration, per wheel [kg].
     pub du_lon: L4,
+    /// The anti-roll bar rates per wheel, [front, front, rear, rear] [N/m].
+    pub k_arb_lanes: L4,
+    /// The kingpin compliance in the front lanes, 0 in the rear ones [rad/(N.m)].
+    pub kingpin_lanes: L4,
     /// Tyre vertical stiffness [N/m] and damping [N.s/m].
     pub kt: f64,
     /// Tyre vertical damping [N.s/m].
@@ -281,6 +285,18 @@ impl Derived {
                 p.anti_roll_front() / (tf * tf),
                 p.anti_roll_rear() / (tr * tr),
             ],
+            k_arb_lanes: L4([
+                p.anti_roll_front() / (tf * tf),
+                p.anti_roll_front() / (tf * tf),
+                p.anti_roll_rear() / (tr * tr),
+                p.anti_roll_rear() / (tr * tr),
+            ]),
+            kingpin_lanes: L4([
+                1.0 / p.kingpin_stiffness(),
+                1.0 / p.kingpin_stiffness(),
+                0.0,
+                0.0,
+            ]),
             jack: MIRROR * L4([jf, jf, jr, jr]),
             camber_gain: L4([
                 p.camber_gain_front(),
@@ -473,12 +489,6 @@ pub struct Eval {
     pub lift: [f64; 2],
 }
 
-#[inline(always)]
-fn sum<V: Lanes4>(v: V) -> f64 {
-    let a = v.to_array();
-    (a[0] + a[1]) + (a[2] + a[3])
-}
-
 /// The tyre constants in every lane of `V`.
 #[inline(always)]
 fn splat_tyre<V: Lanes4>(d: &Derived) -> (TyreConsts<V>, MfExtras<V>) {
@@ -531,52 +541,49 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let (xb, y, x): (V, V, V) = (ld(d.xb), ld(d.y), ld(d.x));
 
     // ---- suspension: compressions, spring + damper forces (static preload excluded)
-    let zb = sp(zs) - xb * sth + y * sphi;
-    let wb = sp(ws) - xb * (cth * q) + y * (cphi * pr);
+    let zb = y.mul_add(sp(sphi), xb.neg_mul_add(sp(sth), sp(zs)));
+    let wb = y.mul_add(sp(cphi * pr), xb.neg_mul_add(sp(cth * q), sp(ws)));
     let comp = zu - zb;
     let comp_rate = wu - wb;
-    let fs = ld::<V>(d.k) * comp + ld::<V>(d.c) * comp_rate;
-    let c = comp.to_array();
-    let arb_f = d.k_arb[0] * (c[0] - c[1]);
-    let arb_r = d.k_arb[1] * (c[2] - c[3]);
-    let farb = V::from_array([arb_f, -arb_f, arb_r, -arb_r]);
+    let fs = ld::<V>(d.k).mul_add(comp, ld::<V>(d.c) * comp_rate);
+    // anti-roll bars: K_arb / T^2 (c_left - c_right), the opposite force on the right wheel
+    let farb = ld::<V>(d.k_arb_lanes) * (comp - comp.swap_pairs());
 
     // ---- tyre loads from the tyre deflections, camber
     let fz_static: V = ld(d.fz_static);
-    let fz = lanes::max_c(fz_static - zu * d.kt - wu * d.ct, 0.0);
-    let camber = mirror * phi + ld::<V>(d.camber_gain) * comp;
+    let fz = lanes::max_c(
+        wu.neg_mul_add(sp(d.ct), zu.neg_mul_add(sp(d.kt), fz_static)),
+        0.0,
+    );
+    let camber = ld::<V>(d.camber_gain).mul_add(comp, mirror * phi);
 
     // ---- tyre forces from the lagged slips (left tyres mirrored)
     let f = mf_full(&tyre.0, &tyre.1, fz, mirror * tal, kap, camber);
     let (fx, fy, mz) = (f.fx, mirror * f.fy, mirror * f.mz);
 
     // ---- steering compliance: the moment about each front kingpin turns the wheel
-    let mk = (mz - fy * p.mechanical_trail() + mirror * fx * p.scrub_radius()).to_array();
-    let delta = V::from_array([
-        pre.delta_kin[0] + mk[0] * d.inv_kingpin,
-        pre.delta_kin[1] + mk[1] * d.inv_kingpin,
-        0.0,
-        0.0,
-    ]);
-    // sin and cos of the two front road-wheel angles and of the yaw angle in one call; rear
-    // lanes exactly (0, 1)
-    let (sdy, cdy) = lanes::sin_cos(V::from_array([
-        pre.delta_kin[0] + mk[0] * d.inv_kingpin,
-        pre.delta_kin[1] + mk[1] * d.inv_kingpin,
-        yaw,
-        0.0,
-    ]));
+    let mk = (mirror * fx).mul_add(
+        sp(p.scrub_radius()),
+        fy.neg_mul_add(sp(p.mechanical_trail()), mz),
+    );
+    // lanes: the two front road-wheel angles, the yaw angle (mk * 0 adds nothing), 0; their
+    // sines and cosines in one call, the rear lanes exactly (0, 1)
+    let angles = mk.mul_add(
+        ld(d.kingpin_lanes),
+        V::from_array([pre.delta_kin[0], pre.delta_kin[1], yaw, 0.0]),
+    );
+    let (sdy, cdy) = lanes::sin_cos(angles);
     let sd = V::select(front, sdy, sp(0.0));
     let cd = V::select(front, cdy, sp(1.0));
     let (sy, cy) = (sdy.to_array()[2], cdy.to_array()[2]);
 
     // ---- forces in the yaw frame, contact-point velocities in wheel axes
-    let fxb = fx * cd - fy * sd;
-    let fyb = fx * sd + fy * cd;
-    let vxc = sp(vx) - y * r;
-    let vyc = sp(vy) + x * r;
-    let vxw = vxc * cd + vyc * sd;
-    let vyw = vyc * cd - vxc * sd;
+    let fxb = fy.neg_mul_add(sd, fx * cd);
+    let fyb = fx.mul_add(sd, fy * cd);
+    let vxc = y.neg_mul_add(sp(r), sp(vx));
+    let vyc = x.mul_add(sp(r), sp(vy));
+    let vxw = vxc.mul_add(cd, vyc * sd);
+    let vyw = vxc.neg_mul_add(sd, vyc * cd);
     let den = lanes::smooth_max(
         lanes::smooth_abs(vxw, SLIP_V_ABS_EPS),
         sp(p.slip_v_low()),
@@ -584,34 +591,38 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     );
 
     // ---- rolling radii, relaxation lengths (PAC2002)
-    let inv_fz0 = d.inv_fz0;
-    let r0 = p.tyre_r0();
-    let rho = fz * inv_fz0;
-    let re = sp(r0) - (lanes::atan(rho * p.breff()) * p.dreff() + rho * p.freff()) * d.fz0_over_kt;
-    let rl = sp(r0) - fz * d.inv_kt;
+    let r0 = sp(p.tyre_r0());
+    let rho = fz * d.inv_fz0;
+    let re = lanes::atan(rho * p.breff())
+        .mul_add(sp(p.dreff()), rho * p.freff())
+        .neg_mul_add(sp(d.fz0_over_kt), r0);
+    let rl = fz.neg_mul_add(sp(d.inv_kt), r0);
     let dfz = rho - 1.0;
     let smin = p.relaxation_length_min();
     let sig_k = lanes::max_c(
-        fz * (dfz * p.ptx2() + p.ptx1()) * lanes::exp(dfz * -p.ptx3()) * d.r0_over_fz0,
+        fz * dfz.mul_add(sp(p.ptx2()), sp(p.ptx1())) * lanes::exp(dfz * -p.ptx3()) * d.r0_over_fz0,
         smin,
     );
     // sigma_alpha = max(n / q, smin) with q = xk^2 + 1 >= 1, i.e. max(n, smin q) / q
     let xk = fz * d.inv_pty2_fz0;
     let q_a = xk.mul_add(xk, sp(1.0));
-    let n_a = xk * d.two_pty1_r0 * (sp(1.0) - Lanes4::abs(camber) * p.pky3());
+    let n_a = xk * d.two_pty1_r0 * Lanes4::abs(camber).neg_mul_add(sp(p.pky3()), sp(1.0));
     let smin_q = q_a * smin;
     let sig_a_q = V::select(n_a.lt(smin_q), smin_q, n_a);
     // dkappa = a / sigma_kappa, dtan = b q / (sigma_alpha q): one division for both
-    let slip_num = om * re - vxw;
+    let slip_num = om.mul_add(re, -vxw);
     let inv = sp(1.0) / (sig_k * sig_a_q);
-    let dkap = (slip_num - den * kap) * sig_a_q * inv;
-    let dtal = (vyw - den * tal) * q_a * sig_k * inv;
+    let dkap = den.neg_mul_add(kap, slip_num) * (sig_a_q * inv);
+    let dtal = den.neg_mul_add(tal, vyw) * (q_a * sig_k * inv);
 
     // ---- wheel spin, brakes
     let tb = ld::<V>(d.brake_gain) * lanes::max_c(pb, 0.0);
     let my = fz * d.qsy1_r0;
     let sgn = lanes::smooth_sign(om * d.inv_omega_eps);
-    let dom = (ld::<V>(pre.drive) - (tb + my) * sgn - rl * fx - om * p.wheel_damping()) * d.inv_j;
+    let dom = om.neg_mul_add(
+        sp(p.wheel_damping()),
+        rl.neg_mul_add(fx, (tb + my).neg_mul_add(sgn, ld::<V>(pre.drive))),
+    ) * d.inv_j;
     let dpb = (ld::<V>(pre.pressure_delayed) - pb) * d.inv_brake_lag;
 
     // ---- aero
@@ -623,18 +634,20 @@ pub fn evaluate<V: Lanes4 + MfNum>(
         qa * p.lift_coefficient_rear() * v2,
     ];
 
-    // ---- whole car: forces and yaw moment
-    let sfx = sum(fxb) - drag;
-    let sfy = sum(fyb);
-    let smz = sum(x * fyb - y * fxb) + sum(mz);
-    let (m, ms) = (d.m, d.ms);
-
-    // ---- sprung mass: jacking, heave, roll (about the roll axis), pitch (ground-level axis)
+    // ---- whole car: forces and yaw moment; sprung mass: jacking, heave, roll (about the
+    //      roll axis), pitch (ground-level axis). Wheel sums four at a time.
     let jack = ld::<V>(d.jack) * fyb;
-    let fv = fs + farb + jack;
-    let dws = (sum(fv) + lift[0] + lift[1]) * d.inv_ms;
-    let mx = sum(y * (fs + farb));
-    let my_p = -sum(xb * fv) - d.xb.0[0] * lift[0] - d.xb.0[2] * lift[1] - drag * d.h_pitch;
+    let fsa = fs + farb;
+    let fv = fsa + jack;
+    let sums1 = V::sum4(fxb, fyb, y.neg_mul_add(fxb, x * fyb), mz).to_array();
+    let sums2 = V::sum4(fv, y * fsa, xb * fv, sp(0.0)).to_array();
+    let sfx = sums1[0] - drag;
+    let sfy = sums1[1];
+    let smz = sums1[2] + sums1[3];
+    let (m, ms) = (d.m, d.ms);
+    let dws = (sums2[0] + lift[0] + lift[1]) * d.inv_ms;
+    let mx = sums2[1];
+    let my_p = -sums2[2] - d.xb.0[0] * lift[0] - d.xb.0[2] * lift[1] - drag * d.h_pitch;
     // lateral / roll: [m, -ms h c; -ms h c, Ix + ms h^2 c^2] [ay_o; p'] = [r1; r2]
     let h = d.h_roll;
     let b12 = -ms * h * cphi;
@@ -687,7 +700,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
             fx: a(fx),
             fy: a(fy),
             mz: a(mz),
-            delta: a(delta),
+            delta: a(V::select(front, angles, sp(0.0))),
             camber: a(camber),
             compression: a(comp),
             slip_ratio: a(slip_num / den),
