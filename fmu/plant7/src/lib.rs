@@ -3,16 +3,17 @@
 //! `dynamics::PARAM_INFO` is an FMI parameter (name, unit, bounds, description from there);
 //! `vx0` sets the initial speed. No physics lives here.
 
-use dynamics::{Input, Outputs, Params, State, INPUT_NAMES, NU, NX, PARAM_INFO};
+use dynamics::{Input, Outputs, Params, State, NU, NX, PARAM_INFO};
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
+use plant_interface::{
+    input_variables, output_variables, parameter_variables, vx0_variable, ParamRow, ScalarOut,
+    WheelOut, VR_CALCULATED,
+};
 use serde::{Deserialize, Serialize};
 
 /// Largest internal integration step [s]: a longer communication step is split evenly.
 pub const MAX_INTERNAL_STEP: f64 = dynamics::DEFAULT_STEP;
-
-/// Wheel suffixes in the order FL, FR, RL, RR (CONVENTIONS.md).
-const WHEELS: [&str; 4] = ["fl", "fr", "rl", "rr"];
 
 /// The plant: parameters, state, held inputs and the outputs of the last evaluation.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -67,10 +68,8 @@ impl From<Saved> for Plant7 {
     }
 }
 
-type OutGet = fn(&Outputs<f64>) -> f64;
-
 /// The scalar outputs: name, unit, description, accessor.
-const SCALAR_OUTPUTS: &[(&str, &str, &str, OutGet)] = &[
+const SCALAR_OUTPUTS: &[ScalarOut<Outputs<f64>>] = &[
     (
         "vx",
         "m/s",
@@ -108,10 +107,8 @@ const SCALAR_OUTPUTS: &[(&str, &str, &str, OutGet)] = &[
     ("aero_mz", "N.m", "Aerodynamic yaw moment", |o| o.aero_mz),
 ];
 
-type WheelGet = fn(&Outputs<f64>, usize) -> f64;
-
 /// The per-wheel outputs (one variable per wheel): prefix, unit, description, accessor.
-const WHEEL_OUTPUTS: &[(&str, &str, &str, WheelGet)] = &[
+const WHEEL_OUTPUTS: &[WheelOut<Outputs<f64>>] = &[
     ("wheel_speed", "rad/s", "Wheel spin speed", |o, i| {
         o.wheel_speed[i]
     }),
@@ -151,41 +148,9 @@ const WHEEL_OUTPUTS: &[(&str, &str, &str, WheelGet)] = &[
     }),
 ];
 
-/// Value-reference bases of the variable groups.
-const VR_INPUT: u32 = 1;
-const VR_VX0: u32 = 50;
-const VR_OUTPUT: u32 = 100;
-const VR_CALCULATED: u32 = 900;
-const VR_PARAM: u32 = 1000;
-
 impl Plant7 {
     fn evaluate(&mut self) {
         self.out = dynamics::outputs(&self.params, &self.state, &self.input);
-    }
-}
-
-fn input_variable(i: usize) -> Variable<Plant7> {
-    let name = INPUT_NAMES[i];
-    let v = Variable::real(name, VR_INPUT + i as u32, move |m: &Plant7| {
-        m.input.to_array()[i]
-    })
-    .set_real(move |m, x| {
-        let mut a = m.input.to_array();
-        a[i] = x;
-        m.input = Input::from_array(&a);
-    })
-    .input(0.0.into());
-    if name == "steering_wheel_angle" {
-        v.unit("rad")
-            .display_unit("deg")
-            .describe("Driver steering-wheel angle, positive to the left")
-    } else if name.starts_with("brake_pressure_") {
-        v.unit("bar")
-            .range(0.0, 200.0)
-            .describe("Wheel brake pressure command")
-    } else {
-        v.unit("N.m")
-            .describe("Wheel drive torque (positive drives forward)")
     }
 }
 
@@ -210,51 +175,23 @@ impl FmuModel for Plant7 {
     }
 
     fn variables() -> Vec<Variable<Self>> {
-        let mut vars: Vec<Variable<Self>> = (0..NU).map(input_variable).collect();
-        vars.push(
-            Variable::real("vx0", VR_VX0, |m: &Self| m.vx0)
-                .set_real(|m, v| m.vx0 = v)
-                .parameter((80.0 / 3.6).into())
-                .unit("m/s")
-                .display_unit("km/h")
-                .range(0.0, 100.0)
-                .describe("Initial speed: straight running, wheels free rolling"),
+        let mut vars = input_variables(
+            |m: &Self| &m.input,
+            |m: &mut Self| &mut m.input,
+            "Wheel brake pressure command",
         );
-        let mut vr = VR_OUTPUT;
-        for &(name, unit, desc, get) in SCALAR_OUTPUTS {
-            let mut v = Variable::real(name, vr, move |m: &Self| get(&m.out))
-                .output()
-                .unit(unit)
-                .describe(desc);
-            if unit == "rad/s" || unit == "rad" {
-                v = v.display_unit(if unit == "rad" { "deg" } else { "deg/s" });
-            }
-            vars.push(v);
-            vr += 1;
-        }
-        for &(prefix, unit, desc, get) in WHEEL_OUTPUTS {
-            for (i, w) in WHEELS.iter().enumerate() {
-                vars.push(
-                    Variable::real(&format!("{prefix}_{w}"), vr, move |m: &Self| get(&m.out, i))
-                        .output()
-                        .unit(unit)
-                        .describe(&format!("{desc}, {}", w.to_uppercase())),
-                );
-                vr += 1;
-            }
-        }
-        for (i, w) in ["fl", "fr"].iter().enumerate() {
-            vars.push(
-                Variable::real(&format!("road_wheel_angle_{w}"), vr, move |m: &Self| {
-                    m.out.road_wheel_angle[i]
-                })
-                .output()
-                .unit("rad")
-                .display_unit("deg")
-                .describe(&format!("Road-wheel angle, {}", w.to_uppercase())),
-            );
-            vr += 1;
-        }
+        vars.push(vx0_variable(
+            |m: &Self| m.vx0,
+            |m, v| m.vx0 = v,
+            "Initial speed: straight running, wheels free rolling",
+        ));
+        vars.extend(output_variables(
+            |m: &Self| &m.out,
+            SCALAR_OUTPUTS,
+            WHEEL_OUTPUTS,
+            |o, i| o.road_wheel_angle[i],
+            "Road-wheel angle",
+        ));
         type LinGet = fn(&dynamics::LinearHandling) -> f64;
         let calculated: [(&str, &str, &str, LinGet); 4] = [
             ("cornering_stiffness_front", "N/rad", "Front axle cornering stiffness at the static loads (both tyres, with compliance steer)", |l| l.cf),
@@ -270,20 +207,11 @@ impl FmuModel for Plant7 {
                     .describe(desc),
             );
         }
-        for (i, info) in PARAM_INFO.iter().enumerate() {
-            let mut v = Variable::real(info.name, VR_PARAM + i as u32, move |m: &Self| {
-                m.params.v[i]
-            })
-            .set_real(move |m, x| m.params.v[i] = x)
-            .parameter(info.default.into())
-            .unit(info.unit)
-            .range(info.min, info.max)
-            .describe(&format!("[{}] {}", info.group.as_str(), info.description));
-            if info.name == "mu" {
-                v = v.tunable();
-            }
-            vars.push(v);
-        }
+        vars.extend(parameter_variables(
+            PARAM_INFO.iter().map(ParamRow::from),
+            |m: &Self, i| m.params.v[i],
+            |m, i, x| m.params.v[i] = x,
+        ));
         vars
     }
 

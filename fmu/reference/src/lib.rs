@@ -8,13 +8,14 @@
 
 use dynamics::reference::{RefOutputs, RefParams, ReferenceVehicle, SavedReference};
 use dynamics::reference::{MAX_SUBSTEP, REF_PARAM_INFO, REF_VEHICLE};
-use dynamics::{Input, INPUT_NAMES, NU};
+use dynamics::{Input, NU};
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
+use plant_interface::{
+    input_variables, output_variables, parameter_variables, vx0_variable, ParamRow, ScalarOut,
+    WheelOut,
+};
 use serde::{Deserialize, Serialize};
-
-/// Wheel suffixes in the order FL, FR, RL, RR (CONVENTIONS.md).
-const WHEELS: [&str; 4] = ["fl", "fr", "rl", "rr"];
 
 /// The plant: the simulator, the parameters and inputs as last set, the outputs of the last
 /// evaluation.
@@ -66,10 +67,8 @@ impl From<Saved> for Reference {
     }
 }
 
-type OutGet = fn(&RefOutputs) -> f64;
-
 /// The scalar outputs: name, unit, description, accessor.
-const SCALAR_OUTPUTS: &[(&str, &str, &str, OutGet)] = &[
+const SCALAR_OUTPUTS: &[ScalarOut<RefOutputs>] = &[
     (
         "vx",
         "m/s",
@@ -143,10 +142,8 @@ const SCALAR_OUTPUTS: &[(&str, &str, &str, OutGet)] = &[
     ),
 ];
 
-type WheelGet = fn(&RefOutputs, usize) -> f64;
-
 /// The per-wheel outputs (one variable per wheel): prefix, unit, description, accessor.
-const WHEEL_OUTPUTS: &[(&str, &str, &str, WheelGet)] = &[
+const WHEEL_OUTPUTS: &[WheelOut<RefOutputs>] = &[
     ("wheel_speed", "rad/s", "Wheel spin speed", |o, i| {
         o.wheel_speed[i]
     }),
@@ -224,40 +221,9 @@ const WHEEL_OUTPUTS: &[(&str, &str, &str, WheelGet)] = &[
     ),
 ];
 
-/// Value-reference bases of the variable groups (inputs and vx0 as plant7 numbers them).
-const VR_INPUT: u32 = 1;
-const VR_VX0: u32 = 50;
-const VR_OUTPUT: u32 = 100;
-const VR_PARAM: u32 = 1000;
-
 impl Reference {
     fn evaluate(&mut self) {
         self.out = self.vehicle.outputs();
-    }
-}
-
-fn input_variable(i: usize) -> Variable<Reference> {
-    let name = INPUT_NAMES[i];
-    let v = Variable::real(name, VR_INPUT + i as u32, move |m: &Reference| {
-        m.input.to_array()[i]
-    })
-    .set_real(move |m, x| {
-        let mut a = m.input.to_array();
-        a[i] = x;
-        m.input = Input::from_array(&a);
-    })
-    .input(0.0.into());
-    if name == "steering_wheel_angle" {
-        v.unit("rad")
-            .display_unit("deg")
-            .describe("Driver steering-wheel angle, positive to the left")
-    } else if name.starts_with("brake_pressure_") {
-        v.unit("bar")
-            .range(0.0, 200.0)
-            .describe("Wheel brake pressure command (enters the hydraulics: dead time, then lag)")
-    } else {
-        v.unit("N.m")
-            .describe("Wheel drive torque (positive drives forward)")
     }
 }
 
@@ -287,75 +253,33 @@ impl FmuModel for Reference {
     }
 
     fn variables() -> Vec<Variable<Self>> {
-        let mut vars: Vec<Variable<Self>> = (0..NU).map(input_variable).collect();
-        vars.push(
-            Variable::real("vx0", VR_VX0, |m: &Self| m.vx0)
-                .set_real(|m, v| m.vx0 = v)
-                .parameter((80.0 / 3.6).into())
-                .unit("m/s")
-                .display_unit("km/h")
-                .range(0.0, 100.0)
-                .describe(
-                    "Initial speed: straight running in the quasi-static equilibrium for that \
-                     speed (suspension, wheel spins, slips)",
-                ),
+        let mut vars = input_variables(
+            |m: &Self| &m.input,
+            |m: &mut Self| &mut m.input,
+            "Wheel brake pressure command (enters the hydraulics: dead time, then lag)",
         );
-        let mut vr = VR_OUTPUT;
-        for &(name, unit, desc, get) in SCALAR_OUTPUTS {
-            let mut v = Variable::real(name, vr, move |m: &Self| get(&m.out))
-                .output()
-                .unit(unit)
-                .describe(desc);
-            if unit == "rad/s" || unit == "rad" {
-                v = v.display_unit(if unit == "rad" { "deg" } else { "deg/s" });
-            }
-            vars.push(v);
-            vr += 1;
-        }
-        for &(prefix, unit, desc, get) in WHEEL_OUTPUTS {
-            for (i, w) in WHEELS.iter().enumerate() {
-                vars.push(
-                    Variable::real(&format!("{prefix}_{w}"), vr, move |m: &Self| get(&m.out, i))
-                        .output()
-                        .unit(unit)
-                        .describe(&format!("{desc}, {}", w.to_uppercase())),
-                );
-                vr += 1;
-            }
-        }
-        for (i, w) in ["fl", "fr"].iter().enumerate() {
-            vars.push(
-                Variable::real(&format!("road_wheel_angle_{w}"), vr, move |m: &Self| {
-                    m.out.road_wheel_angle[i]
-                })
-                .output()
-                .unit("rad")
-                .display_unit("deg")
-                .describe(&format!(
-                    "Road-wheel angle (kinematic plus compliance), {}",
-                    w.to_uppercase()
-                )),
-            );
-            vr += 1;
-        }
-        for (i, info) in REF_PARAM_INFO.iter().enumerate() {
-            let mut v = Variable::real(info.name, VR_PARAM + i as u32, move |m: &Self| {
-                m.params.v[i]
-            })
-            .set_real(move |m, x| {
+        vars.push(vx0_variable(
+            |m: &Self| m.vx0,
+            |m, v| m.vx0 = v,
+            "Initial speed: straight running in the quasi-static equilibrium for that speed \
+             (suspension, wheel spins, slips)",
+        ));
+        vars.extend(output_variables(
+            |m: &Self| &m.out,
+            SCALAR_OUTPUTS,
+            WHEEL_OUTPUTS,
+            |o, i| o.road_wheel_angle[i],
+            "Road-wheel angle (kinematic plus compliance)",
+        ));
+        vars.extend(parameter_variables(
+            REF_PARAM_INFO.iter().map(ParamRow::from),
+            |m: &Self, i| m.params.v[i],
+            |m, i, x| {
                 m.params.v[i] = x;
                 // a tunable parameter changed while running takes effect at once
                 m.vehicle.set_params(m.params);
-            })
-            .parameter(info.default.into())
-            .unit(info.unit)
-            .range(info.min, info.max)
-            .describe(&format!("[{}] {}", info.group.as_str(), info.description));
-            if info.name == "mu" {
-                v = v.tunable();
-            }
-            vars.push(v);
-        }
+            },
+        ));
         vars
     }
 
