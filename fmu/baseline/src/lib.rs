@@ -21,6 +21,7 @@ pub struct BaselineFmu {
 
 type V = Variable<BaselineFmu>;
 
+/// A controller parameter (a field of [`BaselineParams`]) as an FMI parameter.
 #[allow(clippy::too_many_arguments)]
 fn param(
     name: &str,
@@ -32,12 +33,16 @@ fn param(
     range: (f64, f64),
     text: &str,
 ) -> V {
-    Variable::real(name, vr, move |m: &BaselineFmu| get(&m.ctl.params))
-        .set_real(move |m, v| set(&mut m.ctl.params, v))
-        .parameter(start.into())
-        .unit(unit)
-        .range(range.0, range.1)
-        .describe(text)
+    V::real_parameter(
+        name,
+        vr,
+        move |m: &BaselineFmu| get(&m.ctl.params),
+        move |m, v| set(&mut m.ctl.params, v),
+        start,
+        unit,
+        range,
+        text,
+    )
 }
 
 fn pressure_out(name: &str, vr: u32, wheel: usize, which: &str) -> V {

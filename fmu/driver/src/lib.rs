@@ -177,25 +177,6 @@ impl DriverFmu {
 
 type V = Variable<DriverFmu>;
 
-#[allow(clippy::too_many_arguments)]
-fn real(
-    name: &str,
-    vr: u32,
-    get: impl Fn(&DriverFmu) -> f64 + Send + Sync + 'static,
-    set: impl Fn(&mut DriverFmu, f64) + Send + Sync + 'static,
-    start: f64,
-    unit: &str,
-    range: (f64, f64),
-    text: &str,
-) -> V {
-    Variable::real(name, vr, get)
-        .set_real(set)
-        .parameter(start.into())
-        .unit(unit)
-        .range(range.0, range.1)
-        .describe(text)
-}
-
 impl FmuModel for DriverFmu {
     fn info() -> ModelInfo {
         ModelInfo {
@@ -275,54 +256,54 @@ impl FmuModel for DriverFmu {
             Variable::string("replay_file", 1, |m: &Self| m.s.replay_file.clone())
                 .set_string(|m, v| m.s.replay_file = v).parameter(Start::String("sample_steering.csv".into()))
                 .describe("Replay: CSV with columns time [s], steering_wheel_angle [rad]; relative to the FMU's resources/ or absolute"),
-            real("amplitude", 20, |m| m.s.amplitude, |m, v| m.s.amplitude = v, 100.0 * DEG, "rad", (0.0, 20.0),
+            V::real_parameter("amplitude", 20, |m| m.s.amplitude, |m, v| m.s.amplitude = v, 100.0 * DEG, "rad", (0.0, 20.0),
                 "Steering amplitude of sine with dwell, J-turn and steer ramp (final angle) (default 100 deg, ours)"),
-            real("start_time", 21, |m| m.s.start_time, |m, v| m.s.start_time = v, 1.0, "s", (-1e6, 1e6),
+            V::real_parameter("start_time", 21, |m| m.s.start_time, |m, v| m.s.start_time = v, 1.0, "s", (-1e6, 1e6),
                 "When the steering program starts (sine, ramps, free driving)"),
-            real("frequency", 22, |m| m.s.frequency, |m, v| m.s.frequency = v, 0.7, "1/s", (0.01, 10.0),
+            V::real_parameter("frequency", 22, |m| m.s.frequency, |m, v| m.s.frequency = v, 0.7, "1/s", (0.01, 10.0),
                 "Sine-with-dwell frequency [Hz] (FMVSS 126: 0.7 Hz)"),
-            real("dwell", 23, |m| m.s.dwell, |m, v| m.s.dwell = v, 0.5, "s", (0.0, 10.0),
+            V::real_parameter("dwell", 23, |m| m.s.dwell, |m, v| m.s.dwell = v, 0.5, "s", (0.0, 10.0),
                 "Dwell at the second peak (FMVSS 126: 500 ms)"),
-            real("sis_rate", 24, |m| m.s.sis_rate, |m, v| m.s.sis_rate = v, SIS_RATE, "rad/s", (1e-4, 100.0),
+            V::real_parameter("sis_rate", 24, |m| m.s.sis_rate, |m, v| m.s.sis_rate = v, SIS_RATE, "rad/s", (1e-4, 100.0),
                 "Steer-ramp rate (FMVSS 126 slowly increasing steer: 13.5 deg/s)"),
-            real("jturn_rate", 25, |m| m.s.jturn_rate, |m, v| m.s.jturn_rate = v, JTURN_RATE, "rad/s", (1e-3, 100.0),
+            V::real_parameter("jturn_rate", 25, |m| m.s.jturn_rate, |m, v| m.s.jturn_rate = v, JTURN_RATE, "rad/s", (1e-3, 100.0),
                 "J-turn steering rate (about 1000 deg/s, DOT HS 809 513)"),
-            real("vehicle_width", 26, |m| m.s.vehicle_width, |m, v| m.s.vehicle_width = v, 1.61, "m", (0.5, 3.0),
+            V::real_parameter("vehicle_width", 26, |m| m.s.vehicle_width, |m, v| m.s.vehicle_width = v, 1.61, "m", (0.5, 3.0),
                 "Vehicle width b for the ISO 3888 lane widths (1.61 m: CommonRoad BMW 320i, unverified)"),
-            real("dlc_start_x", 27, |m| m.s.dlc_start_x, |m, v| m.s.dlc_start_x = v, 30.0, "m", (-1e6, 1e6),
+            V::real_parameter("dlc_start_x", 27, |m| m.s.dlc_start_x, |m, v| m.s.dlc_start_x = v, 30.0, "m", (-1e6, 1e6),
                 "Ground x where lane 1 of the ISO 3888 course begins (lane 1 centred on y = 0)"),
-            real("preview_time", 28, |m| m.s.follower.preview_time, |m, v| m.s.follower.preview_time = v, f.preview_time, "s", (0.0, 5.0),
+            V::real_parameter("preview_time", 28, |m| m.s.follower.preview_time, |m, v| m.s.follower.preview_time = v, f.preview_time, "s", (0.0, 5.0),
                 "Path follower: look-ahead time (look-ahead distance max(min_preview, preview_time vx))"),
-            real("min_preview", 29, |m| m.s.follower.min_preview, |m, v| m.s.follower.min_preview = v, f.min_preview, "m", (0.1, 100.0),
+            V::real_parameter("min_preview", 29, |m| m.s.follower.min_preview, |m, v| m.s.follower.min_preview = v, f.min_preview, "m", (0.1, 100.0),
                 "Path follower: minimum look-ahead distance"),
-            real("max_steering_angle", 30, |m| m.s.follower.max_angle, |m, v| m.s.follower.max_angle = v, f.max_angle, "rad", (0.0, 20.0),
+            V::real_parameter("max_steering_angle", 30, |m| m.s.follower.max_angle, |m, v| m.s.follower.max_angle = v, f.max_angle, "rad", (0.0, 20.0),
                 "Path follower: largest |steering-wheel angle| (540 deg)"),
-            real("max_steering_rate", 31, |m| m.s.follower.max_rate, |m, v| m.s.follower.max_rate = v, f.max_rate, "rad/s", (0.0, 100.0),
+            V::real_parameter("max_steering_rate", 31, |m| m.s.follower.max_rate, |m, v| m.s.follower.max_rate = v, f.max_rate, "rad/s", (0.0, 100.0),
                 "Path follower: largest steering-wheel rate (1200 deg/s)"),
-            real("free_rms_amplitude", 32, |m| m.s.human.rms_amplitude, |m, v| m.s.human.rms_amplitude = v, hp.rms_amplitude, "rad", (0.0, 20.0),
+            V::real_parameter("free_rms_amplitude", 32, |m| m.s.human.rms_amplitude, |m, v| m.s.human.rms_amplitude = v, hp.rms_amplitude, "rad", (0.0, 20.0),
                 "Free driving: standard deviation of the correction targets (30 deg, ours)"),
-            real("free_max_amplitude", 33, |m| m.s.human.max_amplitude, |m, v| m.s.human.max_amplitude = v, hp.max_amplitude, "rad", (0.0, 20.0),
+            V::real_parameter("free_max_amplitude", 33, |m| m.s.human.max_amplitude, |m, v| m.s.human.max_amplitude = v, hp.max_amplitude, "rad", (0.0, 20.0),
                 "Free driving: largest |steering-wheel angle| (120 deg, ours)"),
-            real("free_max_rate", 34, |m| m.s.human.max_rate, |m, v| m.s.human.max_rate = v, hp.max_rate, "rad/s", (1e-3, 100.0),
+            V::real_parameter("free_max_rate", 34, |m| m.s.human.max_rate, |m, v| m.s.human.max_rate = v, hp.max_rate, "rad/s", (1e-3, 100.0),
                 "Free driving: largest steering-wheel rate (400 deg/s, ours)"),
-            real("free_bandwidth", 35, |m| m.s.human.bandwidth, |m, v| m.s.human.bandwidth = v, hp.bandwidth, "1/s", (0.01, 50.0),
+            V::real_parameter("free_bandwidth", 35, |m| m.s.human.bandwidth, |m, v| m.s.human.bandwidth = v, hp.bandwidth, "1/s", (0.01, 50.0),
                 "Free driving: bandwidth [Hz]; the shortest correction lasts 1/bandwidth (2.5 Hz, ours)"),
-            real("free_mean_interval", 36, |m| m.s.human.mean_interval, |m, v| m.s.human.mean_interval = v, hp.mean_interval, "s", (0.01, 100.0),
+            V::real_parameter("free_mean_interval", 36, |m| m.s.human.mean_interval, |m, v| m.s.human.mean_interval = v, hp.mean_interval, "s", (0.01, 100.0),
                 "Free driving: mean time between corrections (1.2 s, ours)"),
-            real("free_duration", 37, |m| m.s.human.duration, |m, v| m.s.human.duration = v, hp.duration, "s", (0.0, 1e5),
+            V::real_parameter("free_duration", 37, |m| m.s.human.duration, |m, v| m.s.human.duration = v, hp.duration, "s", (0.0, 1e5),
                 "Free driving: how long corrections are generated; the last angle is held after"),
             // Target yaw rate (control::target), as in the target_yaw_rate FMU.
-            real("steering_ratio", 40, |m| m.target.params.steering_ratio, |m, v| m.target.params.steering_ratio = v, t.steering_ratio, "1", (1.0, 50.0),
+            V::real_parameter("steering_ratio", 40, |m| m.target.params.steering_ratio, |m, v| m.target.params.steering_ratio = v, t.steering_ratio, "1", (1.0, 50.0),
                 "Steering-wheel angle over road-wheel angle (target and path follower)"),
-            real("wheelbase", 41, |m| m.target.params.wheelbase, |m, v| m.target.params.wheelbase = v, t.wheelbase, "m", (0.5, 10.0),
+            V::real_parameter("wheelbase", 41, |m| m.target.params.wheelbase, |m, v| m.target.params.wheelbase = v, t.wheelbase, "m", (0.5, 10.0),
                 "Wheelbase L (target and path follower)"),
-            real("understeer_gradient", 42, |m| m.target.params.understeer_gradient, |m, v| m.target.params.understeer_gradient = v, t.understeer_gradient, "s2/m", (0.0, 0.1),
+            V::real_parameter("understeer_gradient", 42, |m| m.target.params.understeer_gradient, |m, v| m.target.params.understeer_gradient = v, t.understeer_gradient, "s2/m", (0.0, 0.1),
                 "Understeer gradient K_us of the reference behaviour (target and path follower)"),
-            real("mu", 43, |m| m.target.params.mu, |m, v| m.target.params.mu = v, t.mu, "1", (0.05, 1.5),
+            V::real_parameter("mu", 43, |m| m.target.params.mu, |m, v| m.target.params.mu = v, t.mu, "1", (0.05, 1.5),
                 "Road friction used by the target's friction limit").tunable(),
-            real("friction_factor", 44, |m| m.target.params.friction_factor, |m, v| m.target.params.friction_factor = v, t.friction_factor, "1", (0.1, 1.0),
+            V::real_parameter("friction_factor", 44, |m| m.target.params.friction_factor, |m, v| m.target.params.friction_factor = v, t.friction_factor, "1", (0.1, 1.0),
                 "Share k_mu of the friction limit mu g/|vx| the target may use"),
-            real("lag_time_constant", 45, |m| m.target.params.lag_time_constant, |m, v| m.target.params.lag_time_constant = v, t.lag_time_constant, "s", (0.0, 10.0),
+            V::real_parameter("lag_time_constant", 45, |m| m.target.params.lag_time_constant, |m, v| m.target.params.lag_time_constant = v, t.lag_time_constant, "s", (0.0, 10.0),
                 "Time constant of the target's first-order lag; 0 gives the steady state"),
         ]
     }

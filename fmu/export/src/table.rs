@@ -93,6 +93,27 @@ impl<M> Variable<M> {
         )
     }
 
+    /// A Real parameter in one call: accessors, start value, unit, admissible range and
+    /// description (the common shape of a model's fixed parameters).
+    #[allow(clippy::too_many_arguments)]
+    pub fn real_parameter(
+        name: &str,
+        vr: u32,
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+        set: impl Fn(&mut M, f64) + Send + Sync + 'static,
+        start: f64,
+        unit: &str,
+        range: (f64, f64),
+        text: &str,
+    ) -> Self {
+        Self::real(name, vr, get)
+            .set_real(set)
+            .parameter(start.into())
+            .unit(unit)
+            .range(range.0, range.1)
+            .describe(text)
+    }
+
     /// An Integer variable read by `get`; by default a discrete local.
     pub fn integer(name: &str, vr: u32, get: impl Fn(&M) -> i32 + Send + Sync + 'static) -> Self {
         let mut v = Self::new(
