@@ -6,10 +6,10 @@
 //! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
 //! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time,
 //! the thread's CPU time (Linux schedstat), that CPU time less the hypervisor's steal time on
-//! the pinned CPU (/proc/stat), and the CPU time of the fastest single 9 s run (on a shared
-//! virtual machine whose other guests or sibling vCPU load the core, the least disturbed
-//! measurement); the real-time factor is simulated time over CPU time. Results go to
-//! BENCHMARKS.md by hand.
+//! the pinned CPU (/proc/stat), and the wall time of the fastest single 9 s run without its
+//! reset (on a shared virtual machine whose other guests or sibling vCPU load the core, the
+//! least disturbed measurement); the real-time factor is simulated time over that time.
+//! Results go to BENCHMARKS.md by hand.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -66,7 +66,8 @@ fn steal_time() -> Option<f64> {
 }
 
 /// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, CPU time less steal, and the
-/// CPU time of the fastest single run (the least disturbed one on a shared machine).
+/// wall time of the fastest single run (the least disturbed one on a shared machine; wall
+/// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
 fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
     let h = 1e-3;
     let n = 9000;
@@ -84,18 +85,13 @@ fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
     for _ in 0..reps {
-        let r0 = thread_cpu_time();
-        let w0 = Instant::now();
         v.reset_straight(80.0 / 3.6, 0.0);
+        let w0 = Instant::now();
         for u in &inputs {
             v.step(black_box(u), h);
         }
         black_box(v.state);
-        let run = match (r0, thread_cpu_time()) {
-            (Some(a), Some(b)) => b - a,
-            _ => w0.elapsed().as_secs_f64(),
-        };
-        best = best.min(run);
+        best = best.min(w0.elapsed().as_secs_f64());
     }
     let wall = t0.elapsed().as_secs_f64();
     let cpu = match (c0, thread_cpu_time()) {

@@ -460,29 +460,18 @@ const SHIFT: f64 = 6_755_399_441_055_744.0;
 const PI_HI: f64 = std::f64::consts::PI;
 const PI_LO: f64 = 1.2246467991473532e-16;
 
-/// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Estrin's scheme: pairs of
-/// terms combined with s, then pairs of pairs with s^2, s^4, ... The dependency chain is
-/// about log2(N) multiply-adds deep instead of Horner's N, which is what bounds a kernel on
-/// four lanes in one register (there is no other work to overlap within a lane).
+/// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Horner's scheme with fused
+/// multiply-adds. (Without FMA, Estrin's scheme was faster: its chains are log2(N) deep
+/// instead of N; with FMA each Horner step is one 4-cycle instruction, and Horner needs no
+/// squarings and fewer registers. Measured on this project's machine, with bench_reference:
+/// Horner 5-15 % faster than Estrin and than the even/odd second-order Horner.)
 #[inline(always)]
 fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
-    let mut a: [V; N] = std::array::from_fn(|k| V::splat(c[k]));
-    let mut n = N;
-    let mut x = s;
-    while n > 1 {
-        let half = n / 2;
-        for j in 0..half {
-            a[j] = a[2 * j + 1].mul_add(x, a[2 * j]);
-        }
-        if n % 2 == 1 {
-            a[half] = a[n - 1];
-        }
-        n = half + n % 2;
-        if n > 1 {
-            x = x * x;
-        }
+    let mut r = V::splat(c[N - 1]);
+    for k in (0..N - 1).rev() {
+        r = r.mul_add(s, V::splat(c[k]));
     }
-    a[0]
+    r
 }
 
 /// min(x, c) lane-wise (x where x <= c or x is NaN).
