@@ -5,11 +5,10 @@
 //! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
 //! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
 //! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time,
-//! the thread's CPU time (Linux schedstat), that CPU time less the hypervisor's steal time on
-//! the pinned CPU (/proc/stat), and the wall time of the fastest single 9 s run without its
-//! reset (on a shared virtual machine whose other guests or sibling vCPU load the core, the
-//! least disturbed measurement); the real-time factor is simulated time over that time.
-//! Results go to BENCHMARKS.md by hand.
+//! the thread's CPU time (Linux schedstat) and the wall time of the fastest single 9 s run
+//! without its reset (on a shared virtual machine whose sibling vCPU or other guests load the
+//! core, the least disturbed measurement); real-time factors are 1 ms over the CPU time and
+//! over the best run. Results go to BENCHMARKS.md by hand.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -49,26 +48,10 @@ fn thread_cpu_time() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
-/// Time the hypervisor ran other guests on the CPU this thread is on [s] (the `steal` column
-/// of /proc/stat, in USER_HZ = 100 ticks); `None` elsewhere. On a shared virtual machine the
-/// thread's CPU time includes it.
-fn steal_time() -> Option<f64> {
-    let st = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
-    // field 39 (processor), counted after the command name's closing parenthesis
-    let after = &st[st.rfind(')')? + 1..];
-    let cpu: usize = after.split_whitespace().nth(36)?.parse().ok()?;
-    let stat = std::fs::read_to_string("/proc/stat").ok()?;
-    let line = stat
-        .lines()
-        .find(|l| l.split_whitespace().next() == Some(&format!("cpu{cpu}")))?;
-    let ticks: f64 = line.split_whitespace().nth(8)?.parse().ok()?;
-    Some(ticks * 0.01)
-}
-
-/// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, CPU time less steal, and the
-/// wall time of the fastest single run (the least disturbed one on a shared machine; wall
+/// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, and the wall time of the
+/// fastest single run (the least disturbed one on a shared machine; wall
 /// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
-fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
+fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 3] {
     let h = 1e-3;
     let n = 9000;
     let inputs: Vec<Input<f64>> = (0..n).map(|k| input_at(k as f64 * h)).collect();
@@ -81,7 +64,6 @@ fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
         v.step(u, h);
     }
     let c0 = thread_cpu_time();
-    let s0 = steal_time();
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
     for _ in 0..reps {
@@ -98,17 +80,8 @@ fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 4] {
         (Some(a), Some(b)) => b - a,
         _ => wall,
     };
-    let steal = match (s0, steal_time()) {
-        (Some(a), Some(b)) => (b - a).clamp(0.0, cpu),
-        _ => 0.0,
-    };
     let steps = (reps * n) as f64;
-    [
-        wall / steps,
-        cpu / steps,
-        (cpu - steal) / steps,
-        best / n as f64,
-    ]
+    [wall / steps, cpu / steps, best / n as f64]
 }
 
 fn main() {
@@ -128,10 +101,10 @@ fn main() {
          fast lanes: {}",
         fast_backend_name()
     );
-    println!("per 1 ms step [us]; real-time factor = 1 ms / CPU time");
+    println!("per 1 ms step [us]; real-time factor = 1 ms / time per step");
     println!(
-        "{:<26} {:>9} {:>9} {:>11} {:>9} {:>10} {:>10}",
-        "configuration", "wall us", "cpu us", "cpu-steal", "best run", "RT x (cpu)", "RT x (best)"
+        "{:<26} {:>9} {:>9} {:>9} {:>10} {:>11}",
+        "configuration", "wall us", "cpu us", "best run", "RT x (cpu)", "RT x (best)"
     );
     for (name, integrator, portable) in [
         ("AB2 (default), fast lanes", Integrator::Ab2, false),
@@ -141,13 +114,12 @@ fn main() {
         if (!avx2 && !portable) || !name.contains(only.as_str()) {
             continue;
         }
-        let [wall, cpu, net, best] = measure(integrator, portable, reps);
+        let [wall, cpu, best] = measure(integrator, portable, reps);
         println!(
-            "{:<26} {:>9.3} {:>9.3} {:>11.3} {:>9.3} {:>10.0} {:>10.0}",
+            "{:<26} {:>9.3} {:>9.3} {:>9.3} {:>10.0} {:>11.0}",
             name,
             wall * 1e6,
             cpu * 1e6,
-            net * 1e6,
             best * 1e6,
             1e-3 / cpu,
             1e-3 / best
