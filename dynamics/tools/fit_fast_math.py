@@ -10,9 +10,9 @@ and the fit sees no cancellation. Run with numpy installed:
 `python dynamics/tools/fit_fast_math.py`; it prints the coefficient arrays (lowest order
 first) and the largest relative error of each kernel against numpy.
 
-Degrees: atan 9 coefficients (about 4e-15 relative; 8 would give 1e-13) and exp 10 (2e-16;
-9 would give 7e-14) are the lowest inside 1e-14; sin keeps 8 (2e-16): with 7 (9e-16) cos(0)
-would be 4 ulp from 1, and small roll and pitch angles take their cosines there.
+Degrees: exp 10 coefficients (2e-16; 9 would give 7e-14); atan keeps 10 (3e-16; 9 gives
+4e-15) and sin 8 (2e-16; 7 gives 9e-16, cos(0) 4 ulp from 1): the kernels serve Vehicle7 too
+(`crate::tyre4`), whose documentation promises 1e-15.
 """
 
 import math
@@ -53,7 +53,7 @@ def show(name, coef, err):
 
 T8 = math.tan(math.pi / 8)
 atan_q = lambda s: series(lambda k: (-1) ** k / (2 * k + 1), s)
-a = fit(atan_q, 0.0, T8 * T8, 8)
+a = fit(atan_q, 0.0, T8 * T8, 9)
 t = np.linspace(-T8, T8, 400001)
 approx = t + t * (t * t) * horner(a, t * t)
 show("ATAN_POLY", a, np.max(np.abs(approx - np.arctan(t)) / np.maximum(np.abs(np.arctan(t)), 1e-300)))

@@ -13,9 +13,8 @@
 //! therefore calls libm's `fma` where the build target lacks FMA: correct, but slow; it is
 //! the fallback and the tests' reference, not the fast path.)
 //!
-//! Accuracy (checked in the tests against std): atan within 4e-15 relative (its polynomial
-//! has the lowest degree inside the project's bound of 1e-14; the test checks 5e-15), exp
-//! within 1e-15 relative, sin and cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
+//! Accuracy (checked in the tests against std): atan and exp within 1e-15 relative, sin and
+//! cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
 //! Chebyshev nodes made by `dynamics/tools/fit_fast_math.py` (numpy).
 //!
 //! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi and fused
@@ -404,18 +403,19 @@ pub mod avx {
 // ---------------------------------------------------------------------------------------
 // Kernels, generic over the backend.
 
-// ATAN_POLY: max relative error 3.96e-15
+// ATAN_POLY: max relative error 2.83e-16
 /// atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8); see `dynamics/tools/fit_fast_math.py`.
-const ATAN_POLY: [f64; 9] = [
-    -0.33333333333331006,
-    0.19999999997787218,
-    -0.14285713937957675,
-    0.11111090000948917,
-    -0.09090263978260854,
-    0.076811447226927,
-    -0.06551591366271865,
-    0.05171284363070699,
-    -0.027268527140300335,
+const ATAN_POLY: [f64; 10] = [
+    -0.3333333333333324,
+    0.1999999999990116,
+    -0.14285714266499105,
+    0.11111109659927397,
+    -0.09090853243604483,
+    0.07691066503846766,
+    -0.06649724027156304,
+    0.05736958298995511,
+    -0.044852528794090296,
+    0.0227750373413263,
 ];
 
 /// sin(x) = x + x s S(s), s = x^2, on |x| <= pi/2.
@@ -691,7 +691,7 @@ mod tests {
             worst[3] = worst[3].max((one(exp, x) - x.exp()).abs() / x.exp());
         }
         println!("worst errors: atan, sin, cos, exp {worst:?}");
-        assert!(worst[0] < 5e-15, "atan {}", worst[0]);
+        assert!(worst[0] < 1e-15, "atan {}", worst[0]);
         assert!(worst[1] < 1e-15, "sin {}", worst[1]);
         assert!(worst[2] < 1e-15, "cos {}", worst[2]);
         assert!(worst[3] < 1e-15, "exp {}", worst[3]);
