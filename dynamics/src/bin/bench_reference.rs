@@ -4,7 +4,9 @@
 //! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optionally
 //! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
 //! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
-//! 80 km/h (100 deg) with ESC-like braking, so every code path runs. Reports wall-clock time,
+//! 80 km/h (100 deg) with ESC-like braking, so every code path runs (the steering changes in
+//! about a fifth of the steps, each of which restarts AB2 with a Heun sub-step); and the worst
+//! case, every input changing at every step. Reports wall-clock time,
 //! the thread's CPU time (Linux schedstat) and the wall time of the fastest single 9 s run
 //! without its reset (on a shared virtual machine whose sibling vCPU or other guests load the
 //! core, the least disturbed measurement); real-time factors are 1 ms over the CPU time and
@@ -41,6 +43,20 @@ fn input_at(t: f64) -> Input<f64> {
     }
 }
 
+/// The worst case for the multistep scheme: every input changes at every step (steering
+/// weave, ESC-like pressure modulation, drive torque), so every step restarts AB2.
+fn busy_input_at(t: f64) -> Input<f64> {
+    let tau = 2.0 * std::f64::consts::PI;
+    let swa = 90f64.to_radians() * (tau * 0.5 * t).sin();
+    let p = 20.0 + 15.0 * (tau * 3.0 * t).sin();
+    let td = 100.0 * (tau * 1.3 * t).sin();
+    Input {
+        steering_wheel_angle: swa,
+        brake_pressure: [p, 0.0, 0.0, 0.5 * p],
+        drive_torque: [0.0, 0.0, td, td],
+    }
+}
+
 /// CPU time of this thread [s] from /proc/thread-self/schedstat (Linux); `None` elsewhere.
 fn thread_cpu_time() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
@@ -51,10 +67,11 @@ fn thread_cpu_time() -> Option<f64> {
 /// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, and the wall time of the
 /// fastest single run (the least disturbed one on a shared machine; wall
 /// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
-fn measure(integrator: Integrator, portable: bool, reps: usize) -> [f64; 3] {
+fn measure(integrator: Integrator, portable: bool, busy: bool, reps: usize) -> [f64; 3] {
     let h = 1e-3;
     let n = 9000;
-    let inputs: Vec<Input<f64>> = (0..n).map(|k| input_at(k as f64 * h)).collect();
+    let input = if busy { busy_input_at } else { input_at };
+    let inputs: Vec<Input<f64>> = (0..n).map(|k| input(k as f64 * h)).collect();
     let mut v = ReferenceVehicle::new(RefParams::escort());
     v.integrator = integrator;
     v.force_portable = portable;
@@ -106,15 +123,16 @@ fn main() {
         "{:<26} {:>9} {:>9} {:>9} {:>10} {:>11}",
         "configuration", "wall us", "cpu us", "best run", "RT x (cpu)", "RT x (best)"
     );
-    for (name, integrator, portable) in [
-        ("AB2 (default), fast lanes", Integrator::Ab2, false),
-        ("AB2, portable lanes", Integrator::Ab2, true),
-        ("Heun, fast lanes", Integrator::Heun, false),
+    for (name, integrator, portable, busy) in [
+        ("AB2 (default), fast lanes", Integrator::Ab2, false, false),
+        ("AB2, steering every step", Integrator::Ab2, false, true),
+        ("AB2, portable lanes", Integrator::Ab2, true, false),
+        ("Heun, fast lanes", Integrator::Heun, false, false),
     ] {
         if (!avx2 && !portable) || !name.contains(only.as_str()) {
             continue;
         }
-        let [wall, cpu, best] = measure(integrator, portable, reps);
+        let [wall, cpu, best] = measure(integrator, portable, busy, reps);
         println!(
             "{:<26} {:>9.3} {:>9.3} {:>9.3} {:>10.0} {:>11.0}",
             name,

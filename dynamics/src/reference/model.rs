@@ -948,12 +948,24 @@ fn substeps_impl<B: Backend>(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Ab2Memory,
+    memory_pressure: &mut L4,
 ) {
     let tyre = splat_tyre::<B::V>(d);
     let mut pre = *pre;
     for pd in delayed {
+        // The memory is the derivative under the delayed pressure of its own sub-step. That
+        // pressure enters only the hydraulic lag, linearly (dp/dt = (p_d - p) / lag), so a
+        // new command coming into force turns the memory into the derivative under the new
+        // one by adding (p_d,new - p_d,old) / lag: AB2 then continues on the current
+        // right-hand side (second order kept, no restart needed).
+        if let Some((f0, _)) = memory.as_mut() {
+            for i in 0..4 {
+                f0[idx::PRESSURE + i] += (pd.0[i] - memory_pressure.0[i]) * d.inv_brake_lag;
+            }
+        }
         pre.pressure_delayed = *pd;
         *s = substep::<B>(method, p, d, &tyre, &pre, s, h, memory);
+        *memory_pressure = *pd;
     }
 }
 
@@ -969,8 +981,9 @@ unsafe fn substeps_avx2(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Ab2Memory,
+    memory_pressure: &mut L4,
 ) {
-    substeps_impl::<Avx2>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Avx2>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -985,8 +998,9 @@ unsafe fn substeps_avx512(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Ab2Memory,
+    memory_pressure: &mut L4,
 ) {
-    substeps_impl::<Avx512>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Avx512>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
 }
 
 /// True when the CPU has AVX2 and FMA (the fast lane backend).
@@ -1031,23 +1045,24 @@ fn substeps(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Ab2Memory,
+    memory_pressure: &mut L4,
     force_portable: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
         if !force_portable && has_avx512vl() {
             // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory) };
+            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory, memory_pressure) };
             return;
         }
         if !force_portable && has_avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory) };
+            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory, memory_pressure) };
             return;
         }
     }
     let _ = force_portable;
-    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
 }
 
 /// One evaluation of the model with the fastest backend the CPU has (the portable one with
@@ -1187,6 +1202,8 @@ pub struct ReferenceVehicle {
     pub max_substep: f64,
     /// Multistep memory of [`Integrator::Ab2`].
     pub memory: Ab2Memory,
+    /// The delayed brake command the memory was computed with.
+    pub memory_pressure: L4,
     /// Use the portable lane backend even where AVX2 is available (for tests).
     pub force_portable: bool,
     /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
@@ -1214,6 +1231,9 @@ pub struct SavedReference {
     pub max_substep: f64,
     /// Multistep memory: derivative at the start of the last sub-step, and its length.
     pub memory: Option<(Vec<f64>, f64)>,
+    /// The delayed brake command of that sub-step (absent: the memory is dropped).
+    #[serde(default)]
+    pub memory_pressure: Option<[f64; 4]>,
 }
 
 impl ReferenceVehicle {
@@ -1231,6 +1251,7 @@ impl ReferenceVehicle {
             integrator: Integrator::default(),
             max_substep: MAX_SUBSTEP,
             memory: None,
+            memory_pressure: L4::default(),
             force_portable: false,
             kinematic_cache: None,
         };
@@ -1264,6 +1285,18 @@ impl ReferenceVehicle {
     /// Hold input `u` without stepping (the outputs then show its kinematic steer; brake
     /// commands enter the delay line at the next step).
     pub fn hold_input(&mut self, u: &Input<f64>) {
+        let old = self.input;
+        if old.steering_wheel_angle.to_bits() != u.steering_wheel_angle.to_bits() {
+            // steering enters the whole right-hand side: the multistep memory is dropped
+            self.memory = None;
+        } else if let Some((f0, _)) = self.memory.as_mut() {
+            // drive torques enter only the spin equations, linearly (dw/dt = (T_d - ...) / J):
+            // the memory becomes the derivative under the new torques
+            for i in 0..4 {
+                f0[idx::OMEGA + i] +=
+                    (u.drive_torque[i] - old.drive_torque[i]) * self.derived.inv_j;
+            }
+        }
         self.input = *u;
     }
 
@@ -1308,13 +1341,15 @@ impl ReferenceVehicle {
 
     /// Advance by `h` [s] with input `u` held (sub-steps of at most `max_substep`).
     pub fn step(&mut self, u: &Input<f64>, h: f64) {
-        self.input = *u;
+        // The inputs jump at communication points (zero-order hold). The AB2 memory (the
+        // derivative of the last sub-step) must be that of the current right-hand side: a
+        // new steering angle or new parameters drop it (the step starts with a Heun
+        // sub-step); new drive torques and delayed brake commands, which enter linearly
+        // and in one equation each, correct it exactly (`hold_input`, `substeps_impl`).
+        self.hold_input(u);
         let t0 = self.time;
         self.history
             .push_back((t0, u.brake_pressure.map(|v| v.max(0.0))));
-        // The inputs jump at communication points (zero-order hold), so the multistep memory
-        // of the previous step belongs to other inputs: each step starts with a Heun sub-step.
-        self.memory = None;
         let n = ((h / self.max_substep) - 1e-9).ceil().max(1.0) as usize;
         let dt = h / n as f64;
         let mut delayed = [L4::default(); 8];
@@ -1335,6 +1370,7 @@ impl ReferenceVehicle {
                 &mut self.state,
                 dt,
                 &mut self.memory,
+                &mut self.memory_pressure,
                 self.force_portable,
             );
             k += m;
@@ -1411,6 +1447,7 @@ impl ReferenceVehicle {
             integrator: self.integrator,
             max_substep: self.max_substep,
             memory: self.memory.map(|(f, h)| (f.to_vec(), h)),
+            memory_pressure: Some(self.memory_pressure.0),
         }
     }
 
@@ -1438,6 +1475,10 @@ impl ReferenceVehicle {
             let a: [f64; REF_NX] = f.as_slice().try_into().ok()?;
             Some((a, *h))
         });
+        match s.memory_pressure {
+            Some(pd) => v.memory_pressure = L4(pd),
+            None => v.memory = None,
+        }
         v
     }
 }

@@ -440,3 +440,54 @@ fn full_formula_reduces_to_vehicle7s_and_has_the_published_stiffnesses() {
         .fold(0.0, f64::max);
     assert!((peak / (p.pdx1() * fz0) - 1.0).abs() < 0.01, "peak {peak}");
 }
+
+/// Held steering, brake pressures and drive torques that change at every step: the AB2
+/// memory is carried across the steps (corrected for the new pressures and torques).
+fn modulated(integrator: Integrator, max_substep: f64) -> (Vec<[f64; 3]>, bool) {
+    let mut v = ReferenceVehicle::new(RefParams::escort());
+    v.integrator = integrator;
+    v.max_substep = max_substep;
+    v.reset_straight(80.0 / 3.6, 0.0);
+    let tau = 2.0 * std::f64::consts::PI;
+    let mut out = Vec::with_capacity(4000);
+    let mut carried = true;
+    for k in 0..4000 {
+        let t = k as f64 * H;
+        let swa = 60f64.to_radians() * (t / 0.5).min(1.0);
+        let p = if t > 0.6 {
+            20.0 + 15.0 * (tau * 3.0 * t).sin()
+        } else {
+            0.0
+        };
+        let td = 150.0 * (tau * 1.3 * t).sin();
+        v.step(&input(swa, [p, 0.0, 0.0, 0.5 * p], [0.0, 0.0, td, td]), H);
+        if t > 0.6 {
+            carried &= v.memory.is_some();
+        }
+        let s = &v.state;
+        out.push([s[idx::R], s[idx::PRESSURE], s[idx::OMEGA + 2]]);
+    }
+    (out, carried)
+}
+
+#[test]
+fn multistep_memory_follows_pressure_and_torque_changes() {
+    let (ab2, carried) = modulated(Integrator::Ab2, 0.5e-3);
+    let (rk4, _) = modulated(Integrator::Rk4, 0.125e-3);
+    assert!(
+        carried,
+        "the memory should survive pressure and torque changes"
+    );
+    let err = |j: usize| {
+        ab2.iter()
+            .zip(&rk4)
+            .map(|(a, b)| (a[j] - b[j]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (e_r, e_p, e_w) = (err(0), err(1), err(2));
+    println!("AB2 vs RK4: yaw rate {e_r:.2e} rad/s, pressure {e_p:.2e} bar, wheel {e_w:.2e} rad/s");
+    assert!(ab2.iter().any(|x| x[1] > 20.0), "the brake was applied");
+    assert!(e_r < 2e-5, "yaw rate {e_r}");
+    assert!(e_p < 3e-3, "pressure {e_p}");
+    assert!(e_w < 1e-3, "wheel speed {e_w}");
+}
