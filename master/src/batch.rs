@@ -8,7 +8,7 @@ use std::sync::Mutex;
 use serde::Serialize;
 
 use crate::sim::{self, RunOptions, Status};
-use crate::system::{self, LoadOptions, Override};
+use crate::system::{self, FmuOverride, LoadOptions, Override};
 
 /// `inst.var=a:b:n`: n values evenly spaced from a to b (inclusive).
 #[derive(Debug, Clone)]
@@ -58,6 +58,9 @@ pub struct Job {
     /// Its overrides (the sweep point plus `--set`).
     #[serde(serialize_with = "ser_overrides")]
     pub overrides: Vec<Override>,
+    /// `--fmu` replacements.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub fmus: Vec<FmuOverride>,
     /// The run directory.
     pub out: PathBuf,
 }
@@ -86,7 +89,13 @@ pub struct JobResult {
 }
 
 /// Expands systems x sweeps (cartesian product) into jobs under `out`.
-pub fn plan(systems: &[PathBuf], sweeps: &[Sweep], sets: &[Override], out: &Path) -> Vec<Job> {
+pub fn plan(
+    systems: &[PathBuf],
+    sweeps: &[Sweep],
+    sets: &[Override],
+    fmus: &[FmuOverride],
+    out: &Path,
+) -> Vec<Job> {
     let mut points: Vec<Vec<Override>> = vec![Vec::new()];
     for s in sweeps {
         let mut next = Vec::new();
@@ -119,6 +128,7 @@ pub fn plan(systems: &[PathBuf], sweeps: &[Sweep], sets: &[Override], out: &Path
             jobs.push(Job {
                 system: sys.clone(),
                 overrides,
+                fmus: fmus.to_vec(),
                 out: dir,
             });
         }
@@ -131,6 +141,7 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
     let opts = LoadOptions {
         overrides: job.overrides.clone(),
         stop,
+        fmus: job.fmus.clone(),
         ..Default::default()
     };
     if let Err(e) = std::fs::create_dir_all(&job.out) {
@@ -228,9 +239,13 @@ mod tests {
             &[PathBuf::from("a.toml")],
             &[s, "p.k=1:2:2".parse().unwrap()],
             &[],
+            &["plant=other.fmu".parse().unwrap()],
             Path::new("out"),
         );
         assert_eq!(jobs.len(), 10);
         assert_eq!(jobs[9].out, PathBuf::from("out/a/run_0009"));
+        assert_eq!(jobs[9].fmus[0].path, PathBuf::from("other.fmu"));
+        assert!("plant".parse::<FmuOverride>().is_err());
+        assert!("=x.fmu".parse::<FmuOverride>().is_err());
     }
 }

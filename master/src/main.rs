@@ -9,7 +9,7 @@ use master::batch::{self, Sweep};
 use master::fmu::{causality_name, variability_name, Fmu};
 use master::sim::{self, RunOptions, Status};
 use master::simulate::{self, SimulateOptions};
-use master::system::{self, LoadOptions, Override};
+use master::system::{self, FmuOverride, LoadOptions, Override};
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +34,9 @@ enum Command {
         /// Override a parameter or start value: inst.var=value (repeatable).
         #[arg(long = "set", value_name = "INST.VAR=VALUE")]
         sets: Vec<Override>,
+        /// Load another FMU for an instance, e.g. plant=dist/reference.fmu (repeatable).
+        #[arg(long = "fmu", value_name = "INST=PATH")]
+        fmus: Vec<FmuOverride>,
         /// Override the stop time (s).
         #[arg(long)]
         stop: Option<f64>,
@@ -125,6 +128,9 @@ enum Command {
         /// Override for every run: inst.var=value (repeatable).
         #[arg(long = "set", value_name = "INST.VAR=VALUE")]
         sets: Vec<Override>,
+        /// Load another FMU for an instance in every run, e.g. plant=dist/reference.fmu.
+        #[arg(long = "fmu", value_name = "INST=PATH")]
+        fmus: Vec<FmuOverride>,
         /// Override the stop time (s).
         #[arg(long)]
         stop: Option<f64>,
@@ -144,6 +150,7 @@ fn main() -> ExitCode {
             system,
             out,
             sets,
+            fmus,
             stop,
             threads,
         } => {
@@ -154,6 +161,7 @@ fn main() -> ExitCode {
             let opts = LoadOptions {
                 overrides: sets,
                 stop,
+                fmus,
                 ..Default::default()
             };
             let sys = match system::load(&system, &out, &opts) {
@@ -288,11 +296,12 @@ fn main() -> ExitCode {
             out,
             sweep,
             sets,
+            fmus,
             stop,
             jobs,
             no_progress,
         } => {
-            let planned = batch::plan(&systems, &sweep, &sets, &out);
+            let planned = batch::plan(&systems, &sweep, &sets, &fmus, &out);
             let workers =
                 jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             let results = batch::run_all(&planned, workers, stop, !no_progress);

@@ -218,6 +218,31 @@ impl std::str::FromStr for Override {
     }
 }
 
+/// A `--fmu inst=path` replacement: instance `inst` loads the FMU at `path` (relative to the
+/// working directory) instead of the one its system file names, e.g. the reference plant or
+/// a CarSim or Simulink export where plant7 sits. Connections, parameters and metrics stay
+/// as written, so the replacement must have the variables they name.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FmuOverride {
+    /// The instance name.
+    pub instance: String,
+    /// The FMU to load for it.
+    pub path: PathBuf,
+}
+
+impl std::str::FromStr for FmuOverride {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split_once('=') {
+            Some((i, p)) if !i.trim().is_empty() && !p.trim().is_empty() => Ok(FmuOverride {
+                instance: i.trim().to_string(),
+                path: PathBuf::from(p.trim()),
+            }),
+            _ => Err(format!("expected INSTANCE=PATH, got '{s}'")),
+        }
+    }
+}
+
 /// One problem found in a system file.
 #[derive(Debug, Clone)]
 pub struct Problem {
@@ -575,6 +600,8 @@ pub struct LoadOptions {
     pub overrides: Vec<Override>,
     /// `--stop` override.
     pub stop: Option<f64>,
+    /// `--fmu` replacements (the last one for an instance wins).
+    pub fmus: Vec<FmuOverride>,
     /// Extraction options.
     pub extract: ExtractOptions,
 }
@@ -631,6 +658,25 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
         ctx.push("instance", None, "the system has no [[instance]]");
     }
 
+    // `--fmu` replacements must name instances of the file (checked before any import).
+    for o in &opts.fmus {
+        let spec_names = spec.instances.iter().map(|is| is.name.get_ref().as_str());
+        if !spec_names.clone().any(|n| n == o.instance) {
+            return Err(LoadError::Check(CheckError {
+                file: file.to_path_buf(),
+                problems: vec![Problem {
+                    key: format!("--fmu {}", o.instance),
+                    line: None,
+                    message: format!(
+                        "the system has no instance '{}'{}",
+                        o.instance,
+                        suggestion(&o.instance, spec_names)
+                    ),
+                }],
+            }));
+        }
+    }
+
     // Instances: names first, then import every FMU (extraction + XML only).
     let mut names: Vec<String> = Vec::new();
     let mut instances: Vec<InstanceDef> = Vec::new();
@@ -660,11 +706,14 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
                 "the step multiple must be at least 1",
             );
         }
-        let path = base.join(is.fmu.get_ref());
+        let (path, key) = match opts.fmus.iter().rev().find(|o| o.instance == name) {
+            Some(o) => (o.path.clone(), format!("--fmu {name}")),
+            None => (base.join(is.fmu.get_ref()), format!("instance[{i}].fmu")),
+        };
         let fmu =
             Fmu::open_in(&path, work_dir, opts.extract).map_err(|source| LoadError::Import {
                 file: file.to_path_buf(),
-                key: format!("instance[{i}].fmu"),
+                key,
                 source: Box::new(source),
             })?;
         instances.push(InstanceDef {

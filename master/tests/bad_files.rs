@@ -339,3 +339,36 @@ fn import_error_names_file_and_key() {
         Ok(_) => panic!("expected an error"),
     }
 }
+
+#[test]
+fn fmu_replacement_is_loaded_and_checked() {
+    let dir = fresh_dir("replace");
+    build_fmu(&dir, "cfmu");
+    let file = dir.join("sys.toml");
+    // the file names an FMU that does not exist; --fmu supplies the real one
+    std::fs::write(&file, TWO.replacen("cfmu.fmu", "not_here.fmu", 1)).unwrap();
+    let with = |fmus: &[&str]| LoadOptions {
+        fmus: fmus.iter().map(|s| s.parse().unwrap()).collect(),
+        ..Default::default()
+    };
+    let good = format!("plant={}", dir.join("cfmu.fmu").display());
+    let sys = system::load(&file, &dir.join("run"), &with(&[&good])).unwrap();
+    let err = |run: &str, fmus: &[&str]| match system::load(&file, &dir.join(run), &with(fmus)) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("expected an error for {fmus:?}"),
+    };
+    assert_eq!(sys.instances.len(), 2);
+    // without the replacement the named file is missing
+    let e = err("run2", &[]);
+    assert!(e.contains("instance[0].fmu"), "{e}");
+    // an unknown instance is refused before any import, with a suggestion
+    let s = err("run3", &["plnt=x.fmu"]);
+    assert!(
+        s.contains("--fmu plnt") && s.contains("no instance 'plnt'") && s.contains("plant"),
+        "{s}"
+    );
+    assert_eq!(tree(&dir.join("run3")), Vec::<String>::new());
+    // a replacement that cannot be read names the option
+    let e = err("run4", &["plant=nope.fmu"]);
+    assert!(e.contains("--fmu plant:"), "{e}");
+}
