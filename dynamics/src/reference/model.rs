@@ -757,81 +757,92 @@ impl Backend for Portable {
 #[cfg(target_arch = "x86_64")]
 use super::lanes::avx::Avx4;
 
-/// AVX2 + FMA registers ([`Avx4`]).
+/// One fast backend: the [`Avx4`] code compiled once with the target features `$features`
+/// (checked at run time by `$check` before any of these functions is entered), and its
+/// entry points: the backend type, [`evaluate`], the sub-step loop and a single evaluation.
 #[cfg(target_arch = "x86_64")]
-pub struct Avx2;
+macro_rules! fast_backend {
+    ($(#[$doc:meta])* $backend:ident, $features:literal, $check:literal,
+     $eval_fn:ident, $substeps_fn:ident, $once_fn:ident) => {
+        $(#[$doc])*
+        pub struct $backend;
 
-/// The same [`Avx4`] code compiled with AVX-512VL as well: the same operations, but LLVM may
-/// use the EVEX encodings (broadcast constants folded into the arithmetic, mask-register
-/// selects), so fewer instructions; 256-bit registers only.
-#[cfg(target_arch = "x86_64")]
-pub struct Avx512;
+        impl Backend for $backend {
+            type V = Avx4;
+            #[inline(always)]
+            fn eval(
+                p: &RefParams,
+                d: &Derived,
+                tyre: &LaneTyre<Avx4>,
+                pre: &Prepared,
+                s: &[f64; REF_NX],
+                diag: Option<&mut Eval>,
+            ) -> [f64; REF_NX] {
+                // SAFETY: this backend is only used from the functions below, entered after
+                // the run-time check of its features.
+                unsafe { $eval_fn(p, d, tyre, pre, s, diag) }
+            }
+        }
 
-#[cfg(target_arch = "x86_64")]
-impl Backend for Avx2 {
-    type V = Avx4;
-    #[inline(always)]
-    fn eval(
-        p: &RefParams,
-        d: &Derived,
-        tyre: &LaneTyre<Avx4>,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        diag: Option<&mut Eval>,
-    ) -> [f64; REF_NX] {
-        // SAFETY: this backend is only used from `substeps_avx2` and `eval_fast`, entered
-        // after `has_avx2_fma()`.
-        unsafe { evaluate_avx2(p, d, tyre, pre, s, diag) }
-    }
+        #[doc = concat!("[`evaluate`] with ", $features, ", compiled once (checked by `", $check, "`).")]
+        #[target_feature(enable = $features)]
+        #[inline(never)]
+        unsafe fn $eval_fn(
+            p: &RefParams,
+            d: &Derived,
+            tyre: &LaneTyre<Avx4>,
+            pre: &Prepared,
+            s: &[f64; REF_NX],
+            diag: Option<&mut Eval>,
+        ) -> [f64; REF_NX] {
+            evaluate(p, d, tyre, pre, s, diag)
+        }
+
+        #[doc = concat!("The sub-step loop with ", $features, ".")]
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $substeps_fn(
+            method: Integrator,
+            p: &RefParams,
+            d: &Derived,
+            pre: &Prepared,
+            delayed: &[L4],
+            s: &mut [f64; REF_NX],
+            h: f64,
+            memory: &mut Ab2Memory,
+            memory_pressure: &mut L4,
+        ) {
+            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
+        }
+
+        #[doc = concat!("One evaluation with ", $features, ".")]
+        #[target_feature(enable = $features)]
+        unsafe fn $once_fn(
+            p: &RefParams,
+            d: &Derived,
+            pre: &Prepared,
+            s: &[f64; REF_NX],
+            diag: Option<&mut Eval>,
+        ) -> [f64; REF_NX] {
+            $backend::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
+        }
+    };
 }
 
 #[cfg(target_arch = "x86_64")]
-impl Backend for Avx512 {
-    type V = Avx4;
-    #[inline(always)]
-    fn eval(
-        p: &RefParams,
-        d: &Derived,
-        tyre: &LaneTyre<Avx4>,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        diag: Option<&mut Eval>,
-    ) -> [f64; REF_NX] {
-        // SAFETY: this backend is only used from `substeps_avx512` and `eval_fast`, entered
-        // after `has_avx512vl()`.
-        unsafe { evaluate_avx512(p, d, tyre, pre, s, diag) }
-    }
-}
+fast_backend!(
+    /// AVX2 + FMA registers ([`Avx4`]).
+    Avx2, "avx2,fma", "has_avx2_fma", evaluate_avx2, substeps_avx2, evaluate_once_avx2
+);
 
-/// [`evaluate`] on AVX2 + FMA registers, compiled once.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-unsafe fn evaluate_avx2(
-    p: &RefParams,
-    d: &Derived,
-    tyre: &LaneTyre<Avx4>,
-    pre: &Prepared,
-    s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
-) -> [f64; REF_NX] {
-    evaluate(p, d, tyre, pre, s, diag)
-}
-
-/// [`evaluate`] on AVX2 + FMA registers with AVX-512VL encodings, compiled once.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-#[inline(never)]
-unsafe fn evaluate_avx512(
-    p: &RefParams,
-    d: &Derived,
-    tyre: &LaneTyre<Avx4>,
-    pre: &Prepared,
-    s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
-) -> [f64; REF_NX] {
-    evaluate(p, d, tyre, pre, s, diag)
-}
+fast_backend!(
+    /// The same [`Avx4`] code compiled with AVX-512VL as well: the same operations, but LLVM
+    /// may use the EVEX encodings (broadcast constants folded into the arithmetic,
+    /// mask-register selects), so fewer instructions; 256-bit registers only.
+    Avx512, "avx2,fma,avx512f,avx512vl", "has_avx512vl", evaluate_avx512, substeps_avx512,
+    evaluate_once_avx512
+);
 
 /// Fixed-step scheme of the sub-steps.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -969,40 +980,6 @@ fn substeps_impl<B: Backend>(
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn substeps_avx2(
-    method: Integrator,
-    p: &RefParams,
-    d: &Derived,
-    pre: &Prepared,
-    delayed: &[L4],
-    s: &mut [f64; REF_NX],
-    h: f64,
-    memory: &mut Ab2Memory,
-    memory_pressure: &mut L4,
-) {
-    substeps_impl::<Avx2>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn substeps_avx512(
-    method: Integrator,
-    p: &RefParams,
-    d: &Derived,
-    pre: &Prepared,
-    delayed: &[L4],
-    s: &mut [f64; REF_NX],
-    h: f64,
-    memory: &mut Ab2Memory,
-    memory_pressure: &mut L4,
-) {
-    substeps_impl::<Avx512>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
-}
-
 /// True when the CPU has AVX2 and FMA (the fast lane backend).
 #[cfg(target_arch = "x86_64")]
 #[inline]
@@ -1088,30 +1065,6 @@ pub fn evaluate_once(
     }
     let _ = force_portable;
     Portable::eval(p, d, &splat_tyre::<L4>(d), pre, s, diag)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn evaluate_once_avx2(
-    p: &RefParams,
-    d: &Derived,
-    pre: &Prepared,
-    s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
-) -> [f64; REF_NX] {
-    Avx2::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-unsafe fn evaluate_once_avx512(
-    p: &RefParams,
-    d: &Derived,
-    pre: &Prepared,
-    s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
-) -> [f64; REF_NX] {
-    Avx512::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
 }
 
 /// Everything the reference plant reports at a communication point.
