@@ -40,11 +40,11 @@ pub struct BaselineParams {
     pub kp: f64,
     /// Integral gain Ki [N.m per rad] (ours: 20000, integral time 0.75 s).
     pub ki: f64,
-    /// Derivative time Td [s]: Kd = Kp Td (ours: 0.02 s).
+    /// Derivative time Td \[s\]: Kd = Kp Td (ours: 0.02 s).
     pub derivative_time: f64,
-    /// Time constant of the derivative and feed-forward filters [s] (ours: 0.02 s).
+    /// Time constant of the derivative and feed-forward filters \[s\] (ours: 0.02 s).
     pub filter_time: f64,
-    /// Feed-forward share k_ff of Iz dr_des/dt [1] (ours: 0.5).
+    /// Feed-forward share k_ff of Iz dr_des/dt \[1\] (ours: 0.5).
     pub feedforward_gain: f64,
     /// Yaw inertia Iz for the feed-forward [kg m^2] (BMW 320i: 1791.6).
     pub yaw_inertia: f64,
@@ -54,22 +54,22 @@ pub struct BaselineParams {
     pub dead_band: f64,
     /// Largest |Ki int(e)| [N.m] (ours: 2000).
     pub integral_limit: f64,
-    /// Decay time constant of the integral inside the dead band [s] (ours: 0.2 s).
+    /// Decay time constant of the integral inside the dead band \[s\] (ours: 0.2 s).
     pub integral_decay_time: f64,
     /// No braking below this speed [m/s] (ours: 5 m/s; the target is unreliable near
     /// standstill).
     pub min_speed: f64,
-    /// Front track [m] (BMW 320i: 1.387).
+    /// Front track \[m\] (BMW 320i: 1.387).
     pub track_front: f64,
-    /// Rear track [m] (BMW 320i: 1.364).
+    /// Rear track \[m\] (BMW 320i: 1.364).
     pub track_rear: f64,
-    /// Wheel radius R_w [m] (BMW 320i: 0.344).
+    /// Wheel radius R_w \[m\] (BMW 320i: 0.344).
     pub wheel_radius: f64,
     /// Front brake gain K_b [N.m/bar] (REFERENCE-DATA.md "Brakes": 14-16; 15).
     pub brake_gain_front: f64,
     /// Rear brake gain K_b [N.m/bar] (REFERENCE-DATA.md "Brakes": 6-8; 7).
     pub brake_gain_rear: f64,
-    /// Largest pressure [bar] (CONVENTIONS.md: 200).
+    /// Largest pressure \[bar\] (CONVENTIONS.md: 200).
     pub max_pressure: f64,
     /// Largest pressure rise rate [bar/s] (ours: 1000, of the order an ESC pump builds).
     pub pressure_rise_rate: f64,
@@ -104,7 +104,7 @@ impl Default for BaselineParams {
 }
 
 impl BaselineParams {
-    /// The pressure [bar] that gives yaw moment `moment` [N.m] (magnitude) by braking one
+    /// The pressure \[bar\] that gives yaw moment `moment` [N.m] (magnitude) by braking one
     /// wheel of the front (`front`) or rear axle, before limits: p = 2|M|/track R_w / K_b.
     pub fn pressure_for_moment(&self, moment: f64, front: bool) -> f64 {
         let (track, gain) = if front {
@@ -145,7 +145,7 @@ pub enum Intervention {
 pub struct Baseline {
     /// Parameters.
     pub params: BaselineParams,
-    /// Integral of the dead-banded error [rad].
+    /// Integral of the dead-banded error \[rad\].
     pub integral: f64,
     /// Filtered derivative of the dead-banded error [rad/s^2].
     pub derivative: f64,
@@ -161,7 +161,7 @@ pub struct Baseline {
     pub moment: f64,
     /// Last intervention.
     pub intervention: Intervention,
-    /// Pressures after the rate limit, FL, FR, RL, RR [bar].
+    /// Pressures after the rate limit, FL, FR, RL, RR \[bar\].
     pub pressure: [f64; 4],
 }
 
@@ -187,7 +187,7 @@ impl Baseline {
         e.signum() * (e.abs() - self.params.dead_band).max(0.0)
     }
 
-    /// Advances by `h` [s] with `inp` held; returns the pressures FL, FR, RL, RR [bar].
+    /// Advances by `h` \[s\] with `inp` held; returns the pressures FL, FR, RL, RR \[bar\].
     pub fn step(&mut self, inp: &BaselineInput, h: f64) -> [f64; 4] {
         let p = self.params;
         let e = inp.yaw_rate_target - inp.yaw_rate;

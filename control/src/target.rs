@@ -16,17 +16,17 @@ pub const V_MIN_LIMIT: f64 = 0.1;
 /// Parameters of the target yaw-rate logic.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TargetParams {
-    /// Steering ratio: steering-wheel angle / road-wheel angle [1].
+    /// Steering ratio: steering-wheel angle / road-wheel angle \[1\].
     pub steering_ratio: f64,
-    /// Wheelbase L = lf + lr [m].
+    /// Wheelbase L = lf + lr \[m\].
     pub wheelbase: f64,
     /// Understeer gradient K_us [s^2/m] (>= 0: the reference is neutral or understeering).
     pub understeer_gradient: f64,
-    /// Road friction coefficient mu [1].
+    /// Road friction coefficient mu \[1\].
     pub mu: f64,
-    /// Share of the friction limit the target may use, k_mu [1] (0.85 in Rajamani).
+    /// Share of the friction limit the target may use, k_mu \[1\] (0.85 in Rajamani).
     pub friction_factor: f64,
-    /// Time constant of the first-order lag [s]; 0 means no lag.
+    /// Time constant of the first-order lag \[s\]; 0 means no lag.
     pub lag_time_constant: f64,
 }
 
@@ -58,7 +58,7 @@ impl TargetParams {
         self.friction_factor * self.mu * G / vx.abs().max(V_MIN_LIMIT)
     }
 
-    /// The steady-state target yaw rate [rad/s] for a steering-wheel angle [rad] at `vx` [m/s].
+    /// The steady-state target yaw rate [rad/s] for a steering-wheel angle \[rad\] at `vx` [m/s].
     pub fn steady_state(&self, steering_wheel_angle: f64, vx: f64) -> f64 {
         let delta = steering_wheel_angle / self.steering_ratio;
         let r = vx * delta / (self.wheelbase + self.understeer_gradient * vx * vx);

@@ -116,7 +116,7 @@ pub enum ImportError {
         /// The FMU file.
         path: PathBuf,
     },
-    /// binaries/linux64/<modelIdentifier>.so is missing.
+    /// `binaries/linux64/<modelIdentifier>.so` is missing.
     #[error("{path}: missing binary {expected} (the archive has {})", if .present.is_empty() { "no binaries at all".to_string() } else { .present.join(", ") })]
     MissingBinary {
         /// The FMU file.
@@ -334,7 +334,7 @@ pub struct Fmu {
     pub dir: PathBuf,
     /// The model description.
     pub model: Model,
-    /// binaries/linux64/<modelIdentifier>.so inside `dir`.
+    /// `binaries/linux64/<modelIdentifier>.so` inside `dir`.
     pub binary: PathBuf,
     _temp: Option<tempfile::TempDir>,
 }

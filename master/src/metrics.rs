@@ -34,18 +34,18 @@ pub enum MetricKind {
     /// The signal's value at the end of the run.
     Final,
     /// FMVSS 126 sine-with-dwell criteria (`control::maneuver::fmvss126::evaluate_run`):
-    /// signals = [steering_wheel_angle [rad], yaw_rate [rad/s], ay [m/s^2]]; options
-    /// `filter` (default true), `zeroing_end` [s], `heavy_vehicle`, `amplitude_in_a`.
-    /// Writes `<name>_ratio_1000`, `_ratio_1750`, `_lateral_displacement` [m],
-    /// `_yaw_rate_peak` [deg/s], `_bos_time`, `_cos_time` [s], `_pass_ratio_1000`,
+    /// signals = [steering_wheel_angle \[rad\], yaw_rate [rad/s], ay [m/s^2]]; options
+    /// `filter` (default true), `zeroing_end` \[s\], `heavy_vehicle`, `amplitude_in_a`.
+    /// Writes `<name>_ratio_1000`, `_ratio_1750`, `_lateral_displacement` \[m\],
+    /// `_yaw_rate_peak` [deg/s], `_bos_time`, `_cos_time` \[s\], `_pass_ratio_1000`,
     /// `_pass_ratio_1750`, `_pass_displacement`, `_pass` (booleans), or `_error`.
     Fmvss126,
     /// ISO 3888 cone hits (`control::maneuver::dlc::DlcCourse::cone_hits`): signals =
     /// [x, y, yaw] of the CG in the ground frame [m, m, rad]; options `standard`
-    /// ("iso3888_1" or "iso3888_2", default 2), `vehicle_width` [m] (default 1.61, the
-    /// course's b and the body width), `vehicle_length` [m] (4.5), `start_x` [m] (30, where
-    /// lane 1 starts), `cone_radius` [m] (0). Writes `<name>` (distinct cones touched) and
-    /// `<name>_min_clearance` [m] (negative: a corner left a lane).
+    /// ("iso3888_1" or "iso3888_2", default 2), `vehicle_width` \[m\] (default 1.61, the
+    /// course's b and the body width), `vehicle_length` \[m\] (4.5), `start_x` \[m\] (30, where
+    /// lane 1 starts), `cone_radius` \[m\] (0). Writes `<name>` (distinct cones touched) and
+    /// `<name>_min_clearance` \[m\] (negative: a corner left a lane).
     ConeHits,
 }
 
@@ -96,11 +96,11 @@ pub enum MetricOptions {
     ConeHits {
         /// The course.
         course: DlcCourse,
-        /// Body length [m].
+        /// Body length \[m\].
         length: f64,
-        /// Body width [m].
+        /// Body width \[m\].
         width: f64,
-        /// Cone radius [m].
+        /// Cone radius \[m\].
         cone_radius: f64,
     },
 }

@@ -34,7 +34,7 @@ use crate::record::CsvRecorder;
 use crate::sim::{self, RunOptions, Status};
 use crate::system::{self, LoadOptions};
 
-/// Communication step [s].
+/// Communication step \[s\].
 pub const STEP: f64 = 0.001;
 
 /// Wheel suffixes (CONVENTIONS.md order).
@@ -71,7 +71,7 @@ pub struct ManeuverSpec {
     pub driver: Vec<(&'static str, toml::Value)>,
     /// Initial speed [m/s].
     pub vx0: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration: f64,
 }
 
@@ -80,11 +80,11 @@ pub struct ManeuverSpec {
 pub struct BrakePulse {
     /// Wheel indices (FL, FR, RL, RR = 0..3).
     pub wheels: Vec<usize>,
-    /// Start [s], on the 1 ms grid.
+    /// Start \[s\], on the 1 ms grid.
     pub t0: f64,
-    /// End [s], on the 1 ms grid.
+    /// End \[s\], on the 1 ms grid.
     pub t1: f64,
-    /// Commanded pressure [bar].
+    /// Commanded pressure \[bar\].
     pub bar: f64,
 }
 
@@ -218,7 +218,7 @@ fn jturn(name: &str, amp: f64, dir: i64, kmh: f64) -> ManeuverSpec {
 }
 
 /// Double lane change (`standard` 4 = ISO 3888-1, 5 = ISO 3888-2) steered by the path
-/// follower with look-ahead `preview` [s] and steering-rate limit `rate` [deg/s].
+/// follower with look-ahead `preview` \[s\] and steering-rate limit `rate` [deg/s].
 fn dlc(name: &str, standard: i64, kmh: f64, preview: f64, rate: f64) -> ManeuverSpec {
     spec(
         name,

@@ -1,7 +1,7 @@
 //! `cargo run --release -p packaging [-- --out DIR] [--only ID]...`: builds every FMU crate
-//! (the cdylib crates under fmu/) in release mode and writes DIR/<modelIdentifier>.fmu
+//! (the cdylib crates under fmu/) in release mode and writes `DIR/<modelIdentifier>.fmu`
 //! (default DIR = dist/) with modelDescription.xml and documentation/index.html taken from
-//! the binary itself, binaries/linux64/<modelIdentifier>.so, and resources/ if the crate has
+//! the binary itself, `binaries/linux64/<modelIdentifier>.so`, and resources/ if the crate has
 //! a resources/ folder. Archives are deterministic: fixed timestamps, sorted entries, so
 //! building twice gives byte-identical files.
 

@@ -17,21 +17,21 @@ use serde::{Deserialize, Serialize};
 /// Parameters of the single-track model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SingleTrackParams {
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Yaw inertia [kg m^2].
     pub yaw_inertia: f64,
-    /// CG to front axle [m].
+    /// CG to front axle \[m\].
     pub lf: f64,
-    /// CG to rear axle [m].
+    /// CG to rear axle \[m\].
     pub lr: f64,
     /// Front axle cornering stiffness [N/rad].
     pub cf: f64,
     /// Rear axle cornering stiffness [N/rad].
     pub cr: f64,
-    /// Road friction [1].
+    /// Road friction \[1\].
     pub mu: f64,
-    /// Steering ratio [1].
+    /// Steering ratio \[1\].
     pub steering_ratio: f64,
 }
 
@@ -73,11 +73,11 @@ pub struct SingleTrack {
     pub vy: f64,
     /// Yaw rate [rad/s].
     pub yaw_rate: f64,
-    /// Ground-frame position x [m].
+    /// Ground-frame position x \[m\].
     pub x: f64,
-    /// Ground-frame position y [m].
+    /// Ground-frame position y \[m\].
     pub y: f64,
-    /// Yaw angle [rad].
+    /// Yaw angle \[rad\].
     pub yaw: f64,
     /// Lateral acceleration at the end of the last step [m/s^2].
     pub ay: f64,
@@ -125,7 +125,7 @@ impl SingleTrack {
         (ay - vx * r, (p.lf * fyf - p.lr * fyr) / p.yaw_inertia, ay)
     }
 
-    /// Advances by `h` with steering-wheel angle `swa` [rad] held (RK4).
+    /// Advances by `h` with steering-wheel angle `swa` \[rad\] held (RK4).
     pub fn advance(&mut self, swa: f64, h: f64) {
         let delta = swa / self.params.steering_ratio;
         let vx = self.vx;

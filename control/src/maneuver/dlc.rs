@@ -32,22 +32,22 @@ pub enum DlcStandard {
 /// One cone-lined lane section: the vehicle must stay inside y_min..y_max over x_start..x_end.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Lane {
-    /// Where the section begins [m].
+    /// Where the section begins \[m\].
     pub x_start: f64,
-    /// Where it ends [m].
+    /// Where it ends \[m\].
     pub x_end: f64,
-    /// Right boundary [m].
+    /// Right boundary \[m\].
     pub y_min: f64,
-    /// Left boundary [m].
+    /// Left boundary \[m\].
     pub y_max: f64,
 }
 
 impl Lane {
-    /// Centre line [m].
+    /// Centre line \[m\].
     pub fn centre(&self) -> f64 {
         0.5 * (self.y_min + self.y_max)
     }
-    /// Width [m].
+    /// Width \[m\].
     pub fn width(&self) -> f64 {
         self.y_max - self.y_min
     }
@@ -58,13 +58,13 @@ impl Lane {
 /// curvature at both ends.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Transition {
-    /// Start [m].
+    /// Start \[m\].
     pub x0: f64,
-    /// End [m].
+    /// End \[m\].
     pub x1: f64,
-    /// Lateral position before [m].
+    /// Lateral position before \[m\].
     pub y0: f64,
-    /// Lateral position after [m].
+    /// Lateral position after \[m\].
     pub y1: f64,
 }
 
@@ -84,7 +84,7 @@ impl Transition {
 pub struct DlcCourse {
     /// The standard.
     pub standard: DlcStandard,
-    /// Vehicle width b [m].
+    /// Vehicle width b \[m\].
     pub vehicle_width: f64,
     /// The three lanes, in order along x.
     pub lanes: [Lane; 3],
@@ -98,7 +98,7 @@ pub struct DlcCourse {
 pub const PATH_SLACK_SHARE: f64 = 0.5;
 
 impl DlcCourse {
-    /// The course of `standard` for a vehicle of width `b` [m], lane 1 starting at `x0` [m].
+    /// The course of `standard` for a vehicle of width `b` \[m\], lane 1 starting at `x0` \[m\].
     pub fn new(standard: DlcStandard, b: f64, x0: f64) -> Self {
         // (length of lane 1, gap 1, lane 2, gap 2, lane 3) and widths, REFERENCE-DATA.md.
         let (l1, g1, l2, g2, l3, w1, w2, w3) = match standard {
@@ -177,7 +177,7 @@ impl DlcCourse {
         }
     }
 
-    /// Lateral position of the reference path at `x` [m]: lane 1's centre line before the
+    /// Lateral position of the reference path at `x` \[m\]: lane 1's centre line before the
     /// course, the transitions, lane 3's centre line after it.
     pub fn reference_y(&self, x: f64) -> f64 {
         let [t1, t2] = &self.transitions;
@@ -188,19 +188,19 @@ impl DlcCourse {
         }
     }
 
-    /// Heading of the reference path at `x` [rad].
+    /// Heading of the reference path at `x` \[rad\].
     pub fn reference_heading(&self, x: f64) -> f64 {
         let d = 1e-3;
         ((self.reference_y(x + d) - self.reference_y(x - d)) / (2.0 * d)).atan()
     }
 
-    /// Where the course ends [m].
+    /// Where the course ends \[m\].
     pub fn x_end(&self) -> f64 {
         self.lanes[2].x_end
     }
 
     /// The cones: both boundaries of every lane, at its start, its end, and evenly in between
-    /// no more than `max_spacing` [m] apart. (The standards place cones at fixed stations;
+    /// no more than `max_spacing` \[m\] apart. (The standards place cones at fixed stations;
     /// this even layout is ours and counts a body that leaves a lane between stations too.)
     pub fn cones(&self, max_spacing: f64) -> Vec<(f64, f64)> {
         let mut out = Vec::new();
@@ -215,9 +215,9 @@ impl DlcCourse {
         out
     }
 
-    /// Number of distinct cones a rectangular body (`length` x `width` [m], centred on the
+    /// Number of distinct cones a rectangular body (`length` x `width` \[m\], centred on the
     /// pose's position and aligned with its yaw) touches along `trajectory`; cones are
-    /// points placed as [`DlcCourse::cones`] with spacing 3 m, inflated by `cone_radius` [m].
+    /// points placed as [`DlcCourse::cones`] with spacing 3 m, inflated by `cone_radius` \[m\].
     pub fn cone_hits(
         &self,
         trajectory: &[(f64, f64, f64)],
@@ -244,7 +244,7 @@ impl DlcCourse {
         hit.iter().filter(|&&h| h).count()
     }
 
-    /// Smallest clearance [m] between the lane boundaries and the body's corners over the
+    /// Smallest clearance \[m\] between the lane boundaries and the body's corners over the
     /// samples of `trajectory` whose corners lie within a lane section (negative: outside).
     pub fn min_clearance(&self, trajectory: &[(f64, f64, f64)], length: f64, width: f64) -> f64 {
         let mut best = f64::INFINITY;
@@ -267,20 +267,20 @@ impl DlcCourse {
 /// Settings of the preview path follower.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FollowerParams {
-    /// Preview time [s]: the look-ahead distance is max(min_preview, preview_time vx).
+    /// Preview time \[s\]: the look-ahead distance is max(min_preview, preview_time vx).
     /// Ours: 0.15 s, shorter than a human's preview (pure pursuit cuts corners in proportion
     /// to its look-ahead, and the ISO 3888-2 lanes leave 0.2 m either side; tested below).
     pub preview_time: f64,
-    /// Minimum look-ahead distance [m] (ours).
+    /// Minimum look-ahead distance \[m\] (ours).
     pub min_preview: f64,
-    /// Wheelbase [m] (BMW 320i of REFERENCE-DATA.md: 1.156 + 1.423).
+    /// Wheelbase \[m\] (BMW 320i of REFERENCE-DATA.md: 1.156 + 1.423).
     pub wheelbase: f64,
     /// Understeer gradient used to turn path curvature into steer [s^2/m] (the target
     /// yaw-rate default of control::target).
     pub understeer_gradient: f64,
-    /// Steering ratio [1] (REFERENCE-DATA.md, typical 15).
+    /// Steering ratio \[1\] (REFERENCE-DATA.md, typical 15).
     pub steering_ratio: f64,
-    /// Largest steering-wheel angle [rad]: 540 deg (human drivers reached 578 deg in NHTSA's
+    /// Largest steering-wheel angle \[rad\]: 540 deg (human drivers reached 578 deg in NHTSA's
     /// lane-change study, DOT HS 809 875).
     pub max_angle: f64,
     /// Largest steering-wheel rate [rad/s]: 1200 deg/s, about the peak of the FMVSS 126
@@ -315,7 +315,7 @@ pub struct PathFollower {
     pub course: DlcCourse,
     /// Its settings.
     pub params: FollowerParams,
-    /// The last steering-wheel angle [rad] (for the rate limit).
+    /// The last steering-wheel angle \[rad\] (for the rate limit).
     pub last: f64,
 }
 
@@ -329,7 +329,7 @@ impl PathFollower {
         }
     }
 
-    /// The unlimited steering-wheel angle [rad] for `pose`.
+    /// The unlimited steering-wheel angle \[rad\] for `pose`.
     pub fn demand(&self, pose: &Pose) -> f64 {
         let p = &self.params;
         let ld = p.min_preview.max(p.preview_time * pose.vx.abs());
@@ -352,7 +352,7 @@ impl PathFollower {
         p.steering_ratio * delta
     }
 
-    /// The steering-wheel angle [rad] for `pose` after a step of `h` [s] from the last
+    /// The steering-wheel angle \[rad\] for `pose` after a step of `h` \[s\] from the last
     /// output, within the angle and rate limits.
     pub fn steer(&mut self, pose: &Pose, h: f64) -> f64 {
         let p = &self.params;
@@ -368,7 +368,7 @@ impl PathFollower {
         self.last = self.demand(pose).clamp(-p.max_angle, p.max_angle);
     }
 
-    /// Signed distance of `pose` from the reference path, positive to the left [m].
+    /// Signed distance of `pose` from the reference path, positive to the left \[m\].
     pub fn lateral_error(&self, pose: &Pose) -> f64 {
         pose.y - self.course.reference_y(pose.x)
     }

@@ -33,7 +33,7 @@ pub struct Biquad {
 
 impl Biquad {
     /// The low-pass section 1/(s^2 + s/q + 1) with its -3 dB-prototype frequency at
-    /// `cutoff` [Hz], discretised at `sample_rate` [Hz] by the prewarped bilinear transform.
+    /// `cutoff` \[Hz\], discretised at `sample_rate` \[Hz\] by the prewarped bilinear transform.
     pub fn lowpass(cutoff: f64, sample_rate: f64, q: f64) -> Self {
         let k = (PI * cutoff / sample_rate).tan();
         let k2 = k * k;
@@ -68,7 +68,7 @@ impl Biquad {
         }
     }
 
-    /// Complex frequency response at `f` [Hz] as (re, im).
+    /// Complex frequency response at `f` \[Hz\] as (re, im).
     pub fn response(&self, f: f64, sample_rate: f64) -> (f64, f64) {
         let w = 2.0 * PI * f / sample_rate;
         // z^-1 = e^{-jw}
@@ -95,15 +95,15 @@ impl Biquad {
 pub struct Butterworth {
     /// The sections, in order.
     pub sections: Vec<Biquad>,
-    /// Cutoff (-3 dB of one pass) [Hz].
+    /// Cutoff (-3 dB of one pass) \[Hz\].
     pub cutoff: f64,
-    /// Sample rate [Hz].
+    /// Sample rate \[Hz\].
     pub sample_rate: f64,
 }
 
 impl Butterworth {
-    /// A low-pass of `order` poles (even, >= 2) with its -3 dB point at `cutoff` [Hz] for
-    /// data sampled at `sample_rate` [Hz]. Panics on an odd order or a cutoff not below
+    /// A low-pass of `order` poles (even, >= 2) with its -3 dB point at `cutoff` \[Hz\] for
+    /// data sampled at `sample_rate` \[Hz\]. Panics on an odd order or a cutoff not below
     /// Nyquist: both are programming errors, not data errors.
     pub fn lowpass(order: usize, cutoff: f64, sample_rate: f64) -> Self {
         assert!(
@@ -129,7 +129,7 @@ impl Butterworth {
         }
     }
 
-    /// Magnitude of one (causal) pass at `f` [Hz].
+    /// Magnitude of one (causal) pass at `f` \[Hz\].
     pub fn magnitude(&self, f: f64) -> f64 {
         self.sections
             .iter()
@@ -174,7 +174,7 @@ impl Butterworth {
     }
 }
 
-/// The FMVSS 126 "12-pole phaseless Butterworth" of `cutoff` [Hz]: a 6-pole Butterworth run
+/// The FMVSS 126 "12-pole phaseless Butterworth" of `cutoff` \[Hz\]: a 6-pole Butterworth run
 /// forward and backward (see the module documentation).
 pub fn phaseless_12_pole(x: &[f64], cutoff: f64, sample_rate: f64) -> Vec<f64> {
     Butterworth::lowpass(6, cutoff, sample_rate).filtfilt(x)

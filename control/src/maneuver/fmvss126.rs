@@ -20,11 +20,11 @@ use std::f64::consts::PI;
 /// Degrees per radian.
 const DEG: f64 = PI / 180.0;
 
-/// Sine frequency of the sine-with-dwell profile [Hz] (S7.9.1: 0.7 Hz).
+/// Sine frequency of the sine-with-dwell profile \[Hz\] (S7.9.1: 0.7 Hz).
 pub const FREQUENCY: f64 = 0.7;
-/// Dwell at the second peak [s] (S7.9.1: 500 ms).
+/// Dwell at the second peak \[s\] (S7.9.1: 500 ms).
 pub const DWELL: f64 = 0.5;
-/// Steering angle that marks the beginning of steer [rad] (S7.11.5 / REFERENCE-DATA: 5 deg).
+/// Steering angle that marks the beginning of steer \[rad\] (S7.11.5 / REFERENCE-DATA: 5 deg).
 pub const BOS_THRESHOLD: f64 = 5.0 * DEG;
 /// First series amplitude in units of A (S7.9.3: 1.5A).
 pub const SERIES_START: f64 = 1.5;
@@ -32,9 +32,9 @@ pub const SERIES_START: f64 = 1.5;
 pub const SERIES_STEP: f64 = 0.5;
 /// The series runs to at least this many A ... (S7.9.3: 6.5A)
 pub const SERIES_END_A: f64 = 6.5;
-/// ... or to at least this steering angle, whichever is greater [rad] (S7.9.3: 270 deg) ...
+/// ... or to at least this steering angle, whichever is greater \[rad\] (S7.9.3: 270 deg) ...
 pub const SERIES_END_MIN: f64 = 270.0 * DEG;
-/// ... but never beyond this angle [rad] (S7.9.3: 300 deg).
+/// ... but never beyond this angle \[rad\] (S7.9.3: 300 deg).
 pub const SERIES_END_MAX: f64 = 300.0 * DEG;
 /// Lateral displacement applies to runs of at least this many A (S5.2.3: 5A and greater).
 pub const RESPONSIVENESS_FROM_A: f64 = 5.0;
@@ -42,33 +42,33 @@ pub const RESPONSIVENESS_FROM_A: f64 = 5.0;
 pub const RATIO_1000_LIMIT: f64 = 0.35;
 /// Yaw-rate ratio limit 1.750 s after COS (S5.2.2: 20 %).
 pub const RATIO_1750_LIMIT: f64 = 0.20;
-/// Time after COS of the first yaw-rate ratio [s] (S5.2.1).
+/// Time after COS of the first yaw-rate ratio \[s\] (S5.2.1).
 pub const RATIO_1000_TIME: f64 = 1.000;
-/// Time after COS of the second yaw-rate ratio [s] (S5.2.2).
+/// Time after COS of the second yaw-rate ratio \[s\] (S5.2.2).
 pub const RATIO_1750_TIME: f64 = 1.750;
-/// Time after BOS of the lateral displacement [s] (S5.2.3: 1.07 s).
+/// Time after BOS of the lateral displacement \[s\] (S5.2.3: 1.07 s).
 pub const DISPLACEMENT_TIME: f64 = 1.07;
-/// Minimum lateral displacement, GVWR up to 3500 kg [m] (S5.2.3: 1.83 m).
+/// Minimum lateral displacement, GVWR up to 3500 kg \[m\] (S5.2.3: 1.83 m).
 pub const DISPLACEMENT_MIN: f64 = 1.83;
-/// Minimum lateral displacement, GVWR over 3500 kg [m] (S5.2.3: 1.52 m).
+/// Minimum lateral displacement, GVWR over 3500 kg \[m\] (S5.2.3: 1.52 m).
 pub const DISPLACEMENT_MIN_HEAVY: f64 = 1.52;
-/// Cutoff of the 12-pole phaseless Butterworth for steering-wheel angle [Hz] (S7.11: 10 Hz).
+/// Cutoff of the 12-pole phaseless Butterworth for steering-wheel angle \[Hz\] (S7.11: 10 Hz).
 pub const STEERING_CUTOFF: f64 = 10.0;
-/// Cutoff for yaw rate [Hz] (S7.11: 6 Hz).
+/// Cutoff for yaw rate \[Hz\] (S7.11: 6 Hz).
 pub const YAW_RATE_CUTOFF: f64 = 6.0;
-/// Cutoff for lateral acceleration [Hz] (S7.11: 6 Hz).
+/// Cutoff for lateral acceleration \[Hz\] (S7.11: 6 Hz).
 pub const LATERAL_ACCEL_CUTOFF: f64 = 6.0;
 /// Test speed [m/s] (S7.6, S7.9: 80 +- 2 km/h).
 pub const TEST_SPEED: f64 = 80.0 / 3.6;
 /// SIS steering rate [rad/s] (S7.6: 13.5 deg/s).
 pub const SIS_RATE: f64 = 13.5 * DEG;
-/// SIS ends at about this lateral acceleration [g] (S7.6: about 0.5 g).
+/// SIS ends at about this lateral acceleration \[g\] (S7.6: about 0.5 g).
 pub const SIS_END_G: f64 = 0.5;
-/// A is the steering-wheel angle for this lateral acceleration [g] (S7.6: 0.3 g).
+/// A is the steering-wheel angle for this lateral acceleration \[g\] (S7.6: 0.3 g).
 pub const SIS_A_G: f64 = 0.3;
 /// Standard gravity [m/s^2].
 pub const G: f64 = crate::target::G;
-/// Share of the second peak at which the return to zero is extrapolated to find COS [1];
+/// Share of the second peak at which the return to zero is extrapolated to find COS \[1\];
 /// ours, not the standard's (see [`evaluate_run`]).
 pub const COS_LEVEL: f64 = 0.2;
 
@@ -76,20 +76,20 @@ pub const COS_LEVEL: f64 = 0.2;
 /// peak is held for 500 ms, then the sine completes and the steering stays at zero.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SineWithDwell {
-    /// Amplitude [rad] (> 0); the sign comes from `direction`.
+    /// Amplitude \[rad\] (> 0); the sign comes from `direction`.
     pub amplitude: f64,
     /// Direction of the first half-wave.
     pub direction: Direction,
-    /// Sine frequency [Hz].
+    /// Sine frequency \[Hz\].
     pub frequency: f64,
-    /// Dwell at the second peak [s].
+    /// Dwell at the second peak \[s\].
     pub dwell: f64,
-    /// Time the sine starts [s].
+    /// Time the sine starts \[s\].
     pub start_time: f64,
 }
 
 impl SineWithDwell {
-    /// The standard's profile (0.7 Hz, 500 ms dwell) of amplitude [rad] from `start_time`.
+    /// The standard's profile (0.7 Hz, 500 ms dwell) of amplitude \[rad\] from `start_time`.
     pub fn standard(amplitude: f64, direction: Direction, start_time: f64) -> Self {
         SineWithDwell {
             amplitude,
@@ -100,12 +100,12 @@ impl SineWithDwell {
         }
     }
 
-    /// Period of the sine [s].
+    /// Period of the sine \[s\].
     pub fn period(&self) -> f64 {
         1.0 / self.frequency
     }
 
-    /// Steering-wheel angle [rad] at time `t`.
+    /// Steering-wheel angle \[rad\] at time `t`.
     pub fn angle(&self, t: f64) -> f64 {
         let tau = t - self.start_time;
         let period = self.period();
@@ -124,7 +124,7 @@ impl SineWithDwell {
         }
     }
 
-    /// Commanded beginning of steer: when |angle| first reaches 5 deg [s]; `None` for
+    /// Commanded beginning of steer: when |angle| first reaches 5 deg \[s\]; `None` for
     /// amplitudes below 5 deg.
     pub fn bos_time(&self) -> Option<f64> {
         (self.amplitude >= BOS_THRESHOLD).then(|| {
@@ -132,12 +132,12 @@ impl SineWithDwell {
         })
     }
 
-    /// Commanded completion of steer: the steering is back at zero after the dwell [s].
+    /// Commanded completion of steer: the steering is back at zero after the dwell \[s\].
     pub fn cos_time(&self) -> f64 {
         self.start_time + self.period() + self.dwell
     }
 
-    /// Start of the dwell (the second peak) [s].
+    /// Start of the dwell (the second peak) \[s\].
     pub fn dwell_start(&self) -> f64 {
         self.start_time + 0.75 * self.period()
     }
@@ -163,12 +163,12 @@ pub fn amplitude_series(a: f64) -> Vec<f64> {
     }
 }
 
-/// One run of the full test: its direction and amplitude [rad].
+/// One run of the full test: its direction and amplitude \[rad\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SeriesRun {
     /// Direction of the first half-wave.
     pub direction: Direction,
-    /// Amplitude [rad].
+    /// Amplitude \[rad\].
     pub amplitude: f64,
     /// Amplitude in units of A.
     pub in_a: f64,
@@ -182,7 +182,7 @@ impl SeriesRun {
 }
 
 /// The whole test: the counter-clockwise (left-first) series, then the clockwise one
-/// (S7.9.2), for amplitude unit `a` [rad].
+/// (S7.9.2), for amplitude unit `a` \[rad\].
 pub fn test_runs(a: f64) -> Vec<SeriesRun> {
     [Direction::Left, Direction::Right]
         .into_iter()
@@ -219,9 +219,9 @@ pub enum Fmvss126Error {
     /// The record ends before a time the criteria need.
     #[error("FMVSS 126: the record ends at {end} s, before {needed} s ({what})")]
     TooShort {
-        /// Last time in the record [s].
+        /// Last time in the record \[s\].
         end: f64,
-        /// The time needed [s].
+        /// The time needed \[s\].
         needed: f64,
         /// Which criterion needs it.
         what: &'static str,
@@ -229,9 +229,9 @@ pub enum Fmvss126Error {
     /// The SIS never reached the lateral acceleration it needs.
     #[error("SIS: lateral acceleration reached only {reached:.3} g of the {needed:.3} g needed")]
     SisNotReached {
-        /// Largest |ay| reached [g].
+        /// Largest |ay| reached \[g\].
         reached: f64,
-        /// Lateral acceleration needed [g].
+        /// Lateral acceleration needed \[g\].
         needed: f64,
     },
 }
@@ -239,9 +239,9 @@ pub enum Fmvss126Error {
 /// One run's measured channels, uniformly sampled, SI units and ISO 8855 signs.
 #[derive(Debug, Clone, Copy)]
 pub struct RunRecord<'a> {
-    /// Time [s].
+    /// Time \[s\].
     pub time: &'a [f64],
-    /// Steering-wheel angle [rad].
+    /// Steering-wheel angle \[rad\].
     pub steering_wheel_angle: &'a [f64],
     /// Yaw rate [rad/s].
     pub yaw_rate: &'a [f64],
@@ -254,7 +254,7 @@ pub struct RunRecord<'a> {
 pub struct EvalOptions {
     /// Apply the standard's filters (S7.11); off only for tests on exact signals.
     pub filter: bool,
-    /// Zero each channel by its mean over samples before this time [s] (the standard zeroes
+    /// Zero each channel by its mean over samples before this time \[s\] (the standard zeroes
     /// with static pretest data); `None` for no zeroing.
     pub zeroing_end: Option<f64>,
     /// Gross vehicle weight rating above 3500 kg (lateral displacement limit 1.52 m).
@@ -280,26 +280,26 @@ impl Default for EvalOptions {
 pub struct RunEvaluation {
     /// Sign of the first half-wave (+1 left / counter-clockwise, -1 right).
     pub initial_sign: f64,
-    /// Beginning of steer [s]: the filtered, zeroed steering first reaches 5 deg.
+    /// Beginning of steer \[s\]: the filtered, zeroed steering first reaches 5 deg.
     pub bos_time: f64,
-    /// When the steering changes sign between the first and second peaks [s].
+    /// When the steering changes sign between the first and second peaks \[s\].
     pub reversal_time: f64,
-    /// Completion of steer [s]: the steering returns to zero after the dwell.
+    /// Completion of steer \[s\]: the steering returns to zero after the dwell.
     pub cos_time: f64,
     /// First yaw-rate peak after the steering reverses [rad/s] (signed).
     pub yaw_rate_peak: f64,
-    /// Time of that peak [s].
+    /// Time of that peak \[s\].
     pub yaw_rate_peak_time: f64,
     /// Yaw rate 1.000 s after COS [rad/s].
     pub yaw_rate_1000: f64,
     /// Yaw rate 1.750 s after COS [rad/s].
     pub yaw_rate_1750: f64,
-    /// yaw_rate_1000 / yaw_rate_peak [1] (S5.2.1 limit 0.35).
+    /// yaw_rate_1000 / yaw_rate_peak \[1\] (S5.2.1 limit 0.35).
     pub ratio_1000: f64,
-    /// yaw_rate_1750 / yaw_rate_peak [1] (S5.2.2 limit 0.20).
+    /// yaw_rate_1750 / yaw_rate_peak \[1\] (S5.2.2 limit 0.20).
     pub ratio_1750: f64,
     /// Lateral displacement of the CG 1.07 s after BOS, positive in the direction of the
-    /// first half-wave [m] (S5.2.3).
+    /// first half-wave \[m\] (S5.2.3).
     pub lateral_displacement: f64,
     /// Lateral stability at 1.000 s passes.
     pub pass_ratio_1000: bool,
@@ -341,7 +341,7 @@ fn crossing(t: &[f64], v: &[f64], i: usize, level: f64) -> f64 {
     }
 }
 
-/// Checks lengths and uniform sampling; returns the sample rate [Hz].
+/// Checks lengths and uniform sampling; returns the sample rate \[Hz\].
 fn sample_rate(time: &[f64], lens: &[usize]) -> Result<f64, Fmvss126Error> {
     let n = time.len();
     if n < 10 {
@@ -546,7 +546,7 @@ pub fn evaluate_run(rec: &RunRecord, opt: &EvalOptions) -> Result<RunEvaluation,
 pub trait LateralPlant {
     /// Puts the plant in straight-ahead driving at `speed` [m/s].
     fn reset(&mut self, speed: f64);
-    /// Advances by `h` [s] with the steering-wheel angle [rad] held; returns the lateral
+    /// Advances by `h` \[s\] with the steering-wheel angle \[rad\] held; returns the lateral
     /// acceleration of the CG [m/s^2] at the end of the step.
     fn step(&mut self, steering_wheel_angle: f64, h: f64) -> f64;
 }
@@ -558,20 +558,20 @@ pub struct SisConfig {
     pub speed: f64,
     /// Steering rate [rad/s] (13.5 deg/s).
     pub rate: f64,
-    /// Straight driving before the ramp [s] (ours: lets the plant settle).
+    /// Straight driving before the ramp \[s\] (ours: lets the plant settle).
     pub lead_time: f64,
-    /// End of the ramp: |ay| reaches this [g] (about 0.5 g).
+    /// End of the ramp: |ay| reaches this \[g\] (about 0.5 g).
     pub end_g: f64,
-    /// Give up beyond this steering-wheel angle [rad] (ours: 360 deg).
+    /// Give up beyond this steering-wheel angle \[rad\] (ours: 360 deg).
     pub max_angle: f64,
-    /// Regression window on |ay| [g]. Ours: the standard only says "linear regression"; a
+    /// Regression window on |ay| \[g\]. Ours: the standard only says "linear regression"; a
     /// window around 0.3 g inside the linear range keeps the fit away from the saturation
     /// near 0.5 g and from the noise near zero (NHTSA's procedure is reported to use
     /// 0.1 g to 0.375 g; unverified).
     pub fit_window_g: (f64, f64),
     /// Runs per direction (S7.6: three left, three right).
     pub runs_per_direction: usize,
-    /// Step size [s] (the project's 1 ms grid).
+    /// Step size \[s\] (the project's 1 ms grid).
     pub step: f64,
     /// Filter the channels as S7.11 says before the regression.
     pub filter: bool,
@@ -598,7 +598,7 @@ impl Default for SisConfig {
 pub struct SisRun {
     /// Direction of the ramp.
     pub direction: Direction,
-    /// Steering-wheel angle for 0.3 g from the regression [rad] (signed).
+    /// Steering-wheel angle for 0.3 g from the regression \[rad\] (signed).
     pub angle_at_a_g: f64,
     /// Slope of the regression [rad per m/s^2].
     pub slope: f64,
@@ -611,9 +611,9 @@ pub struct SisRun {
 pub struct SisResult {
     /// Every run, left ones first.
     pub runs: Vec<SisRun>,
-    /// Mean of the |angle at 0.3 g| [rad], before rounding.
+    /// Mean of the |angle at 0.3 g| \[rad\], before rounding.
     pub a_unrounded: f64,
-    /// A [rad]: that mean rounded to 0.1 deg (S7.6).
+    /// A \[rad\]: that mean rounded to 0.1 deg (S7.6).
     pub a: f64,
 }
 
@@ -712,8 +712,8 @@ pub fn slowly_increasing_steer<P: LateralPlant>(
     })
 }
 
-/// The steering-wheel angle [rad, > 0] for which `plant` settles at lateral acceleration
-/// `ay` [m/s^2] to the left, by bisection on a constant steering input held for `hold` [s]
+/// The steering-wheel angle \[rad, > 0\] for which `plant` settles at lateral acceleration
+/// `ay` [m/s^2] to the left, by bisection on a constant steering input held for `hold` \[s\]
 /// from straight driving at `speed`, after bracketing by doubling from 1 deg (at most
 /// `max_angle`, returned if even that falls short). A check on [`slowly_increasing_steer`], which measures
 /// the same thing quasi-statically.

@@ -14,7 +14,7 @@
 //! - amplitude: |angle| <= max_amplitude (the angle always lies between two targets);
 //! - rate: a correction lasts max(1/bandwidth, 1.875 |change| / max_rate);
 //! - bandwidth: a correction of duration D carries its energy below about 1/D, so
-//!   `bandwidth` [Hz] sets the shortest correction.
+//!   `bandwidth` \[Hz\] sets the shortest correction.
 //!
 //! The default numbers are ours, for brisk country-road driving at 80 km/h; they are not
 //! measured statistics.
@@ -27,20 +27,20 @@ use std::f64::consts::PI;
 pub struct HumanParams {
     /// Seed of the ChaCha8 generator.
     pub seed: u64,
-    /// Standard deviation of the correction targets [rad] (default 30 deg).
+    /// Standard deviation of the correction targets \[rad\] (default 30 deg).
     pub rms_amplitude: f64,
-    /// Largest |angle| [rad] (default 120 deg).
+    /// Largest |angle| \[rad\] (default 120 deg).
     pub max_amplitude: f64,
     /// Largest steering-wheel rate [rad/s] (default 400 deg/s).
     pub max_rate: f64,
-    /// Bandwidth [Hz]: the shortest correction lasts 1/bandwidth (default 2.5 Hz, 0.4 s).
+    /// Bandwidth \[Hz\]: the shortest correction lasts 1/bandwidth (default 2.5 Hz, 0.4 s).
     pub bandwidth: f64,
-    /// Mean time between the starts of corrections [s] (default 1.2 s; drawn uniformly in
+    /// Mean time between the starts of corrections \[s\] (default 1.2 s; drawn uniformly in
     /// 0.5..1.5 times it).
     pub mean_interval: f64,
-    /// When the first correction starts [s].
+    /// When the first correction starts \[s\].
     pub start_time: f64,
-    /// How long corrections are generated [s]; the last target is held after it.
+    /// How long corrections are generated \[s\]; the last target is held after it.
     pub duration: f64,
 }
 
@@ -62,13 +62,13 @@ impl Default for HumanParams {
 /// One steering correction.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Correction {
-    /// Start [s].
+    /// Start \[s\].
     pub t0: f64,
-    /// Duration [s].
+    /// Duration \[s\].
     pub duration: f64,
-    /// Angle before [rad].
+    /// Angle before \[rad\].
     pub from: f64,
-    /// Angle after [rad].
+    /// Angle after \[rad\].
     pub to: f64,
 }
 
@@ -119,7 +119,7 @@ impl HumanSteering {
         }
     }
 
-    /// Steering-wheel angle [rad] at `t`.
+    /// Steering-wheel angle \[rad\] at `t`.
     pub fn angle(&self, t: f64) -> f64 {
         let i = self.corrections.partition_point(|c| c.t0 <= t);
         if i == 0 {
@@ -151,14 +151,14 @@ pub enum ReplayError {
     },
 }
 
-/// A recorded steering trace (CSV with a header row naming `time` [s] and
-/// `steering_wheel_angle` [rad], in any column order; CONVENTIONS.md "Time series"), replayed
+/// A recorded steering trace (CSV with a header row naming `time` \[s\] and
+/// `steering_wheel_angle` \[rad\], in any column order; CONVENTIONS.md "Time series"), replayed
 /// by linear interpolation and held at its first and last values outside its time span.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SteeringTable {
-    /// Times [s], strictly increasing.
+    /// Times \[s\], strictly increasing.
     pub time: Vec<f64>,
-    /// Steering-wheel angles [rad].
+    /// Steering-wheel angles \[rad\].
     pub angle: Vec<f64>,
 }
 
@@ -239,7 +239,7 @@ impl SteeringTable {
         })
     }
 
-    /// Steering-wheel angle [rad] at `t`.
+    /// Steering-wheel angle \[rad\] at `t`.
     pub fn angle(&self, t: f64) -> f64 {
         super::fmvss126::interpolate(&self.time, &self.angle, t)
     }

@@ -17,28 +17,28 @@ pub const JTURN_RATE: f64 = 1000.0 * PI / 180.0;
 /// then held (the J-turn; with the SIS rate and a large amplitude, the SIS ramp).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RampHold {
-    /// Final angle [rad] (> 0).
+    /// Final angle \[rad\] (> 0).
     pub amplitude: f64,
     /// Direction of the steer.
     pub direction: Direction,
     /// Steering-wheel rate of the ramp [rad/s] (> 0).
     pub rate: f64,
-    /// Start of the ramp [s].
+    /// Start of the ramp \[s\].
     pub start_time: f64,
 }
 
 impl RampHold {
-    /// Steering-wheel angle [rad] at `t`.
+    /// Steering-wheel angle \[rad\] at `t`.
     pub fn angle(&self, t: f64) -> f64 {
         self.direction.sign() * (self.rate * (t - self.start_time)).clamp(0.0, self.amplitude)
     }
 
-    /// When the steering reaches 5 deg [s] (`None` if the amplitude is smaller).
+    /// When the steering reaches 5 deg \[s\] (`None` if the amplitude is smaller).
     pub fn bos_time(&self) -> Option<f64> {
         (self.amplitude >= BOS_THRESHOLD).then(|| self.start_time + BOS_THRESHOLD / self.rate)
     }
 
-    /// When the ramp reaches the amplitude [s].
+    /// When the ramp reaches the amplitude \[s\].
     pub fn ramp_end(&self) -> f64 {
         self.start_time + self.amplitude / self.rate
     }

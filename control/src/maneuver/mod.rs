@@ -49,11 +49,11 @@ impl Direction {
 /// What a driver sees of the vehicle: ground-frame position and yaw, forward speed.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Pose {
-    /// Ground-frame x [m].
+    /// Ground-frame x \[m\].
     pub x: f64,
-    /// Ground-frame y [m].
+    /// Ground-frame y \[m\].
     pub y: f64,
-    /// Yaw angle [rad].
+    /// Yaw angle \[rad\].
     pub yaw: f64,
     /// Longitudinal speed [m/s].
     pub vx: f64,
@@ -83,9 +83,9 @@ pub enum Maneuver {
 /// known in advance.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Markers {
-    /// Commanded beginning of steer: the steering first reaches 5 deg [s].
+    /// Commanded beginning of steer: the steering first reaches 5 deg \[s\].
     pub bos_time: Option<f64>,
-    /// Commanded completion of steer [s]: for the sine with dwell the return to zero after
+    /// Commanded completion of steer \[s\]: for the sine with dwell the return to zero after
     /// the dwell; for ramps the end of the ramp.
     pub cos_time: Option<f64>,
 }
@@ -98,7 +98,7 @@ impl Maneuver {
         }
     }
 
-    /// The steering-wheel angle [rad] at time `t`, `h` [s] after the previous call, with the
+    /// The steering-wheel angle \[rad\] at time `t`, `h` \[s\] after the previous call, with the
     /// vehicle at `pose` (only the path follower looks at it).
     pub fn steer(&mut self, t: f64, pose: &Pose, h: f64) -> f64 {
         match self {

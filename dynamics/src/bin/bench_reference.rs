@@ -57,7 +57,7 @@ fn busy_input_at(t: f64) -> Input<f64> {
     }
 }
 
-/// CPU time of this thread [s] from /proc/thread-self/schedstat (Linux); `None` elsewhere.
+/// CPU time of this thread \[s\] from /proc/thread-self/schedstat (Linux); `None` elsewhere.
 fn thread_cpu_time() -> Option<f64> {
     let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
     let ns: f64 = s.split_whitespace().next()?.parse().ok()?;

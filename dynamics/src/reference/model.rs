@@ -19,7 +19,7 @@
 //!   and the same for pitch (Rajamani, *Vehicle Dynamics and Control*, 2nd ed., sect. 8.x
 //!   roll-plane model; CommonRoad multi-body model for the data). The unsprung masses carry
 //!   their own share of load transfer directly to the tyres (as for a rigid axle).
-//! - **Tyres**: the full PAC2002 Magic Formula of [`super::mf`] (shifts, camber, combined-slip
+//! - **Tyres**: the full PAC2002 Magic Formula of [`crate::tyre::mf_full`] (shifts, camber, combined-slip
 //!   curvatures, kappa-induced side force, residual torque) on lagged slips: first-order
 //!   relaxation sigma dkappa'/dt = (omega R_e - v_x) - d kappa', sigma_a d(tan alpha')/dt =
 //!   v_y - d tan alpha' (d = |v_x| held above `slip_v_low`), with PAC2002's load-dependent
@@ -67,35 +67,35 @@ pub mod idx {
     pub const VY: usize = 1;
     /// Yaw rate [rad/s].
     pub const R: usize = 2;
-    /// Ground-frame x of the CG [m].
+    /// Ground-frame x of the CG \[m\].
     pub const X: usize = 3;
-    /// Ground-frame y of the CG [m].
+    /// Ground-frame y of the CG \[m\].
     pub const Y: usize = 4;
-    /// Yaw angle [rad].
+    /// Yaw angle \[rad\].
     pub const YAW: usize = 5;
-    /// Heave of the sprung CG from its static position, up [m].
+    /// Heave of the sprung CG from its static position, up \[m\].
     pub const ZS: usize = 6;
     /// Heave velocity [m/s].
     pub const WS: usize = 7;
-    /// Roll angle of the sprung mass [rad].
+    /// Roll angle of the sprung mass \[rad\].
     pub const PHI: usize = 8;
     /// Roll rate [rad/s].
     pub const P: usize = 9;
-    /// Pitch angle of the sprung mass [rad].
+    /// Pitch angle of the sprung mass \[rad\].
     pub const THETA: usize = 10;
     /// Pitch rate [rad/s].
     pub const Q: usize = 11;
-    /// Vertical displacement of the unsprung masses from static, up [m] (4).
+    /// Vertical displacement of the unsprung masses from static, up \[m\] (4).
     pub const ZU: usize = 12;
     /// Vertical velocity of the unsprung masses [m/s] (4).
     pub const WU: usize = 16;
     /// Wheel spin speeds [rad/s] (4).
     pub const OMEGA: usize = 20;
-    /// Lagged slip ratios kappa' [1] (4).
+    /// Lagged slip ratios kappa' \[1\] (4).
     pub const KAPPA: usize = 24;
-    /// Lagged tangents of the slip angles [1] (4).
+    /// Lagged tangents of the slip angles \[1\] (4).
     pub const TAN_ALPHA: usize = 28;
-    /// Wheel brake pressures after the hydraulics [bar] (4).
+    /// Wheel brake pressures after the hydraulics \[bar\] (4).
     pub const PRESSURE: usize = 32;
 }
 
@@ -143,7 +143,7 @@ pub const REF_STATE_NAMES: [&str; REF_NX] = [
 const SLIP_V_ROUND: f64 = 1.0;
 /// Smoothing of |v_x| at zero [m/s] in the slip denominator.
 const SLIP_V_ABS_EPS: f64 = 0.01;
-/// Largest default internal step [s] (issue 6: at most 0.5 ms).
+/// Largest default internal step \[s\] (issue 6: at most 0.5 ms).
 pub const MAX_SUBSTEP: f64 = 0.5e-3;
 
 /// Mirror factor of each wheel: -1 left, +1 right (left tyres use the mirrored set).
@@ -152,25 +152,25 @@ const MIRROR: L4 = L4([-1.0, 1.0, -1.0, 1.0]);
 /// Everything derived from the parameters once (positions, preloads, folded tyre constants).
 #[derive(Clone, Debug)]
 pub struct Derived {
-    /// Total mass [kg].
+    /// Total mass \[kg\].
     pub m: f64,
-    /// Sprung mass [kg].
+    /// Sprung mass \[kg\].
     pub ms: f64,
-    /// Unsprung mass of each wheel [kg].
+    /// Unsprung mass of each wheel \[kg\].
     pub mu: L4,
     /// Its reciprocal [1/kg].
     pub inv_mu: L4,
-    /// Contact-point x relative to the whole car's CG [m].
+    /// Contact-point x relative to the whole car's CG \[m\].
     pub x: L4,
-    /// Contact-point y [m].
+    /// Contact-point y \[m\].
     pub y: L4,
-    /// Corner x relative to the sprung CG [m].
+    /// Corner x relative to the sprung CG \[m\].
     pub xb: L4,
-    /// Offset of the sprung CG ahead of the whole car's CG [m].
+    /// Offset of the sprung CG ahead of the whole car's CG \[m\].
     pub e: f64,
-    /// Static spring preloads (sprung-mass weight share) [N].
+    /// Static spring preloads (sprung-mass weight share) \[N\].
     pub f0: L4,
-    /// Static tyre loads [N].
+    /// Static tyre loads \[N\].
     pub fz_static: L4,
     /// Spring rates [N/m].
     pub k: L4,
@@ -178,13 +178,13 @@ pub struct Derived {
     pub c: L4,
     /// Anti-roll bar force per metre of compression difference, front and rear [N/m].
     pub k_arb: [f64; 2],
-    /// Jacking factor mirror * 2 h_rc / T per wheel [1].
+    /// Jacking factor mirror * 2 h_rc / T per wheel \[1\].
     pub jack: L4,
     /// Camber gain per wheel [rad/m].
     pub camber_gain: L4,
-    /// Unsprung load-transfer force per unit lateral acceleration, per wheel [kg].
+    /// Unsprung load-transfer force per unit lateral acceleration, per wheel \[kg\].
     pub du_lat: L4,
-    /// Unsprung load-transfer force per unit longitudinal acceleration, per wheel [kg].
+    /// Unsprung load-transfer force per unit longitudinal acceleration, per wheel \[kg\].
     pub du_lon: L4,
     /// The anti-roll bar rates per wheel, [front, front, rear, rear] [N/m].
     pub k_arb_lanes: L4,
@@ -194,9 +194,9 @@ pub struct Derived {
     pub kt: f64,
     /// Tyre vertical damping [N.s/m].
     pub ct: f64,
-    /// Roll lever arm h' (sprung CG above the roll axis) [m].
+    /// Roll lever arm h' (sprung CG above the roll axis) \[m\].
     pub h_roll: f64,
-    /// Pitch lever arm (sprung CG above the ground-level pitch axis) [m].
+    /// Pitch lever arm (sprung CG above the ground-level pitch axis) \[m\].
     pub h_pitch: f64,
     /// Folded Magic Formula constants: Vehicle7's set and the full set's extras.
     pub tyre: (TyreConsts<f64>, MfExtras<f64>),
@@ -208,7 +208,7 @@ pub struct Derived {
     pub inv_kingpin: f64,
     /// 1 / Fz0 [1/N].
     pub inv_fz0: f64,
-    /// Fz0 / tyre vertical stiffness [m].
+    /// Fz0 / tyre vertical stiffness \[m\].
     pub fz0_over_kt: f64,
     /// 1 / tyre vertical stiffness [m/N].
     pub inv_kt: f64,
@@ -216,9 +216,9 @@ pub struct Derived {
     pub r0_over_fz0: f64,
     /// 1 / (PTY2 Fz0) [1/N].
     pub inv_pty2_fz0: f64,
-    /// 2 PTY1 R0 [m].
+    /// 2 PTY1 R0 \[m\].
     pub two_pty1_r0: f64,
-    /// QSY1 R0 [m].
+    /// QSY1 R0 \[m\].
     pub qsy1_r0: f64,
     /// 1 / brake_omega_eps [s/rad].
     pub inv_omega_eps: f64,
@@ -446,46 +446,46 @@ pub fn kinematic_angles(p: &RefParams, swa: f64) -> [f64; 2] {
 /// delayed brake commands.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Prepared {
-    /// Kinematic road-wheel angles [FL, FR] [rad].
+    /// Kinematic road-wheel angles [FL, FR] \[rad\].
     pub delta_kin: [f64; 2],
     /// Drive torques [N.m].
     pub drive: L4,
-    /// Brake pressure commands after the dead time [bar].
+    /// Brake pressure commands after the dead time \[bar\].
     pub pressure_delayed: L4,
 }
 
 /// All quantities of one evaluation (the model's outputs besides the derivative).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Eval {
-    /// Tyre normal loads [N].
+    /// Tyre normal loads \[N\].
     pub fz: L4,
-    /// Tyre forces in wheel axes [N] and aligning moments [N.m].
+    /// Tyre forces in wheel axes \[N\] and aligning moments [N.m].
     pub fx: L4,
-    /// Lateral tyre forces, wheel axes [N].
+    /// Lateral tyre forces, wheel axes \[N\].
     pub fy: L4,
     /// Aligning moments [N.m].
     pub mz: L4,
-    /// Road-wheel angles (rear 0) [rad].
+    /// Road-wheel angles (rear 0) \[rad\].
     pub delta: L4,
-    /// Camber, outward positive [rad].
+    /// Camber, outward positive \[rad\].
     pub camber: L4,
-    /// Suspension compression from static [m].
+    /// Suspension compression from static \[m\].
     pub compression: L4,
-    /// Kinematic slip ratio (omega R_e - v_x) / d [1].
+    /// Kinematic slip ratio (omega R_e - v_x) / d \[1\].
     pub slip_ratio: L4,
-    /// Kinematic tangent of the slip angle v_y / d [1].
+    /// Kinematic tangent of the slip angle v_y / d \[1\].
     pub tan_slip: L4,
     /// Brake torques [N.m].
     pub brake_torque: L4,
-    /// Effective rolling radius [m].
+    /// Effective rolling radius \[m\].
     pub rolling_radius: L4,
     /// Specific force along x at the CG [m/s^2].
     pub ax: f64,
     /// Specific force along y at the CG [m/s^2].
     pub ay: f64,
-    /// Drag force [N] (positive backwards).
+    /// Drag force \[N\] (positive backwards).
     pub drag: f64,
-    /// Lift forces [front, rear] [N].
+    /// Lift forces [front, rear] \[N\].
     pub lift: [f64; 2],
 }
 
@@ -1080,57 +1080,57 @@ pub struct RefOutputs {
     pub ay: f64,
     /// Yaw rate [rad/s].
     pub yaw_rate: f64,
-    /// Yaw angle [rad].
+    /// Yaw angle \[rad\].
     pub yaw: f64,
-    /// Ground-frame x [m].
+    /// Ground-frame x \[m\].
     pub x: f64,
-    /// Ground-frame y [m].
+    /// Ground-frame y \[m\].
     pub y: f64,
-    /// Side slip angle atan2(vy, vx) [rad].
+    /// Side slip angle atan2(vy, vx) \[rad\].
     pub beta: f64,
-    /// Roll angle of the sprung mass, left side up positive [rad].
+    /// Roll angle of the sprung mass, left side up positive \[rad\].
     pub roll: f64,
-    /// Pitch angle of the sprung mass, nose down positive [rad].
+    /// Pitch angle of the sprung mass, nose down positive \[rad\].
     pub pitch: f64,
     /// Roll rate [rad/s].
     pub roll_rate: f64,
     /// Pitch rate [rad/s].
     pub pitch_rate: f64,
-    /// Heave of the sprung CG from static [m].
+    /// Heave of the sprung CG from static \[m\].
     pub heave: f64,
     /// Wheel spin speeds [rad/s].
     pub wheel_speed: [f64; 4],
-    /// Kinematic slip ratio (omega R_e - v_x) / max(|v_x|, v_low) [1].
+    /// Kinematic slip ratio (omega R_e - v_x) / max(|v_x|, v_low) \[1\].
     pub slip_ratio: [f64; 4],
-    /// Kinematic slip angle atan(v_y / max(|v_x|, v_low)) [rad].
+    /// Kinematic slip angle atan(v_y / max(|v_x|, v_low)) \[rad\].
     pub slip_angle: [f64; 4],
-    /// Lagged slip ratio the tyre force follows [1].
+    /// Lagged slip ratio the tyre force follows \[1\].
     pub tyre_slip_ratio: [f64; 4],
-    /// Lagged slip angle the tyre force follows [rad].
+    /// Lagged slip angle the tyre force follows \[rad\].
     pub tyre_slip_angle: [f64; 4],
-    /// Tyre normal loads [N].
+    /// Tyre normal loads \[N\].
     pub fz: [f64; 4],
-    /// Road-wheel angles [FL, FR] (kinematic + compliance) [rad].
+    /// Road-wheel angles [FL, FR] (kinematic + compliance) \[rad\].
     pub road_wheel_angle: [f64; 2],
-    /// Wheel brake pressures after dead time and lag [bar].
+    /// Wheel brake pressures after dead time and lag \[bar\].
     pub brake_pressure_actual: [f64; 4],
     /// Brake torques [N.m].
     pub brake_torque: [f64; 4],
-    /// Tyre longitudinal forces, wheel axes [N].
+    /// Tyre longitudinal forces, wheel axes \[N\].
     pub tyre_fx: [f64; 4],
-    /// Tyre lateral forces, wheel axes [N].
+    /// Tyre lateral forces, wheel axes \[N\].
     pub tyre_fy: [f64; 4],
     /// Tyre aligning moments [N.m].
     pub tyre_mz: [f64; 4],
-    /// Camber angles, outward positive [rad].
+    /// Camber angles, outward positive \[rad\].
     pub camber: [f64; 4],
-    /// Suspension compressions from static [m].
+    /// Suspension compressions from static \[m\].
     pub suspension_compression: [f64; 4],
-    /// Effective rolling radii [m].
+    /// Effective rolling radii \[m\].
     pub rolling_radius: [f64; 4],
-    /// Aerodynamic drag [N].
+    /// Aerodynamic drag \[N\].
     pub aero_drag: f64,
-    /// Aerodynamic lift, front and rear axle [N].
+    /// Aerodynamic lift, front and rear axle \[N\].
     pub aero_lift: [f64; 2],
 }
 
@@ -1142,7 +1142,7 @@ pub struct ReferenceVehicle {
     derived: Derived,
     /// The state vector (see [`idx`]).
     pub state: [f64; REF_NX],
-    /// Time of the state [s].
+    /// Time of the state \[s\].
     pub time: f64,
     input: Input<f64>,
     /// Brake commands with the time from which each applies, oldest first.
@@ -1151,7 +1151,7 @@ pub struct ReferenceVehicle {
     initial_command: [f64; 4],
     /// Integration scheme.
     pub integrator: Integrator,
-    /// Largest internal step [s].
+    /// Largest internal step \[s\].
     pub max_substep: f64,
     /// Multistep memory of [`Integrator::Ab2`].
     pub memory: Ab2Memory,
@@ -1170,7 +1170,7 @@ pub struct SavedReference {
     pub params: Vec<f64>,
     /// State vector.
     pub state: Vec<f64>,
-    /// Time [s].
+    /// Time \[s\].
     pub time: f64,
     /// Held input in [`crate::vehicle::INPUT_NAMES`] order.
     pub input: Vec<f64>,
@@ -1180,7 +1180,7 @@ pub struct SavedReference {
     pub initial_command: [f64; 4],
     /// Integration scheme.
     pub integrator: Integrator,
-    /// Largest internal step [s].
+    /// Largest internal step \[s\].
     pub max_substep: f64,
     /// Multistep memory: derivative at the start of the last sub-step, and its length.
     pub memory: Option<(Vec<f64>, f64)>,
@@ -1292,7 +1292,7 @@ impl ReferenceVehicle {
         cmd
     }
 
-    /// Advance by `h` [s] with input `u` held (sub-steps of at most `max_substep`).
+    /// Advance by `h` \[s\] with input `u` held (sub-steps of at most `max_substep`).
     pub fn step(&mut self, u: &Input<f64>, h: f64) {
         // The inputs jump at communication points (zero-order hold). The AB2 memory (the
         // derivative of the last sub-step) must be that of the current right-hand side: a

@@ -4,22 +4,22 @@
 //!
 //! The default vehicle is a Ford Escort (the US Escort of the late 1980s):
 //!
-//! - **[A92]**: masses, inertias, geometry, springs, dampers, anti-roll stiffness, tyre
+//! - **\[A92\]**: masses, inertias, geometry, springs, dampers, anti-roll stiffness, tyre
 //!   vertical stiffness, camber gains and roll-axis heights of the Ford Escort from Allen et
 //!   al. (1992), Appendix A / Table E-5, as tabulated for vehicle 1 in M. Althoff,
 //!   *CommonRoad: Vehicle Models* (version 2019b), and in imperial units in CommonRoad's
 //!   `parameters_vehicle1.py` (slug, ft, lb); converted here with 1 slug = 14.593903 kg,
 //!   1 ft = 0.3048 m, 1 lbf = 4.4482216 N. Allen's lengths a and b (LENA, LENB) are measured
 //!   from the *sprung* mass CG; the whole car's CG lies 33 mm behind it.
-//! - **[PAC2002]**: the tyre, the MSC Adams/Tire PAC2002 sample property file (FNOMIN
+//! - **\[PAC2002\]**: the tyre, the MSC Adams/Tire PAC2002 sample property file (FNOMIN
 //!   4850 N, R0 0.344 m), full coefficient set. Two independent transcriptions (a MATLAB
 //!   parameter file labelled "Tire 235/60R16" and a Python PAC2002 implementation) agree on
 //!   every value used here except PDX3 (0 vs 5; 0 taken, as CommonRoad's table has it);
 //!   ../shared/REFERENCE-DATA.md quotes a subset of the same values (labelled 245/40R18
 //!   there). Not checked against the MSC documentation itself (unverified).
-//! - **[CR]**: CommonRoad `parameters_vehicle1`: wheel spin inertia 1.7 kg m^2, effective
+//! - **\[CR\]**: CommonRoad `parameters_vehicle1`: wheel spin inertia 1.7 kg m^2, effective
 //!   radius 0.344 m (from PAC2002), front brake torque share 0.76.
-//! - **[RD]**: ../shared/REFERENCE-DATA.md (brake gains, hydraulic dead time and lag).
+//! - **\[RD\]**: ../shared/REFERENCE-DATA.md (brake gains, hydraulic dead time and lag).
 //! - **(estimate)**: not published for this car; a typical value, stated as such.
 
 use std::fmt;
@@ -364,12 +364,12 @@ impl RefParams {
         Ok(())
     }
 
-    /// Total mass [kg].
+    /// Total mass \[kg\].
     pub fn total_mass(&self) -> f64 {
         self.sprung_mass() + self.unsprung_mass_front() + self.unsprung_mass_rear()
     }
 
-    /// Wheelbase [m].
+    /// Wheelbase \[m\].
     pub fn wheelbase(&self) -> f64 {
         self.sprung_cg_to_front_axle() + self.sprung_cg_to_rear_axle()
     }

@@ -1,7 +1,7 @@
 //! FMU `baseline`: adapts [`control::baseline::Baseline`] (feed-forward + PID yaw-moment
 //! control on the yaw-rate error, realised by braking one wheel) to FMI 2.0 Co-Simulation.
 //! Inputs yaw_rate, yaw_rate_target, vx, ay (CONVENTIONS.md names); outputs
-//! brake_pressure_ai_fl/_fr/_rl/_rr [bar], so a safety filter can sit behind it or a system
+//! brake_pressure_ai_fl/_fr/_rl/_rr \[bar\], so a safety filter can sit behind it or a system
 //! file can connect them straight to the plant's brake_pressure_*. No control logic here.
 //!
 //! The pressures at t + h are the controller's output for the inputs set at t, held over the

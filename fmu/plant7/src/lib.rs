@@ -12,7 +12,7 @@ use plant_interface::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Largest internal integration step [s]: a longer communication step is split evenly.
+/// Largest internal integration step \[s\]: a longer communication step is split evenly.
 pub const MAX_INTERNAL_STEP: f64 = dynamics::DEFAULT_STEP;
 
 /// The plant: parameters, state, held inputs and the outputs of the last evaluation.

@@ -25,7 +25,7 @@ pub const VR_CALCULATED: u32 = 900;
 /// Value reference of the first model parameter (parameter table order).
 pub const VR_PARAM: u32 = 1000;
 
-/// Largest brake pressure command [bar] the inputs accept (CONVENTIONS.md range).
+/// Largest brake pressure command \[bar\] the inputs accept (CONVENTIONS.md range).
 pub const MAX_PRESSURE: f64 = 200.0;
 
 /// A scalar output: name, unit, description, accessor on the model's output record `O`.

@@ -323,7 +323,7 @@ impl FmuModel for Reference {
 /// Name of the vehicle of the default parameter set (for the documentation).
 pub const VEHICLE: &str = REF_VEHICLE;
 
-/// Largest internal step of the model [s].
+/// Largest internal step of the model \[s\].
 pub const INTERNAL_STEP: f64 = MAX_SUBSTEP;
 
 export_fmu!(Reference);
