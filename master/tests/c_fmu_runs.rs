@@ -741,3 +741,48 @@ fn jacobi_with_more_threads_than_groups() {
         &vec![0.05, 50.0, 50.0, 50.0, 50.0, 50.0]
     );
 }
+
+#[test]
+fn fmi2_fatal_stops_the_run_and_no_call_follows() {
+    let dir = fresh_dir("fatal");
+    build_fmu(&dir, "cfmu");
+    let file = dir.join("system.toml");
+    write(
+        &file,
+        r#"
+stop = 1.0
+[[instance]]
+name = "plant"
+fmu = "cfmu.fmu"
+parameters = { fatal_at = 0.25 }
+"#,
+    );
+    let out = dir.join("run");
+    let calls = dir.join("calls_after_fatal.txt");
+    let r = Command::new(yawguard())
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .env("CFMU_CALLS_AFTER_FATAL", &calls)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("fmi2DoStep returned fmi2Fatal at t = 0.25"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("fatal_at reached at t = 0.25"), "{stderr}");
+    // FMI 2.0: after fmi2Fatal no function of the instance may be called, not even
+    // fmi2Terminate or fmi2FreeInstance.
+    let after = std::fs::read_to_string(&calls).unwrap_or_default();
+    assert_eq!(after, "", "calls after fmi2Fatal:\n{after}");
+    // The partial result stays readable and says what happened.
+    let (_, rows) = read_csv(&out.join("result.csv"));
+    assert_eq!(rows.last().unwrap()[0], 0.25);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "failed");
+    assert!(s["message"].as_str().unwrap().contains("fmi2Fatal"), "{s}");
+}

@@ -16,6 +16,10 @@
  *   7 error_at   parameter  start -1: doStep returns fmi2Error once t >= error_at >= 0
  *   8 nan_at     parameter  start -1: y becomes NaN once t >= nan_at >= 0
  *   9 time_out   output     the end time of the last step (t + h)
+ *  10 fatal_at   parameter  start -1: doStep returns fmi2Fatal once t >= fatal_at >= 0; after
+ *                          that every call on the instance is appended (its name, one per
+ *                          line) to the file named by the environment variable
+ *                          CFMU_CALLS_AFTER_FATAL, so a test can check that none is made
  * Integer: 0 steps (output, number of doStep calls), 1 n_in (input), 2 n_out = 2 * n_in (output)
  * Boolean: 0 flag (input), 1 flag_out = flag (output)
  */
@@ -23,6 +27,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <stddef.h>
+#include <stdio.h>
 
 typedef void *fmi2Component;
 typedef void *fmi2ComponentEnvironment;
@@ -54,11 +59,11 @@ typedef struct {
 
 #define EXPORT __attribute__((visibility("default")))
 
-#define NR 10
+#define NR 11
 #define NI 3
 #define NB 2
 
-enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT };
+enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT, FATAL_AT };
 enum { STEPS, N_IN, N_OUT };
 enum { FLAG, FLAG_OUT };
 enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR };
@@ -70,6 +75,7 @@ typedef struct {
     double time;
     int state;
     int terminated;
+    int fatal;
     fmi2CallbackFunctions cb; /* copied: the environment may free its struct */
     char name[128];
 } Model;
@@ -78,6 +84,19 @@ static void say(Model *m, fmi2Status s, const char *category, const char *fmt, d
     if (m->cb.logger) {
         m->cb.logger(m->cb.componentEnvironment, m->name, s, category, fmt, v);
     }
+}
+
+/* Records a call made on an instance after it returned fmi2Fatal (see fatal_at). */
+static void after_fatal(fmi2Component c, const char *fn) {
+    const char *path;
+    FILE *f;
+    if (c == NULL || !((Model *)c)->fatal) return;
+    path = getenv("CFMU_CALLS_AFTER_FATAL");
+    if (path == NULL) return;
+    f = fopen(path, "a");
+    if (f == NULL) return;
+    fprintf(f, "%s\n", fn);
+    fclose(f);
 }
 
 static void outputs(Model *m) {
@@ -116,11 +135,12 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     m->r[DISCARD_AT] = -1.0;
     m->r[ERROR_AT] = -1.0;
     m->r[NAN_AT] = -1.0;
+    m->r[FATAL_AT] = -1.0;
     m->state = S_INSTANTIATED;
     return m;
 }
 
-EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
+EXPORT void fmi2FreeInstance(fmi2Component c) { after_fatal(c, "fmi2FreeInstance"); free(c); }
 
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol,
                                       fmi2Real start, fmi2Boolean stopDef, fmi2Real stop) {
@@ -147,23 +167,26 @@ EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) { ((Model *)c)->state = S_TERMINATED; return fmi2OK; }
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) { after_fatal(c, "fmi2Terminate"); ((Model *)c)->state = S_TERMINATED; return fmi2OK; }
 EXPORT fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2Error; }
 
 #define CHECK_VR(vr, n) if ((vr) >= (n)) { say(m, fmi2Error, "logStatusError", "unknown value reference %g", (double)(vr)); return fmi2Error; }
 
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Model *m = (Model *)c; size_t k;
+    after_fatal(c, "fmi2GetReal");
     for (k = 0; k < n; k++) { CHECK_VR(vr[k], NR); v[k] = m->r[vr[k]]; }
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
     Model *m = (Model *)c; size_t k;
+    after_fatal(c, "fmi2GetInteger");
     for (k = 0; k < n; k++) { CHECK_VR(vr[k], NI); v[k] = m->i[vr[k]]; }
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     Model *m = (Model *)c; size_t k;
+    after_fatal(c, "fmi2GetBoolean");
     for (k = 0; k < n; k++) { CHECK_VR(vr[k], NB); v[k] = m->b[vr[k]]; }
     return fmi2OK;
 }
@@ -173,6 +196,7 @@ EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], 
 }
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Model *m = (Model *)c; size_t k;
+    after_fatal(c, "fmi2SetReal");
     for (k = 0; k < n; k++) {
         CHECK_VR(vr[k], NR);
         if (vr[k] == Y || vr[k] == X || vr[k] == TIME_OUT) {
@@ -203,10 +227,16 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
 
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Model *m = (Model *)c;
+    after_fatal(c, "fmi2DoStep");
     (void)noSetPrior;
     if (m->state != S_STEP) {
         say(m, fmi2Error, "logStatusError", "fmi2DoStep called in the wrong state (%g)", (double)m->state);
         return fmi2Error;
+    }
+    if (m->r[FATAL_AT] >= 0 && t >= m->r[FATAL_AT] - 1e-12) {
+        say(m, fmi2Fatal, "logStatusFatal", "fatal_at reached at t = %g", t);
+        m->fatal = 1;
+        return fmi2Fatal;
     }
     if (m->r[ERROR_AT] >= 0 && t >= m->r[ERROR_AT] - 1e-12) {
         say(m, fmi2Error, "logStatusError", "error_at reached at t = %g", t);

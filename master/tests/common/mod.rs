@@ -77,6 +77,7 @@ pub fn model_description(model_identifier: &str) -> String {
     <ScalarVariable name="n_out" valueReference="2" causality="output" variability="discrete" initial="calculated"><Integer/></ScalarVariable>
     <ScalarVariable name="flag" valueReference="0" causality="input" variability="discrete"><Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="flag_out" valueReference="1" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
+    <ScalarVariable name="fatal_at" valueReference="10" causality="parameter" variability="fixed" initial="exact"><Real start="-1" unit="s"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
