@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::*;
@@ -266,38 +266,50 @@ columns = {{ u = "a.u" }}
     }
 }
 
-#[test]
-fn discard_stops_cleanly_and_keeps_the_record() {
-    let dir = fresh_dir("discard");
+/// `yawguard run` on a one-instance system (stop 1 s) of the C test FMU: instance `name`
+/// with `parameters` (a TOML inline table) and extra environment `env`. Returns the exit
+/// code, stderr and the run directory.
+fn run_one(
+    label: &str,
+    name: &str,
+    parameters: &str,
+    env: &[(&str, &Path)],
+) -> (Option<i32>, String, PathBuf) {
+    let dir = fresh_dir(label);
     build_fmu(&dir, "cfmu");
     let file = dir.join("system.toml");
     write(
         &file,
-        r#"
-stop = 1.0
-[[instance]]
-name = "stair"
-fmu = "cfmu.fmu"
-parameters = { discard_at = 0.5 }
-"#,
+        &format!(
+            "stop = 1.0\n[[instance]]\nname = \"{name}\"\nfmu = \"cfmu.fmu\"\nparameters = {parameters}\n"
+        ),
     );
     let out = dir.join("run");
-    let r = Command::new(yawguard())
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(0), "{stderr}");
+    let mut cmd = Command::new(yawguard());
+    cmd.arg("run").arg(&file).arg("--out").arg(&out);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let r = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr).into_owned();
+    (r.status.code(), stderr, out)
+}
+
+/// The run's summary.json.
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn discard_stops_cleanly_and_keeps_the_record() {
+    let (code, stderr, out) = run_one("discard", "stair", "{ discard_at = 0.5 }", &[]);
+    assert_eq!(code, Some(0), "{stderr}");
     assert!(stderr.contains("fmi2Discard"), "{stderr}");
     assert!(stderr.contains("'stair'"), "{stderr}");
     let (h, rows) = read_csv(&out.join("result.csv"));
     assert_eq!(rows.last().unwrap()[0], 0.5);
     assert_eq!(rows.last().unwrap()[col(&h, "stair.steps")], 500.0);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = summary(&out);
     assert_eq!(s["status"], "discarded");
     assert_eq!(s["final_time"], 0.5);
     assert!(s["message"].as_str().unwrap().contains("fmi2Discard"));
@@ -305,29 +317,8 @@ parameters = { discard_at = 0.5 }
 
 #[test]
 fn fmi2_error_stops_the_run_naming_instance_time_and_call() {
-    let dir = fresh_dir("error");
-    build_fmu(&dir, "cfmu");
-    let file = dir.join("system.toml");
-    write(
-        &file,
-        r#"
-stop = 1.0
-[[instance]]
-name = "plant"
-fmu = "cfmu.fmu"
-parameters = { error_at = 0.25 }
-"#,
-    );
-    let out = dir.join("run");
-    let r = Command::new(yawguard())
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    let (code, stderr, out) = run_one("error", "plant", "{ error_at = 0.25 }", &[]);
+    assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("instance 'plant'"), "{stderr}");
     assert!(
         stderr.contains("fmi2DoStep returned fmi2Error at t = 0.25"),
@@ -338,8 +329,7 @@ parameters = { error_at = 0.25 }
     // The partial result stays readable.
     let (_, rows) = read_csv(&out.join("result.csv"));
     assert_eq!(rows.last().unwrap()[0], 0.25);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = summary(&out);
     assert_eq!(s["status"], "failed");
     let mcap = std::fs::read(out.join("result.mcap")).unwrap();
     let n = mcap::MessageStream::new(&mcap).unwrap().count();
@@ -744,31 +734,14 @@ fn jacobi_with_more_threads_than_groups() {
 
 #[test]
 fn fmi2_fatal_stops_the_run_and_no_call_follows() {
-    let dir = fresh_dir("fatal");
-    build_fmu(&dir, "cfmu");
-    let file = dir.join("system.toml");
-    write(
-        &file,
-        r#"
-stop = 1.0
-[[instance]]
-name = "plant"
-fmu = "cfmu.fmu"
-parameters = { fatal_at = 0.25 }
-"#,
+    let calls = fresh_dir("fatal_calls").join("calls_after_fatal.txt");
+    let (code, stderr, out) = run_one(
+        "fatal",
+        "plant",
+        "{ fatal_at = 0.25 }",
+        &[("CFMU_CALLS_AFTER_FATAL", &calls)],
     );
-    let out = dir.join("run");
-    let calls = dir.join("calls_after_fatal.txt");
-    let r = Command::new(yawguard())
-        .arg("run")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .env("CFMU_CALLS_AFTER_FATAL", &calls)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert_eq!(code, Some(1), "{stderr}");
     assert!(
         stderr.contains("fmi2DoStep returned fmi2Fatal at t = 0.25"),
         "{stderr}"
@@ -781,8 +754,7 @@ parameters = { fatal_at = 0.25 }
     // The partial result stays readable and says what happened.
     let (_, rows) = read_csv(&out.join("result.csv"));
     assert_eq!(rows.last().unwrap()[0], 0.25);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = summary(&out);
     assert_eq!(s["status"], "failed");
     assert!(s["message"].as_str().unwrap().contains("fmi2Fatal"), "{s}");
 }
