@@ -79,17 +79,6 @@ fn stage_partials(
     (f.map(|v| v.re), m)
 }
 
-/// The Butcher tableau (a, b) of an explicit scheme, stage by stage.
-fn tableau(method: Integrator) -> (&'static [&'static [f64]], &'static [f64]) {
-    match method {
-        Integrator::Heun => (&[&[], &[1.0]], &[0.5, 0.5]),
-        Integrator::Rk4 => (
-            &[&[], &[0.5], &[0.0, 0.5], &[0.0, 0.0, 1.0]],
-            &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
-        ),
-    }
-}
-
 /// The state+input Jacobian of one step with scheme `method`.
 ///
 /// Stage by stage (s_i = x + h sum a_ij k_j, k_i = f(s_i, u)): one pass of
@@ -106,7 +95,7 @@ pub fn step_jacobian_with(
 ) -> StepJacobian {
     let pd: Params<StageDual> = p.cast();
     let p1: Params<Dual64> = p.cast();
-    let (a, b) = tableau(method);
+    let (a, b) = method.tableau();
     let x0 = x.to_array();
     let mut k: Vec<[f64; NX]> = Vec::with_capacity(b.len());
     let mut dk: Vec<Mat> = Vec::with_capacity(b.len());

@@ -417,6 +417,18 @@ impl Integrator {
             Integrator::Rk4 => 4,
         }
     }
+
+    /// The Butcher tableau (a, b) of the scheme, stage by stage: the coefficients
+    /// [`step_with`] applies (the Jacobian chains its stages with them).
+    pub fn tableau(self) -> (&'static [&'static [f64]], &'static [f64]) {
+        match self {
+            Integrator::Heun => (&[&[], &[1.0]], &[0.5, 0.5]),
+            Integrator::Rk4 => (
+                &[&[], &[0.5], &[0.0, 0.5], &[0.0, 0.0, 1.0]],
+                &[1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
+            ),
+        }
+    }
 }
 
 /// One step of length `h` \[s\] with the default scheme ([`Integrator::Heun`]), input held.
