@@ -60,6 +60,7 @@ const NC: usize = 34;
 /// The Magic Formula coefficients with the scaling factors and road friction folded in,
 /// computed once per step from the parameters (see [`TyreConsts::new`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)] // lane types of the same size and alignment share one layout (reference::model)
 pub struct TyreConsts<T> {
     c: [T; NC],
 }
@@ -591,6 +592,7 @@ pub struct MfCoefficients {
 /// road friction and the R0 factors folded in (see [`TyreConsts::from_coefficients`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[allow(missing_docs)] // folded coefficients named after their source
+#[repr(C)] // lane types of the same size and alignment share one layout (reference::model)
 pub struct MfExtras<T> {
     pub pdx3: T,
     pub pex4: T,

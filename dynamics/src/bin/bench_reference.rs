@@ -5,7 +5,8 @@
 //! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
 //! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
 //! 80 km/h (100 deg) with ESC-like braking, so every code path runs (the steering changes in
-//! about a fifth of the steps, each of which restarts AB2 with a Heun sub-step); and the worst
+//! about a fifth of the steps, each of which recomputes the AB2 memory's derivative from its
+//! kept state terms, about a third of an evaluation); and the worst
 //! case, every input changing at every step. Reports wall-clock time,
 //! the thread's CPU time (Linux schedstat) and the wall time of the fastest single 9 s run
 //! without its reset (on a shared virtual machine whose sibling vCPU or other guests load the
@@ -44,7 +45,8 @@ fn input_at(t: f64) -> Input<f64> {
 }
 
 /// The worst case for the multistep scheme: every input changes at every step (steering
-/// weave, ESC-like pressure modulation, drive torque), so every step restarts AB2.
+/// weave, ESC-like pressure modulation, drive torque), so every step recomputes the AB2
+/// memory for the new steering angle.
 fn busy_input_at(t: f64) -> Input<f64> {
     let tau = 2.0 * std::f64::consts::PI;
     let swa = 90f64.to_radians() * (tau * 0.5 * t).sin();

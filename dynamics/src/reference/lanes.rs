@@ -255,8 +255,10 @@ pub mod avx {
     use std::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Neg, Sub};
 
-    /// Four f64 lanes in an AVX register.
+    /// Four f64 lanes in an AVX register (the layout of [`super::L4`]: 32 bytes, aligned to
+    /// 32, every bit pattern valid).
     #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
     pub struct Avx4(pub __m256d);
 
     // SAFETY (for every `unsafe` block in this module): values of Avx4 exist only inside

@@ -45,8 +45,9 @@
 //!
 //! Fixed sub-steps of at most `max_substep` (0.5 ms by default) inside each communication
 //! step, with the inputs held; brake commands enter the delay line at the communication
-//! point. [`Integrator::Ab2`] is the default (2nd order, 1 evaluation per sub-step); Heun
-//! and RK4 are there for comparison (the convergence test).
+//! point. [`Integrator::Ab2`] is the default (2nd order, 1 evaluation per sub-step); its
+//! memory is carried across communication steps and kept exact when the inputs jump
+//! ([`Ab2Memory`]). Heun and RK4 are there for comparison (the convergence test).
 
 use std::collections::VecDeque;
 
@@ -200,6 +201,8 @@ pub struct Derived {
     pub h_pitch: f64,
     /// Folded Magic Formula constants: Vehicle7's set and the full set's extras.
     pub tyre: (TyreConsts<f64>, MfExtras<f64>),
+    /// The same constants in every lane (built once here, not at every step).
+    pub tyre_lanes: LaneTyre<L4>,
     /// Brake gain per wheel [N.m/bar].
     pub brake_gain: L4,
     /// Wheel inertia [kg.m2].
@@ -310,6 +313,10 @@ impl Derived {
             ct: p.tyre_vertical_damping(),
             h_roll: p.sprung_cg_height() - h_ra,
             h_pitch: p.sprung_cg_height(),
+            tyre_lanes: LaneTyre {
+                consts: tyre.0.map(L4::splat),
+                extras: tyre.1.map(L4::splat),
+            },
             tyre,
             brake_gain: L4([
                 p.brake_gain_front(),
@@ -489,10 +496,15 @@ pub struct Eval {
     pub lift: [f64; 2],
 }
 
-/// The tyre constants in every lane of `V`.
-#[inline(always)]
-fn splat_tyre<V: Lanes4>(d: &Derived) -> (TyreConsts<V>, MfExtras<V>) {
-    (d.tyre.0.map(V::splat), d.tyre.1.map(V::splat))
+/// The tyre constants in lanes of `V` (`repr(C)`, so that lane types of one layout can
+/// share the copy in [`Derived::tyre_lanes`]).
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub struct LaneTyre<V> {
+    /// Vehicle7's folded set.
+    pub consts: TyreConsts<V>,
+    /// The full set's extras.
+    pub extras: MfExtras<V>,
 }
 
 /// Four consecutive state entries as lanes.
@@ -507,38 +519,96 @@ fn ld<V: Lanes4>(v: L4) -> V {
     V::from_array(v.0)
 }
 
-/// The model's right-hand side at state `s` (and, optionally, everything it computed),
-/// with the four tyres in lanes of `V` ([`L4`] anywhere, AVX2 registers where available).
+/// What an evaluation computes from the state alone, before the road-wheel angles enter:
+/// body trigonometry, suspension forces, tyre loads, camber, the tyre forces (of the lagged
+/// slips) and the kingpin moments, rolling radii and relaxation lengths. The steering-wheel
+/// angle, drive torques and brake commands enter only after these ([`finish`]), so the AB2
+/// memory keeps them and a new steering angle costs the rest of one evaluation, not a
+/// restart ([`Ab2Memory`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StateTerms<V> {
+    /// sin roll, sin pitch, cos roll, cos pitch.
+    pub trig: [f64; 4],
+    /// Suspension compression from static \[m\].
+    pub comp: V,
+    /// Spring and damper forces (static preload excluded) \[N\].
+    pub fs: V,
+    /// Anti-roll bar forces \[N\].
+    pub farb: V,
+    /// Tyre normal loads \[N\].
+    pub fz: V,
+    /// Camber, outward positive \[rad\].
+    pub camber: V,
+    /// Longitudinal tyre forces, wheel axes \[N\].
+    pub fx: V,
+    /// Lateral tyre forces, wheel axes \[N\].
+    pub fy: V,
+    /// Aligning moments [N.m].
+    pub mz: V,
+    /// Moments about the kingpins [N.m] (front lanes; the rear ones are not used).
+    pub mk: V,
+    /// Effective rolling radii \[m\].
+    pub re: V,
+    /// Loaded radii \[m\].
+    pub rl: V,
+    /// Longitudinal relaxation lengths \[m\].
+    pub sig_k: V,
+    /// 1 + x^2 of the lateral relaxation length \[1\].
+    pub q_a: V,
+    /// max(n, smin q): the lateral relaxation length times `q_a` \[m\].
+    pub sig_a_q: V,
+}
+
+impl<V: Lanes4> StateTerms<V> {
+    /// The same values in lanes of `U`.
+    #[inline(always)]
+    pub fn convert<U: Lanes4>(&self) -> StateTerms<U> {
+        let c = |v: V| U::from_array(v.to_array());
+        StateTerms {
+            trig: self.trig,
+            comp: c(self.comp),
+            fs: c(self.fs),
+            farb: c(self.farb),
+            fz: c(self.fz),
+            camber: c(self.camber),
+            fx: c(self.fx),
+            fy: c(self.fy),
+            mz: c(self.mz),
+            mk: c(self.mk),
+            re: c(self.re),
+            rl: c(self.rl),
+            sig_k: c(self.sig_k),
+            q_a: c(self.q_a),
+            sig_a_q: c(self.sig_a_q),
+        }
+    }
+}
+
+/// The first part of an evaluation at state `s`: everything that depends on the state only
+/// ([`StateTerms`]), with the four tyres in lanes of `V`.
 #[inline(always)]
-pub fn evaluate<V: Lanes4 + MfNum>(
+pub fn state_terms<V: Lanes4 + MfNum>(
     p: &RefParams,
     d: &Derived,
-    tyre: &(TyreConsts<V>, MfExtras<V>),
-    pre: &Prepared,
+    tyre: &LaneTyre<V>,
     s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
-) -> [f64; REF_NX] {
+) -> StateTerms<V> {
     use idx::*;
-    let g = GRAVITY;
     let sp = V::splat;
     let mirror: V = ld(MIRROR);
-    let (vx, vy, r, yaw) = (s[VX], s[VY], s[R], s[YAW]);
     let (zs, ws, phi, pr, th, q) = (s[ZS], s[WS], s[PHI], s[P], s[THETA], s[Q]);
-    let (zu, wu, om, kap, tal, pb) = (
+    let (zu, wu, kap, tal) = (
         four::<V>(s, ZU),
         four::<V>(s, WU),
-        four::<V>(s, OMEGA),
         four::<V>(s, KAPPA),
         four::<V>(s, TAN_ALPHA),
-        four::<V>(s, PRESSURE),
     );
-    // lanes 0, 1 (the front wheels; lanes 2, 3 the rear)
-    let front = V::from_array([0.0, 0.0, 1.0, 1.0]).lt(sp(0.5));
+    // lanes 2, 3 (the rear wheels; lanes 0, 1 the front)
     let rear = sp(0.5).lt(V::from_array([0.0, 0.0, 1.0, 1.0]));
     // sin and cos of roll and pitch in one kernel call
     let trig = lanes::sin_or_cos(V::from_array([phi, th, phi, th]), rear).to_array();
     let (sphi, sth, cphi, cth) = (trig[0], trig[1], trig[2], trig[3]);
-    let (xb, y, x): (V, V, V) = (ld(d.xb), ld(d.y), ld(d.x));
+    let (xb, y): (V, V) = (ld(d.xb), ld(d.y));
 
     // ---- suspension: compressions, spring + damper forces (static preload excluded)
     let zb = y.mul_add(sp(sphi), xb.neg_mul_add(sp(sth), sp(zs)));
@@ -558,36 +628,13 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let camber = ld::<V>(d.camber_gain).mul_add(comp, mirror * phi);
 
     // ---- tyre forces from the lagged slips (left tyres mirrored)
-    let f = mf_full(&tyre.0, &tyre.1, fz, mirror * tal, kap, camber);
+    let f = mf_full(&tyre.consts, &tyre.extras, fz, mirror * tal, kap, camber);
     let (fx, fy, mz) = (f.fx, mirror * f.fy, mirror * f.mz);
 
     // ---- steering compliance: the moment about each front kingpin turns the wheel
     let mk = (mirror * fx).mul_add(
         sp(p.scrub_radius()),
         fy.neg_mul_add(sp(p.mechanical_trail()), mz),
-    );
-    // lanes: the two front road-wheel angles, the yaw angle (mk * 0 adds nothing), 0; their
-    // sines and cosines in one call, the rear lanes exactly (0, 1)
-    let angles = mk.mul_add(
-        ld(d.kingpin_lanes),
-        V::from_array([pre.delta_kin[0], pre.delta_kin[1], yaw, 0.0]),
-    );
-    let (sdy, cdy) = lanes::sin_cos(angles);
-    let sd = V::select(front, sdy, sp(0.0));
-    let cd = V::select(front, cdy, sp(1.0));
-    let (sy, cy) = (sdy.to_array()[2], cdy.to_array()[2]);
-
-    // ---- forces in the yaw frame, contact-point velocities in wheel axes
-    let fxb = fy.neg_mul_add(sd, fx * cd);
-    let fyb = fx.mul_add(sd, fy * cd);
-    let vxc = y.neg_mul_add(sp(r), sp(vx));
-    let vyc = x.mul_add(sp(r), sp(vy));
-    let vxw = vxc.mul_add(cd, vyc * sd);
-    let vyw = vxc.neg_mul_add(sd, vyc * cd);
-    let den = lanes::smooth_max(
-        lanes::smooth_abs(vxw, SLIP_V_ABS_EPS),
-        sp(p.slip_v_low()),
-        SLIP_V_ROUND,
     );
 
     // ---- rolling radii, relaxation lengths (PAC2002)
@@ -609,11 +656,101 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let n_a = xk * d.two_pty1_r0 * Lanes4::abs(camber).neg_mul_add(sp(p.pky3()), sp(1.0));
     let smin_q = q_a * smin;
     let sig_a_q = V::select(n_a.lt(smin_q), smin_q, n_a);
-    // dkappa = a / sigma_kappa, dtan = b q / (sigma_alpha q): one division for both
-    let slip_num = om.mul_add(re, -vxw);
+    StateTerms {
+        trig,
+        comp,
+        fs,
+        farb,
+        fz,
+        camber,
+        fx,
+        fy,
+        mz,
+        mk,
+        re,
+        rl,
+        sig_k,
+        q_a,
+        sig_a_q,
+    }
+}
+
+/// The model's right-hand side at state `s` (and, optionally, everything it computed),
+/// with the four tyres in lanes of `V` ([`L4`] anywhere, AVX2 registers where available).
+#[inline(always)]
+pub fn evaluate<V: Lanes4 + MfNum>(
+    p: &RefParams,
+    d: &Derived,
+    tyre: &LaneTyre<V>,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+) -> ([f64; REF_NX], StateTerms<V>) {
+    let t = state_terms(p, d, tyre, s);
+    (finish(p, d, pre, s, &t, diag), t)
+}
+
+/// The second part of an evaluation: the right-hand side at state `s` from its
+/// [`StateTerms`] `t` and the inputs `pre` (road-wheel angles, drive torques, delayed brake
+/// commands).
+#[inline(always)]
+pub fn finish<V: Lanes4>(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    t: &StateTerms<V>,
+    diag: Option<&mut Eval>,
+) -> [f64; REF_NX] {
+    use idx::*;
+    let g = GRAVITY;
+    let sp = V::splat;
+    let (vx, vy, r, yaw) = (s[VX], s[VY], s[R], s[YAW]);
+    let (ws, pr, q) = (s[WS], s[P], s[Q]);
+    let (wu, om, kap, tal, pb) = (
+        four::<V>(s, WU),
+        four::<V>(s, OMEGA),
+        four::<V>(s, KAPPA),
+        four::<V>(s, TAN_ALPHA),
+        four::<V>(s, PRESSURE),
+    );
+    let [sphi, sth, cphi, cth] = t.trig;
+    let (fz, fx, fy, mz) = (t.fz, t.fx, t.fy, t.mz);
+    // lanes 0, 1 (the front wheels; lanes 2, 3 the rear)
+    let front = V::from_array([0.0, 0.0, 1.0, 1.0]).lt(sp(0.5));
+    let (xb, y, x): (V, V, V) = (ld(d.xb), ld(d.y), ld(d.x));
+
+    // lanes: the two front road-wheel angles, the yaw angle (mk * 0 adds nothing), 0; their
+    // sines and cosines in one call, the rear lanes exactly (0, 1)
+    let angles = t.mk.mul_add(
+        ld(d.kingpin_lanes),
+        V::from_array([pre.delta_kin[0], pre.delta_kin[1], yaw, 0.0]),
+    );
+    let (sdy, cdy) = lanes::sin_cos(angles);
+    let sd = V::select(front, sdy, sp(0.0));
+    let cd = V::select(front, cdy, sp(1.0));
+    let (sy, cy) = (sdy.to_array()[2], cdy.to_array()[2]);
+
+    // ---- forces in the yaw frame, contact-point velocities in wheel axes
+    let fxb = fy.neg_mul_add(sd, fx * cd);
+    let fyb = fx.mul_add(sd, fy * cd);
+    let vxc = y.neg_mul_add(sp(r), sp(vx));
+    let vyc = x.mul_add(sp(r), sp(vy));
+    let vxw = vxc.mul_add(cd, vyc * sd);
+    let vyw = vxc.neg_mul_add(sd, vyc * cd);
+    let den = lanes::smooth_max(
+        lanes::smooth_abs(vxw, SLIP_V_ABS_EPS),
+        sp(p.slip_v_low()),
+        SLIP_V_ROUND,
+    );
+
+    // ---- lagged slips: dkappa = a / sigma_kappa, dtan = b q / (sigma_alpha q): one
+    //      division for both
+    let (sig_k, sig_a_q) = (t.sig_k, t.sig_a_q);
+    let slip_num = om.mul_add(t.re, -vxw);
     let inv = sp(1.0) / (sig_k * sig_a_q);
     let dkap = den.neg_mul_add(kap, slip_num) * (sig_a_q * inv);
-    let dtal = den.neg_mul_add(tal, vyw) * (q_a * sig_k * inv);
+    let dtal = den.neg_mul_add(tal, vyw) * (t.q_a * sig_k * inv);
 
     // ---- wheel spin, brakes
     let tb = ld::<V>(d.brake_gain) * lanes::max_c(pb, 0.0);
@@ -621,7 +758,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     let sgn = lanes::smooth_sign(om * d.inv_omega_eps);
     let dom = om.neg_mul_add(
         sp(p.wheel_damping()),
-        rl.neg_mul_add(fx, (tb + my).neg_mul_add(sgn, ld::<V>(pre.drive))),
+        t.rl.neg_mul_add(fx, (tb + my).neg_mul_add(sgn, ld::<V>(pre.drive))),
     ) * d.inv_j;
     let dpb = (ld::<V>(pre.pressure_delayed) - pb) * d.inv_brake_lag;
 
@@ -637,7 +774,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     // ---- whole car: forces and yaw moment; sprung mass: jacking, heave, roll (about the
     //      roll axis), pitch (ground-level axis). Wheel sums four at a time.
     let jack = ld::<V>(d.jack) * fyb;
-    let fsa = fs + farb;
+    let fsa = t.fs + t.farb;
     let fv = fsa + jack;
     let sums1 = V::sum4(fxb, fyb, y.neg_mul_add(fxb, x * fyb), mz).to_array();
     let sums2 = V::sum4(fv, y * fsa, xb * fv, sp(0.0)).to_array();
@@ -672,7 +809,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
 
     // ---- unsprung masses (their own load transfer goes straight to the tyres)
     let du = ld::<V>(d.du_lat) * ay_o + ld::<V>(d.du_lon) * ax_o;
-    let dwu = (fz - fz_static - fs - farb - jack - du) * ld::<V>(d.inv_mu);
+    let dwu = (fz - ld::<V>(d.fz_static) - t.fs - t.farb - jack - du) * ld::<V>(d.inv_mu);
 
     let mut dx = [0.0; REF_NX];
     dx[VX] = ax_o + vy * r;
@@ -701,12 +838,12 @@ pub fn evaluate<V: Lanes4 + MfNum>(
             fy: a(fy),
             mz: a(mz),
             delta: a(V::select(front, angles, sp(0.0))),
-            camber: a(camber),
-            compression: a(comp),
+            camber: a(t.camber),
+            compression: a(t.comp),
             slip_ratio: a(slip_num / den),
             tan_slip: a(vyw / den),
             brake_torque: a(tb),
-            rolling_radius: a(re),
+            rolling_radius: a(t.re),
             ax: sfx / m,
             ay: sfy / m,
             drag,
@@ -716,23 +853,31 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     dx
 }
 
-/// Tyre constants in lanes of `V`.
-pub type LaneTyre<V> = (TyreConsts<V>, MfExtras<V>);
-
-/// A lane backend with its one compiled copy of [`evaluate`]: the integrators call it through
-/// here, so the sub-step loop holds no inlined copies of the model (one copy fits the
-/// instruction cache; five did not).
+/// A lane backend with its one compiled copy of [`evaluate`] (and of [`finish`] alone): the
+/// integrators call it through here, so the sub-step loop holds no inlined copies of the
+/// model (one copy fits the instruction cache; five did not).
 pub trait Backend {
     /// The lane type.
     type V: Lanes4 + MfNum;
-    /// [`evaluate`] with lanes of [`Backend::V`].
+    /// The tyre constants of `d` in lanes of [`Backend::V`] (no copy).
+    fn tyre(d: &Derived) -> &LaneTyre<Self::V>;
+    /// [`evaluate`] with lanes of [`Backend::V`]; its [`StateTerms`] go to `terms` if given.
     fn eval(
         p: &RefParams,
         d: &Derived,
-        tyre: &LaneTyre<Self::V>,
         pre: &Prepared,
         s: &[f64; REF_NX],
         diag: Option<&mut Eval>,
+        terms: Option<&mut StateTerms<L4>>,
+    ) -> [f64; REF_NX];
+    /// [`finish`] with lanes of [`Backend::V`]: the right-hand side at `s` from its known
+    /// [`StateTerms`] (the same bits as [`Backend::eval`] at `s`).
+    fn finish(
+        p: &RefParams,
+        d: &Derived,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        terms: &StateTerms<L4>,
     ) -> [f64; REF_NX];
 }
 
@@ -741,46 +886,91 @@ pub struct Portable;
 
 impl Backend for Portable {
     type V = L4;
+    #[inline(always)]
+    fn tyre(d: &Derived) -> &LaneTyre<L4> {
+        &d.tyre_lanes
+    }
     #[inline(never)]
     fn eval(
         p: &RefParams,
         d: &Derived,
-        tyre: &LaneTyre<L4>,
         pre: &Prepared,
         s: &[f64; REF_NX],
         diag: Option<&mut Eval>,
+        terms: Option<&mut StateTerms<L4>>,
     ) -> [f64; REF_NX] {
-        evaluate(p, d, tyre, pre, s, diag)
+        let (dx, t) = evaluate(p, d, Self::tyre(d), pre, s, diag);
+        if let Some(out) = terms {
+            *out = t;
+        }
+        dx
+    }
+    #[inline(never)]
+    fn finish(
+        p: &RefParams,
+        d: &Derived,
+        pre: &Prepared,
+        s: &[f64; REF_NX],
+        terms: &StateTerms<L4>,
+    ) -> [f64; REF_NX] {
+        finish(p, d, pre, s, terms, None)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes::avx::Avx4;
 
+// The fast backends read `Derived::tyre_lanes` as `LaneTyre<Avx4>`: both lane types are 32
+// bytes aligned to 32 (checked here), `LaneTyre`, `TyreConsts` and `MfExtras` are `repr(C)`
+// over their lane type only, and every bit pattern is a valid `__m256d`.
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(
+    std::mem::size_of::<L4>() == std::mem::size_of::<Avx4>()
+        && std::mem::align_of::<L4>() == std::mem::align_of::<Avx4>()
+        && std::mem::size_of::<LaneTyre<L4>>() == std::mem::size_of::<LaneTyre<Avx4>>()
+);
+
 /// One fast backend: the [`Avx4`] code compiled once with the target features `$features`
 /// (checked at run time by `$check` before any of these functions is entered), and its
-/// entry points: the backend type, [`evaluate`], the sub-step loop and a single evaluation.
+/// entry points: the backend type, [`evaluate`], [`finish`], the sub-step loop and a single
+/// evaluation.
 #[cfg(target_arch = "x86_64")]
 macro_rules! fast_backend {
     ($(#[$doc:meta])* $backend:ident, $features:literal, $check:literal,
-     $eval_fn:ident, $substeps_fn:ident, $once_fn:ident) => {
+     $eval_fn:ident, $finish_fn:ident, $substeps_fn:ident, $once_fn:ident) => {
         $(#[$doc])*
         pub struct $backend;
 
         impl Backend for $backend {
             type V = Avx4;
             #[inline(always)]
+            fn tyre(d: &Derived) -> &LaneTyre<Avx4> {
+                // SAFETY: the same layout (see the assertion above the macro).
+                unsafe { &*(&d.tyre_lanes as *const LaneTyre<L4>).cast::<LaneTyre<Avx4>>() }
+            }
+            #[inline(always)]
             fn eval(
                 p: &RefParams,
                 d: &Derived,
-                tyre: &LaneTyre<Avx4>,
                 pre: &Prepared,
                 s: &[f64; REF_NX],
                 diag: Option<&mut Eval>,
+                terms: Option<&mut StateTerms<L4>>,
             ) -> [f64; REF_NX] {
                 // SAFETY: this backend is only used from the functions below, entered after
                 // the run-time check of its features.
-                unsafe { $eval_fn(p, d, tyre, pre, s, diag) }
+                unsafe { $eval_fn(p, d, pre, s, diag, terms) }
+            }
+            #[inline(always)]
+            fn finish(
+                p: &RefParams,
+                d: &Derived,
+                pre: &Prepared,
+                s: &[f64; REF_NX],
+                terms: &StateTerms<L4>,
+            ) -> [f64; REF_NX] {
+                // SAFETY: as for `eval`.
+                unsafe { $finish_fn(p, d, pre, s, terms) }
             }
         }
 
@@ -790,12 +980,29 @@ macro_rules! fast_backend {
         unsafe fn $eval_fn(
             p: &RefParams,
             d: &Derived,
-            tyre: &LaneTyre<Avx4>,
             pre: &Prepared,
             s: &[f64; REF_NX],
             diag: Option<&mut Eval>,
+            terms: Option<&mut StateTerms<L4>>,
         ) -> [f64; REF_NX] {
-            evaluate(p, d, tyre, pre, s, diag)
+            let (dx, t) = evaluate(p, d, $backend::tyre(d), pre, s, diag);
+            if let Some(out) = terms {
+                *out = t.convert();
+            }
+            dx
+        }
+
+        #[doc = concat!("[`finish`] with ", $features, ".")]
+        #[target_feature(enable = $features)]
+        #[inline(never)]
+        unsafe fn $finish_fn(
+            p: &RefParams,
+            d: &Derived,
+            pre: &Prepared,
+            s: &[f64; REF_NX],
+            terms: &StateTerms<L4>,
+        ) -> [f64; REF_NX] {
+            finish(p, d, pre, s, &terms.convert::<Avx4>(), None)
         }
 
         #[doc = concat!("The sub-step loop with ", $features, ".")]
@@ -809,10 +1016,9 @@ macro_rules! fast_backend {
             delayed: &[L4],
             s: &mut [f64; REF_NX],
             h: f64,
-            memory: &mut Ab2Memory,
-            memory_pressure: &mut L4,
+            memory: &mut Option<Ab2Memory>,
         ) {
-            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
+            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory)
         }
 
         #[doc = concat!("One evaluation with ", $features, ".")]
@@ -824,7 +1030,7 @@ macro_rules! fast_backend {
             s: &[f64; REF_NX],
             diag: Option<&mut Eval>,
         ) -> [f64; REF_NX] {
-            $backend::eval(p, d, &splat_tyre::<Avx4>(d), pre, s, diag)
+            $backend::eval(p, d, pre, s, diag, None)
         }
     };
 }
@@ -832,7 +1038,8 @@ macro_rules! fast_backend {
 #[cfg(target_arch = "x86_64")]
 fast_backend!(
     /// AVX2 + FMA registers ([`Avx4`]).
-    Avx2, "avx2,fma", "has_avx2_fma", evaluate_avx2, substeps_avx2, evaluate_once_avx2
+    Avx2, "avx2,fma", "has_avx2_fma", evaluate_avx2, finish_avx2, substeps_avx2,
+    evaluate_once_avx2
 );
 
 #[cfg(target_arch = "x86_64")]
@@ -840,8 +1047,8 @@ fast_backend!(
     /// The same [`Avx4`] code compiled with AVX-512VL as well: the same operations, but LLVM
     /// may use the EVEX encodings (broadcast constants folded into the arithmetic,
     /// mask-register selects), so fewer instructions; 256-bit registers only.
-    Avx512, "avx2,fma,avx512f,avx512vl", "has_avx512vl", evaluate_avx512, substeps_avx512,
-    evaluate_once_avx512
+    Avx512, "avx2,fma,avx512f,avx512vl", "has_avx512vl", evaluate_avx512, finish_avx512,
+    substeps_avx512, evaluate_once_avx512
 );
 
 /// Fixed-step scheme of the sub-steps.
@@ -860,8 +1067,29 @@ pub enum Integrator {
 }
 
 /// The multistep memory of [`Integrator::Ab2`]: the derivative at the start of the previous
-/// sub-step and that sub-step's length.
-pub type Ab2Memory = Option<([f64; REF_NX], f64)>;
+/// sub-step, what it was computed from, and that sub-step's length.
+///
+/// The inputs jump at communication points. Drive torques and delayed brake commands enter
+/// one equation each, linearly, so the derivative is corrected in place; a new steering
+/// angle enters through the road-wheel angles, after the [`StateTerms`] (which depend on the
+/// state only): the derivative is then recomputed at the kept state from the kept terms
+/// ([`Backend::finish`], about a third of an evaluation) before the next sub-step uses it.
+/// Either way AB2 continues on the current right-hand side, exactly, without a restart.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ab2Memory {
+    /// The derivative \[per s\].
+    pub f: [f64; REF_NX],
+    /// The length of the sub-step it started \[s\].
+    pub h: f64,
+    /// The state it was evaluated at.
+    pub x: [f64; REF_NX],
+    /// The delayed brake command it was evaluated with \[bar\].
+    pub pressure: L4,
+    /// The state's [`StateTerms`] (absent after a restore: then recomputed).
+    pub terms: Option<StateTerms<L4>>,
+    /// The steering changed since `f` was computed: recompute it before use.
+    pub stale: bool,
+}
 
 /// x + a k, element-wise (a plain function, not a closure: closures would not inherit the
 /// AVX2 code generation of [`substeps`]'s fast path).
@@ -879,13 +1107,12 @@ fn axpy(x: &[f64; REF_NX], a: f64, k: &[f64; REF_NX]) -> [f64; REF_NX] {
 fn heun<B: Backend>(
     p: &RefParams,
     d: &Derived,
-    tyre: &LaneTyre<B::V>,
     pre: &Prepared,
     s: &[f64; REF_NX],
     k1: &[f64; REF_NX],
     h: f64,
 ) -> [f64; REF_NX] {
-    let k2 = B::eval(p, d, tyre, pre, &axpy(s, h, k1), None);
+    let k2 = B::eval(p, d, pre, &axpy(s, h, k1), None, None);
     let h2 = 0.5 * h;
     let mut out = *s;
     for i in 0..REF_NX {
@@ -896,52 +1123,66 @@ fn heun<B: Backend>(
 
 /// One sub-step of length `h` from `s`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn substep<B: Backend>(
     method: Integrator,
     p: &RefParams,
     d: &Derived,
-    tyre: &LaneTyre<B::V>,
     pre: &Prepared,
-    s: &[f64; REF_NX],
+    s: &mut [f64; REF_NX],
     h: f64,
-    memory: &mut Ab2Memory,
-) -> [f64; REF_NX] {
-    let k1 = B::eval(p, d, tyre, pre, s, None);
+    memory: &mut Option<Ab2Memory>,
+) {
     match method {
-        Integrator::Ab2 => {
-            let next = match memory {
-                Some((f0, h0)) => {
-                    let w = 0.5 * h / *h0;
-                    let (a, b) = ((1.0 + w) * h, w * h);
-                    let mut out = *s;
-                    for i in 0..REF_NX {
-                        out[i] += k1[i] * a - f0[i] * b;
-                    }
-                    out
+        Integrator::Ab2 => match memory {
+            Some(m) => {
+                let k1 = B::eval(
+                    p,
+                    d,
+                    pre,
+                    s,
+                    None,
+                    Some(m.terms.get_or_insert_with(StateTerms::default)),
+                );
+                let w = 0.5 * h / m.h;
+                let (a, b) = ((1.0 + w) * h, w * h);
+                // one pass: the update, and the memory becomes this sub-step's (no copies)
+                for i in 0..REF_NX {
+                    let x = s[i];
+                    s[i] = x + (k1[i] * a - m.f[i] * b);
+                    m.x[i] = x;
+                    m.f[i] = k1[i];
                 }
-                None => heun::<B>(p, d, tyre, pre, s, &k1, h),
-            };
-            match memory {
-                Some((f0, h0)) => {
-                    f0.copy_from_slice(&k1);
-                    *h0 = h;
-                }
-                None => *memory = Some((k1, h)),
+                m.h = h;
+                m.pressure = pre.pressure_delayed;
+                m.stale = false;
             }
-            next
+            None => {
+                let mut terms = StateTerms::default();
+                let k1 = B::eval(p, d, pre, s, None, Some(&mut terms));
+                *memory = Some(Ab2Memory {
+                    f: k1,
+                    h,
+                    x: *s,
+                    pressure: pre.pressure_delayed,
+                    terms: Some(terms),
+                    stale: false,
+                });
+                *s = heun::<B>(p, d, pre, s, &k1, h);
+            }
+        },
+        Integrator::Heun => {
+            let k1 = B::eval(p, d, pre, s, None, None);
+            *s = heun::<B>(p, d, pre, s, &k1, h);
         }
-        Integrator::Heun => heun::<B>(p, d, tyre, pre, s, &k1, h),
         Integrator::Rk4 => {
-            let k2 = B::eval(p, d, tyre, pre, &axpy(s, 0.5 * h, &k1), None);
-            let k3 = B::eval(p, d, tyre, pre, &axpy(s, 0.5 * h, &k2), None);
-            let k4 = B::eval(p, d, tyre, pre, &axpy(s, h, &k3), None);
+            let k1 = B::eval(p, d, pre, s, None, None);
+            let k2 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k1), None, None);
+            let k3 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k2), None, None);
+            let k4 = B::eval(p, d, pre, &axpy(s, h, &k3), None, None);
             let h6 = h / 6.0;
-            let mut out = *s;
             for i in 0..REF_NX {
-                out[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * h6;
+                s[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * h6;
             }
-            out
         }
     }
 }
@@ -958,25 +1199,40 @@ fn substeps_impl<B: Backend>(
     delayed: &[L4],
     s: &mut [f64; REF_NX],
     h: f64,
-    memory: &mut Ab2Memory,
-    memory_pressure: &mut L4,
+    memory: &mut Option<Ab2Memory>,
 ) {
-    let tyre = splat_tyre::<B::V>(d);
     let mut pre = *pre;
+    if let Some(m) = memory.as_mut().filter(|m| m.stale) {
+        // A new steering angle: the derivative at the kept state under the current inputs
+        // (the kept state's own delayed brake command).
+        let at = Prepared {
+            pressure_delayed: m.pressure,
+            ..pre
+        };
+        let mut terms = StateTerms::default();
+        m.f = match &m.terms {
+            Some(t) => B::finish(p, d, &at, &m.x, t),
+            None => B::eval(p, d, &at, &m.x, None, Some(&mut terms)),
+        };
+        if m.terms.is_none() {
+            m.terms = Some(terms);
+        }
+        m.stale = false;
+    }
     for pd in delayed {
         // The memory is the derivative under the delayed pressure of its own sub-step. That
         // pressure enters only the hydraulic lag, linearly (dp/dt = (p_d - p) / lag), so a
         // new command coming into force turns the memory into the derivative under the new
         // one by adding (p_d,new - p_d,old) / lag: AB2 then continues on the current
         // right-hand side (second order kept, no restart needed).
-        if let Some((f0, _)) = memory.as_mut() {
+        if let Some(m) = memory.as_mut() {
             for i in 0..4 {
-                f0[idx::PRESSURE + i] += (pd.0[i] - memory_pressure.0[i]) * d.inv_brake_lag;
+                m.f[idx::PRESSURE + i] += (pd.0[i] - m.pressure.0[i]) * d.inv_brake_lag;
             }
+            m.pressure = *pd;
         }
         pre.pressure_delayed = *pd;
-        *s = substep::<B>(method, p, d, &tyre, &pre, s, h, memory);
-        *memory_pressure = *pd;
+        substep::<B>(method, p, d, &pre, s, h, memory);
     }
 }
 
@@ -1021,25 +1277,24 @@ fn substeps(
     delayed: &[L4],
     s: &mut [f64; REF_NX],
     h: f64,
-    memory: &mut Ab2Memory,
-    memory_pressure: &mut L4,
+    memory: &mut Option<Ab2Memory>,
     force_portable: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
         if !force_portable && has_avx512vl() {
             // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory, memory_pressure) };
+            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory) };
             return;
         }
         if !force_portable && has_avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory, memory_pressure) };
+            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory) };
             return;
         }
     }
     let _ = force_portable;
-    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory, memory_pressure)
+    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory)
 }
 
 /// One evaluation of the model with the fastest backend the CPU has (the portable one with
@@ -1064,7 +1319,7 @@ pub fn evaluate_once(
         }
     }
     let _ = force_portable;
-    Portable::eval(p, d, &splat_tyre::<L4>(d), pre, s, diag)
+    Portable::eval(p, d, pre, s, diag, None)
 }
 
 /// Everything the reference plant reports at a communication point.
@@ -1154,9 +1409,7 @@ pub struct ReferenceVehicle {
     /// Largest internal step \[s\].
     pub max_substep: f64,
     /// Multistep memory of [`Integrator::Ab2`].
-    pub memory: Ab2Memory,
-    /// The delayed brake command the memory was computed with.
-    pub memory_pressure: L4,
+    pub memory: Option<Ab2Memory>,
     /// Use the portable lane backend even where AVX2 is available (for tests).
     pub force_portable: bool,
     /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
@@ -1187,6 +1440,12 @@ pub struct SavedReference {
     /// The delayed brake command of that sub-step (absent: the memory is dropped).
     #[serde(default)]
     pub memory_pressure: Option<[f64; 4]>,
+    /// The state that derivative was evaluated at (absent: the memory is dropped).
+    #[serde(default)]
+    pub memory_state: Option<Vec<f64>>,
+    /// The steering changed since that derivative was computed.
+    #[serde(default)]
+    pub memory_stale: bool,
 }
 
 impl ReferenceVehicle {
@@ -1204,7 +1463,6 @@ impl ReferenceVehicle {
             integrator: Integrator::default(),
             max_substep: MAX_SUBSTEP,
             memory: None,
-            memory_pressure: L4::default(),
             force_portable: false,
             kinematic_cache: None,
         };
@@ -1239,15 +1497,18 @@ impl ReferenceVehicle {
     /// commands enter the delay line at the next step).
     pub fn hold_input(&mut self, u: &Input<f64>) {
         let old = self.input;
-        if old.steering_wheel_angle.to_bits() != u.steering_wheel_angle.to_bits() {
-            // steering enters the whole right-hand side: the multistep memory is dropped
-            self.memory = None;
-        } else if let Some((f0, _)) = self.memory.as_mut() {
-            // drive torques enter only the spin equations, linearly (dw/dt = (T_d - ...) / J):
-            // the memory becomes the derivative under the new torques
-            for i in 0..4 {
-                f0[idx::OMEGA + i] +=
-                    (u.drive_torque[i] - old.drive_torque[i]) * self.derived.inv_j;
+        if let Some(m) = self.memory.as_mut() {
+            if old.steering_wheel_angle.to_bits() != u.steering_wheel_angle.to_bits() {
+                // steering enters through the road-wheel angles: the derivative is recomputed
+                // from the kept state terms at the next step (`substeps_impl`)
+                m.stale = true;
+            } else {
+                // drive torques enter only the spin equations, linearly (dw/dt = (T_d - ...)
+                // / J): the memory becomes the derivative under the new torques
+                for i in 0..4 {
+                    m.f[idx::OMEGA + i] +=
+                        (u.drive_torque[i] - old.drive_torque[i]) * self.derived.inv_j;
+                }
             }
         }
         self.input = *u;
@@ -1323,7 +1584,6 @@ impl ReferenceVehicle {
                 &mut self.state,
                 dt,
                 &mut self.memory,
-                &mut self.memory_pressure,
                 self.force_portable,
             );
             k += m;
@@ -1399,8 +1659,10 @@ impl ReferenceVehicle {
             initial_command: self.initial_command,
             integrator: self.integrator,
             max_substep: self.max_substep,
-            memory: self.memory.map(|(f, h)| (f.to_vec(), h)),
-            memory_pressure: Some(self.memory_pressure.0),
+            memory: self.memory.map(|m| (m.f.to_vec(), m.h)),
+            memory_pressure: self.memory.map(|m| m.pressure.0),
+            memory_state: self.memory.map(|m| m.x.to_vec()),
+            memory_stale: self.memory.is_some_and(|m| m.stale),
         }
     }
 
@@ -1424,14 +1686,18 @@ impl ReferenceVehicle {
         v.initial_command = s.initial_command;
         v.integrator = s.integrator;
         v.max_substep = s.max_substep;
-        v.memory = s.memory.as_ref().and_then(|(f, h)| {
-            let a: [f64; REF_NX] = f.as_slice().try_into().ok()?;
-            Some((a, *h))
-        });
-        match s.memory_pressure {
-            Some(pd) => v.memory_pressure = L4(pd),
-            None => v.memory = None,
-        }
+        // the memory's parts must all be there (and the right size), or it is dropped
+        v.memory = (|| {
+            let (f, h) = s.memory.as_ref()?;
+            Some(Ab2Memory {
+                f: f.as_slice().try_into().ok()?,
+                h: *h,
+                x: s.memory_state.as_ref()?.as_slice().try_into().ok()?,
+                pressure: L4(s.memory_pressure?),
+                terms: None,
+                stale: s.memory_stale,
+            })
+        })();
         v
     }
 }

@@ -388,7 +388,11 @@ fn backends_and_save_restore_are_bit_identical() {
     for k in 0..500 {
         v.step(&u(k), H);
     }
+    // the next steering angle is already set (as between fmi2SetReal and fmi2DoStep): the
+    // saved memory is stale and must be recomputed after the restore
+    v.hold_input(&u(500));
     let saved = v.save();
+    assert!(saved.memory_stale);
     let text = toml::to_string(&saved).unwrap();
     let mut w = ReferenceVehicle::restore(&toml::from_str(&text).unwrap());
     for k in 500..1500 {
@@ -441,8 +445,9 @@ fn full_formula_reduces_to_vehicle7s_and_has_the_published_stiffnesses() {
     assert!((peak / (p.pdx1() * fz0) - 1.0).abs() < 0.01, "peak {peak}");
 }
 
-/// Held steering, brake pressures and drive torques that change at every step: the AB2
-/// memory is carried across the steps (corrected for the new pressures and torques).
+/// Steering, brake pressures and drive torques that change at every step: the AB2 memory
+/// is carried across the steps (corrected for the new pressures and torques, recomputed from
+/// its state terms for the new steering angle).
 fn modulated(integrator: Integrator, max_substep: f64) -> (Vec<[f64; 3]>, bool) {
     let mut v = ReferenceVehicle::new(RefParams::escort());
     v.integrator = integrator;
@@ -453,7 +458,7 @@ fn modulated(integrator: Integrator, max_substep: f64) -> (Vec<[f64; 3]>, bool) 
     let mut carried = true;
     for k in 0..4000 {
         let t = k as f64 * H;
-        let swa = 60f64.to_radians() * (t / 0.5).min(1.0);
+        let swa = 60f64.to_radians() * (tau * 0.8 * t).sin();
         let p = if t > 0.6 {
             20.0 + 15.0 * (tau * 3.0 * t).sin()
         } else {
@@ -461,7 +466,7 @@ fn modulated(integrator: Integrator, max_substep: f64) -> (Vec<[f64; 3]>, bool) 
         };
         let td = 150.0 * (tau * 1.3 * t).sin();
         v.step(&input(swa, [p, 0.0, 0.0, 0.5 * p], [0.0, 0.0, td, td]), H);
-        if t > 0.6 {
+        if k > 0 {
             carried &= v.memory.is_some();
         }
         let s = &v.state;
@@ -471,12 +476,12 @@ fn modulated(integrator: Integrator, max_substep: f64) -> (Vec<[f64; 3]>, bool) 
 }
 
 #[test]
-fn multistep_memory_follows_pressure_and_torque_changes() {
+fn multistep_memory_follows_steering_pressure_and_torque_changes() {
     let (ab2, carried) = modulated(Integrator::Ab2, 0.5e-3);
     let (rk4, _) = modulated(Integrator::Rk4, 0.125e-3);
     assert!(
         carried,
-        "the memory should survive pressure and torque changes"
+        "the memory should survive steering, pressure and torque changes"
     );
     let err = |j: usize| {
         ab2.iter()
