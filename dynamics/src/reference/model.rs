@@ -1389,6 +1389,15 @@ pub struct RefOutputs {
     pub aero_lift: [f64; 2],
 }
 
+/// The number of equal sub-steps of at most `max` (1e-9 of slack) in a step of `h`: the
+/// ceiling of h / max - 1e-9, at least 1, without a library call (x86-64's baseline has no
+/// rounding instruction).
+pub(super) fn substep_count(h: f64, max: f64) -> usize {
+    let q = h / max - 1e-9;
+    let n = q as usize; // truncation; saturating: 0 for q < 1 or NaN
+    (n + usize::from((n as f64) < q)).max(1)
+}
+
 /// The reference vehicle as a simulator: parameters, state, held input, the brake delay
 /// line; [`ReferenceVehicle::step`] advances one communication step.
 #[derive(Clone, Debug)]
@@ -1556,15 +1565,16 @@ impl ReferenceVehicle {
     /// Advance by `h` \[s\] with input `u` held (sub-steps of at most `max_substep`).
     pub fn step(&mut self, u: &Input<f64>, h: f64) {
         // The inputs jump at communication points (zero-order hold). The AB2 memory (the
-        // derivative of the last sub-step) must be that of the current right-hand side: a
-        // new steering angle or new parameters drop it (the step starts with a Heun
-        // sub-step); new drive torques and delayed brake commands, which enter linearly
-        // and in one equation each, correct it exactly (`hold_input`, `substeps_impl`).
+        // derivative of the last sub-step) must be that of the current right-hand side: new
+        // parameters drop it (the step starts with a Heun sub-step); a new steering angle
+        // has it recomputed from its kept state terms; new drive torques and delayed brake
+        // commands, which enter linearly and in one equation each, correct it exactly
+        // (`hold_input`, `substeps_impl`).
         self.hold_input(u);
         let t0 = self.time;
         self.history
             .push_back((t0, u.brake_pressure.map(|v| v.max(0.0))));
-        let n = ((h / self.max_substep) - 1e-9).ceil().max(1.0) as usize;
+        let n = substep_count(h, self.max_substep);
         let dt = h / n as f64;
         let mut delayed = [L4::default(); 8];
         let pre = self.prepared();

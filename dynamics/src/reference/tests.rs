@@ -496,3 +496,24 @@ fn multistep_memory_follows_steering_pressure_and_torque_changes() {
     assert!(e_p < 3e-3, "pressure {e_p}");
     assert!(e_w < 1e-3, "wheel speed {e_w}");
 }
+
+#[test]
+fn substep_count_is_the_ceiling_with_slack() {
+    use super::model::substep_count;
+    let max = 0.5e-3;
+    for (h, n) in [
+        (1e-3, 2),
+        (0.5e-3, 1),
+        (0.5e-3 * (1.0 + 1e-12), 1),
+        (0.5e-3 * (1.0 + 1e-5), 2),
+        (1e-4, 1),
+        (1.2e-3, 3),
+        (1e-2, 20),
+        (0.0, 1),
+    ] {
+        assert_eq!(substep_count(h, max), n, "h = {h}");
+        let by_ceil = ((h / max) - 1e-9).ceil().max(1.0) as usize;
+        assert_eq!(substep_count(h, max), by_ceil, "h = {h}");
+    }
+    assert_eq!(substep_count(1e-3, 1e-3 / 7.0), 7);
+}
