@@ -862,6 +862,9 @@ pub trait Backend {
     /// The tyre constants of `d` in lanes of [`Backend::V`] (no copy).
     fn tyre(d: &Derived) -> &LaneTyre<Self::V>;
     /// [`evaluate`] with lanes of [`Backend::V`]; its [`StateTerms`] go to `terms` if given.
+    /// (The portable backend's; the fast ones compile the same body with their target
+    /// features.)
+    #[inline(never)]
     fn eval(
         p: &RefParams,
         d: &Derived,
@@ -869,16 +872,38 @@ pub trait Backend {
         s: &[f64; REF_NX],
         diag: Option<&mut Eval>,
         terms: Option<&mut StateTerms<L4>>,
-    ) -> [f64; REF_NX];
+    ) -> [f64; REF_NX] {
+        eval_with::<Self>(p, d, pre, s, diag, terms)
+    }
     /// [`finish`] with lanes of [`Backend::V`]: the right-hand side at `s` from its known
     /// [`StateTerms`] (the same bits as [`Backend::eval`] at `s`).
+    #[inline(never)]
     fn finish(
         p: &RefParams,
         d: &Derived,
         pre: &Prepared,
         s: &[f64; REF_NX],
         terms: &StateTerms<L4>,
-    ) -> [f64; REF_NX];
+    ) -> [f64; REF_NX] {
+        finish(p, d, pre, s, &terms.convert::<Self::V>(), None)
+    }
+}
+
+/// The body of [`Backend::eval`] (inlined into each backend's one compiled copy).
+#[inline(always)]
+fn eval_with<B: Backend + ?Sized>(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    diag: Option<&mut Eval>,
+    terms: Option<&mut StateTerms<L4>>,
+) -> [f64; REF_NX] {
+    let (dx, t) = evaluate(p, d, B::tyre(d), pre, s, diag);
+    if let Some(out) = terms {
+        *out = t.convert();
+    }
+    dx
 }
 
 /// The portable backend ([`L4`]).
@@ -889,31 +914,6 @@ impl Backend for Portable {
     #[inline(always)]
     fn tyre(d: &Derived) -> &LaneTyre<L4> {
         &d.tyre_lanes
-    }
-    #[inline(never)]
-    fn eval(
-        p: &RefParams,
-        d: &Derived,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        diag: Option<&mut Eval>,
-        terms: Option<&mut StateTerms<L4>>,
-    ) -> [f64; REF_NX] {
-        let (dx, t) = evaluate(p, d, Self::tyre(d), pre, s, diag);
-        if let Some(out) = terms {
-            *out = t;
-        }
-        dx
-    }
-    #[inline(never)]
-    fn finish(
-        p: &RefParams,
-        d: &Derived,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        terms: &StateTerms<L4>,
-    ) -> [f64; REF_NX] {
-        finish(p, d, pre, s, terms, None)
     }
 }
 
@@ -985,11 +985,7 @@ macro_rules! fast_backend {
             diag: Option<&mut Eval>,
             terms: Option<&mut StateTerms<L4>>,
         ) -> [f64; REF_NX] {
-            let (dx, t) = evaluate(p, d, $backend::tyre(d), pre, s, diag);
-            if let Some(out) = terms {
-                *out = t.convert();
-            }
-            dx
+            eval_with::<$backend>(p, d, pre, s, diag, terms)
         }
 
         #[doc = concat!("[`finish`] with ", $features, ".")]
