@@ -7,7 +7,9 @@
 //! 80 km/h (100 deg) with ESC-like braking, so every code path runs (the steering changes in
 //! about a fifth of the steps, each of which recomputes the AB2 memory's derivative from its
 //! kept state terms, about a third of an evaluation); and the worst
-//! case, every input changing at every step. Reports wall-clock time,
+//! case, every input changing at every step; each also with the outputs computed after every
+//! step, as the FMU's doStep does (they leave their state terms to the next step's first
+//! sub-step, so they cost about a third of an evaluation). Reports wall-clock time,
 //! the thread's CPU time (Linux schedstat) and the wall time of the fastest single 9 s run
 //! without its reset (on a shared virtual machine whose sibling vCPU or other guests load the
 //! core, the least disturbed measurement); real-time factors are 1 ms over the CPU time and
@@ -69,7 +71,14 @@ fn thread_cpu_time() -> Option<f64> {
 /// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, and the wall time of the
 /// fastest single run (the least disturbed one on a shared machine; wall
 /// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
-fn measure(integrator: Integrator, portable: bool, busy: bool, reps: usize) -> [f64; 3] {
+/// `outputs`: also compute the outputs after every step, as the FMU's doStep does.
+fn measure(
+    integrator: Integrator,
+    portable: bool,
+    busy: bool,
+    outputs: bool,
+    reps: usize,
+) -> [f64; 3] {
     let h = 1e-3;
     let n = 9000;
     let input = if busy { busy_input_at } else { input_at };
@@ -90,6 +99,9 @@ fn measure(integrator: Integrator, portable: bool, busy: bool, reps: usize) -> [
         let w0 = Instant::now();
         for u in &inputs {
             v.step(black_box(u), h);
+            if outputs {
+                black_box(v.outputs());
+            }
         }
         black_box(v.state);
         best = best.min(w0.elapsed().as_secs_f64());
@@ -125,16 +137,42 @@ fn main() {
         "{:<26} {:>9} {:>9} {:>9} {:>10} {:>11}",
         "configuration", "wall us", "cpu us", "best run", "RT x (cpu)", "RT x (best)"
     );
-    for (name, integrator, portable, busy) in [
-        ("AB2 (default), fast lanes", Integrator::Ab2, false, false),
-        ("AB2, steering every step", Integrator::Ab2, false, true),
-        ("AB2, portable lanes", Integrator::Ab2, true, false),
-        ("Heun, fast lanes", Integrator::Heun, false, false),
+    for (name, integrator, portable, busy, outputs) in [
+        (
+            "AB2 (default), fast lanes",
+            Integrator::Ab2,
+            false,
+            false,
+            false,
+        ),
+        (
+            "AB2, + outputs (FMU step)",
+            Integrator::Ab2,
+            false,
+            false,
+            true,
+        ),
+        (
+            "AB2, steering every step",
+            Integrator::Ab2,
+            false,
+            true,
+            false,
+        ),
+        (
+            "AB2, every step + outputs",
+            Integrator::Ab2,
+            false,
+            true,
+            true,
+        ),
+        ("AB2, portable lanes", Integrator::Ab2, true, false, false),
+        ("Heun, fast lanes", Integrator::Heun, false, false, false),
     ] {
         if (!avx2 && !portable) || !name.contains(only.as_str()) {
             continue;
         }
-        let [wall, cpu, best] = measure(integrator, portable, busy, reps);
+        let [wall, cpu, best] = measure(integrator, portable, busy, outputs, reps);
         println!(
             "{:<26} {:>9.3} {:>9.3} {:>9.3} {:>10.0} {:>11.0}",
             name,

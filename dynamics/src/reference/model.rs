@@ -49,6 +49,7 @@
 //! memory is carried across communication steps and kept exact when the inputs jump
 //! ([`Ab2Memory`]). Heun and RK4 are there for comparison (the convergence test).
 
+use std::cell::RefCell;
 use std::collections::VecDeque;
 
 use super::lanes::{self, Lanes4, L4};
@@ -482,6 +483,10 @@ pub struct Eval {
     pub slip_ratio: L4,
     /// Kinematic tangent of the slip angle v_y / d \[1\].
     pub tan_slip: L4,
+    /// Kinematic slip angle atan(v_y / d) \[rad\].
+    pub slip_angle: L4,
+    /// Lagged slip angle, the atan of the state \[rad\].
+    pub tyre_slip_angle: L4,
     /// Brake torques [N.m].
     pub brake_torque: L4,
     /// Effective rolling radius \[m\].
@@ -832,6 +837,7 @@ pub fn finish<V: Lanes4>(
     dx[PRESSURE..PRESSURE + 4].copy_from_slice(&dpb.to_array());
     if let Some(e) = diag {
         let a = |v: V| L4(v.to_array());
+        let tan_slip = vyw / den;
         *e = Eval {
             fz: a(fz),
             fx: a(fx),
@@ -841,7 +847,9 @@ pub fn finish<V: Lanes4>(
             camber: a(t.camber),
             compression: a(t.comp),
             slip_ratio: a(slip_num / den),
-            tan_slip: a(vyw / den),
+            tan_slip: a(tan_slip),
+            slip_angle: a(lanes::atan(tan_slip)),
+            tyre_slip_angle: a(lanes::atan(tal)),
             brake_torque: a(tb),
             rolling_radius: a(t.re),
             ax: sfx / m,
@@ -1013,8 +1021,9 @@ macro_rules! fast_backend {
             s: &mut [f64; REF_NX],
             h: f64,
             memory: &mut Option<Ab2Memory>,
+            known: Option<&StateTerms<L4>>,
         ) {
-            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory)
+            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory, known)
         }
 
         #[doc = concat!("One evaluation with ", $features, ".")]
@@ -1025,8 +1034,9 @@ macro_rules! fast_backend {
             pre: &Prepared,
             s: &[f64; REF_NX],
             diag: Option<&mut Eval>,
+            terms: Option<&mut StateTerms<L4>>,
         ) -> [f64; REF_NX] {
-            $backend::eval(p, d, pre, s, diag, None)
+            $backend::eval(p, d, pre, s, diag, terms)
         }
     };
 }
@@ -1117,8 +1127,31 @@ fn heun<B: Backend>(
     out
 }
 
-/// One sub-step of length `h` from `s`.
+/// The derivative at `s`: from its [`StateTerms`] when they are `known` (the rest of an
+/// evaluation, the same bits), else a whole evaluation; the terms go to `terms` if given.
 #[inline(always)]
+fn first_stage<B: Backend>(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    known: Option<&StateTerms<L4>>,
+    terms: Option<&mut StateTerms<L4>>,
+) -> [f64; REF_NX] {
+    match known {
+        Some(t) => {
+            if let Some(out) = terms {
+                *out = *t;
+            }
+            B::finish(p, d, pre, s, t)
+        }
+        None => B::eval(p, d, pre, s, None, terms),
+    }
+}
+
+/// One sub-step of length `h` from `s` (whose [`StateTerms`] may be `known`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn substep<B: Backend>(
     method: Integrator,
     p: &RefParams,
@@ -1127,18 +1160,13 @@ fn substep<B: Backend>(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
+    known: Option<&StateTerms<L4>>,
 ) {
     match method {
         Integrator::Ab2 => match memory {
             Some(m) => {
-                let k1 = B::eval(
-                    p,
-                    d,
-                    pre,
-                    s,
-                    None,
-                    Some(m.terms.get_or_insert_with(StateTerms::default)),
-                );
+                let terms = m.terms.get_or_insert_with(StateTerms::default);
+                let k1 = first_stage::<B>(p, d, pre, s, known, Some(terms));
                 let w = 0.5 * h / m.h;
                 let (a, b) = ((1.0 + w) * h, w * h);
                 // one pass: the update, and the memory becomes this sub-step's (no copies)
@@ -1154,7 +1182,7 @@ fn substep<B: Backend>(
             }
             None => {
                 let mut terms = StateTerms::default();
-                let k1 = B::eval(p, d, pre, s, None, Some(&mut terms));
+                let k1 = first_stage::<B>(p, d, pre, s, known, Some(&mut terms));
                 *memory = Some(Ab2Memory {
                     f: k1,
                     h,
@@ -1167,11 +1195,11 @@ fn substep<B: Backend>(
             }
         },
         Integrator::Heun => {
-            let k1 = B::eval(p, d, pre, s, None, None);
+            let k1 = first_stage::<B>(p, d, pre, s, known, None);
             *s = heun::<B>(p, d, pre, s, &k1, h);
         }
         Integrator::Rk4 => {
-            let k1 = B::eval(p, d, pre, s, None, None);
+            let k1 = first_stage::<B>(p, d, pre, s, known, None);
             let k2 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k1), None, None);
             let k3 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k2), None, None);
             let k4 = B::eval(p, d, pre, &axpy(s, h, &k3), None, None);
@@ -1196,6 +1224,7 @@ fn substeps_impl<B: Backend>(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
+    mut known: Option<&StateTerms<L4>>,
 ) {
     let mut pre = *pre;
     if let Some(m) = memory.as_mut().filter(|m| m.stale) {
@@ -1228,7 +1257,7 @@ fn substeps_impl<B: Backend>(
             m.pressure = *pd;
         }
         pre.pressure_delayed = *pd;
-        substep::<B>(method, p, d, &pre, s, h, memory);
+        substep::<B>(method, p, d, &pre, s, h, memory, known.take());
     }
 }
 
@@ -1274,23 +1303,24 @@ fn substeps(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
+    known: Option<&StateTerms<L4>>,
     force_portable: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
     {
         if !force_portable && has_avx512vl() {
             // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory) };
+            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory, known) };
             return;
         }
         if !force_portable && has_avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory) };
+            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory, known) };
             return;
         }
     }
     let _ = force_portable;
-    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory)
+    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory, known)
 }
 
 /// One evaluation of the model with the fastest backend the CPU has (the portable one with
@@ -1301,21 +1331,22 @@ pub fn evaluate_once(
     pre: &Prepared,
     s: &[f64; REF_NX],
     diag: Option<&mut Eval>,
+    terms: Option<&mut StateTerms<L4>>,
     force_portable: bool,
 ) -> [f64; REF_NX] {
     #[cfg(target_arch = "x86_64")]
     {
         if !force_portable && has_avx512vl() {
             // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            return unsafe { evaluate_once_avx512(p, d, pre, s, diag) };
+            return unsafe { evaluate_once_avx512(p, d, pre, s, diag, terms) };
         }
         if !force_portable && has_avx2_fma() {
             // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { evaluate_once_avx2(p, d, pre, s, diag) };
+            return unsafe { evaluate_once_avx2(p, d, pre, s, diag, terms) };
         }
     }
     let _ = force_portable;
-    Portable::eval(p, d, pre, s, diag, None)
+    Portable::eval(p, d, pre, s, diag, terms)
 }
 
 /// Everything the reference plant reports at a communication point.
@@ -1385,6 +1416,14 @@ pub struct RefOutputs {
     pub aero_lift: [f64; 2],
 }
 
+/// True when `a` and `b` hold the same bits (no early exit: one vectorisable pass).
+fn same_bits(a: &[f64; REF_NX], b: &[f64; REF_NX]) -> bool {
+    a.iter()
+        .zip(b)
+        .fold(0, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
+        == 0
+}
+
 /// The number of equal sub-steps of at most `max` (1e-9 of slack) in a step of `h`: the
 /// ceiling of h / max - 1e-9, at least 1, without a library call (x86-64's baseline has no
 /// rounding instruction).
@@ -1419,6 +1458,10 @@ pub struct ReferenceVehicle {
     pub force_portable: bool,
     /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
     kinematic_cache: Option<(f64, [f64; 2])>,
+    /// A state and its [`StateTerms`], left by [`ReferenceVehicle::outputs`] for the next
+    /// step's first sub-step (used only while the state has the same bits and the
+    /// parameters are unchanged).
+    known_terms: RefCell<Option<([f64; REF_NX], StateTerms<L4>)>>,
 }
 
 /// What determines a [`ReferenceVehicle`] (its serialised form; derived data is rebuilt).
@@ -1470,6 +1513,7 @@ impl ReferenceVehicle {
             memory: None,
             force_portable: false,
             kinematic_cache: None,
+            known_terms: RefCell::new(None),
         };
         v.reset_straight(0.0, 0.0);
         v
@@ -1491,6 +1535,7 @@ impl ReferenceVehicle {
         self.derived = Derived::new(&self.params);
         self.memory = None;
         self.kinematic_cache = None;
+        *self.known_terms.get_mut() = None;
     }
 
     /// The held input.
@@ -1575,6 +1620,13 @@ impl ReferenceVehicle {
         let mut delayed = [L4::default(); 8];
         let pre = self.prepared();
         self.kinematic_cache = Some((u.steering_wheel_angle, pre.delta_kin));
+        // the outputs' state terms, if they are of this state (same bits; they depend on
+        // nothing else but the parameters, whose change drops them)
+        let cache = self.known_terms.borrow();
+        let mut known = cache
+            .as_ref()
+            .filter(|(x, _)| same_bits(x, &self.state))
+            .map(|(_, t)| t);
         let mut k = 0;
         while k < n {
             let m = (n - k).min(delayed.len());
@@ -1590,6 +1642,7 @@ impl ReferenceVehicle {
                 &mut self.state,
                 dt,
                 &mut self.memory,
+                known.take(),
                 self.force_portable,
             );
             k += m;
@@ -1610,12 +1663,17 @@ impl ReferenceVehicle {
         pre.pressure_delayed = L4(self.delayed_command(self.time));
         let mut e = Eval::default();
         let s = &self.state;
+        // the next step's first sub-step starts from this state: it needs only the rest
+        let mut known = self.known_terms.borrow_mut();
+        let (x, terms) = known.get_or_insert_with(|| ([0.0; REF_NX], StateTerms::default()));
+        *x = *s;
         evaluate_once(
             &self.params,
             &self.derived,
             &pre,
             s,
             Some(&mut e),
+            Some(terms),
             self.force_portable,
         );
         let arr = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
@@ -1636,9 +1694,9 @@ impl ReferenceVehicle {
             heave: s[ZS],
             wheel_speed: arr(OMEGA),
             slip_ratio: e.slip_ratio.0,
-            slip_angle: e.tan_slip.0.map(f64::atan),
+            slip_angle: e.slip_angle.0,
             tyre_slip_ratio: arr(KAPPA),
-            tyre_slip_angle: arr(TAN_ALPHA).map(f64::atan),
+            tyre_slip_angle: e.tyre_slip_angle.0,
             fz: e.fz.0,
             road_wheel_angle: [e.delta.0[0], e.delta.0[1]],
             brake_pressure_actual: arr(PRESSURE),
@@ -1768,7 +1826,7 @@ pub fn equilibrium_straight(p: &RefParams, d: &Derived, vx0: f64) -> [f64; REF_N
         pressure_delayed: L4::default(),
     };
     let res = |s: &[f64; REF_NX]| -> [f64; 15] {
-        let dx = evaluate_once(p, d, &pre, s, None, false);
+        let dx = evaluate_once(p, d, &pre, s, None, None, false);
         std::array::from_fn(|k| dx[residual_of[k]])
     };
     for _ in 0..8 {

@@ -517,3 +517,42 @@ fn substep_count_is_the_ceiling_with_slack() {
     }
     assert_eq!(substep_count(1e-3, 1e-3 / 7.0), 7);
 }
+
+#[test]
+fn outputs_between_steps_leave_the_trajectory_bit_identical() {
+    // The outputs leave their state terms to the next step's first sub-step; a run that asks
+    // for them after every step must follow the same trajectory, bit for bit, as one that
+    // never does, also across a parameter change (which must drop the kept terms) and a
+    // state written from outside (which must not use them).
+    let run = |with_outputs: bool| {
+        let mut v = ReferenceVehicle::new(RefParams::escort());
+        v.reset_straight(25.0, 0.0);
+        let mut seen = 0.0;
+        for k in 0..1500 {
+            let t = k as f64 * H;
+            if k == 700 {
+                let mut p = *v.params();
+                let i = RefParams::index_of("pdx1").unwrap();
+                p.v[i] *= 0.9;
+                v.set_params(p);
+            }
+            if k == 1000 {
+                v.state[idx::R] += 0.01;
+            }
+            let u = input(
+                0.4 * (6.0 * t).sin(),
+                [15.0 * (t > 0.3) as u8 as f64, 0.0, 0.0, 5.0],
+                [0.0; 4],
+            );
+            v.step(&u, H);
+            if with_outputs {
+                seen += v.outputs().ay;
+            }
+        }
+        (v.state.map(f64::to_bits), seen)
+    };
+    let (plain, _) = run(false);
+    let (observed, ay_sum) = run(true);
+    assert!(ay_sum.abs() > 1.0, "the outputs were computed");
+    assert_eq!(plain, observed);
+}
