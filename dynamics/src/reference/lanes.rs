@@ -14,7 +14,9 @@
 //! the fallback and the tests' reference, not the fast path.)
 //!
 //! Accuracy (checked in the tests against std): atan and exp within 1e-15 relative, sin and
-//! cos within 1e-15 absolute. The polynomial coefficients are least-squares fits on
+//! cos within 1e-15 absolute (the largest errors found against x87 long double, over about
+//! 10^6 arguments each, range bounds included: atan 4.0e-16 and exp 1.8e-16 relative, sin
+//! 2.1e-16 and cos 2.2e-16 absolute). The polynomial coefficients are least-squares fits on
 //! Chebyshev nodes made by `dynamics/tools/fit_fast_math.py` (numpy).
 //!
 //! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi and fused
@@ -22,7 +24,7 @@
 //! arguments stay below 10 rad); `atan` and
 //! `exp` take any finite argument (`exp` is 0 below -708 and saturates above 709).
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+use std::f64::consts::FRAC_PI_2;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Four f64 lanes with the operations the tyre and chassis code needs. Implemented by [`L4`]
@@ -403,19 +405,20 @@ pub mod avx {
 // ---------------------------------------------------------------------------------------
 // Kernels, generic over the backend.
 
-// ATAN_POLY: max relative error 2.83e-16
-/// atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8); see `dynamics/tools/fit_fast_math.py`.
+// ATAN_POLY: max relative error 2.86e-16
+/// atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8) (1e-8 more in the middle range of
+/// [`atan`]); see `dynamics/tools/fit_fast_math.py`.
 const ATAN_POLY: [f64; 10] = [
-    -0.3333333333333324,
-    0.1999999999990116,
-    -0.14285714266499105,
-    0.11111109659927397,
-    -0.09090853243604483,
-    0.07691066503846766,
-    -0.06649724027156304,
-    0.05736958298995511,
-    -0.044852528794090296,
-    0.0227750373413263,
+    -0.3333333333333325,
+    0.19999999999901527,
+    -0.1428571426656215,
+    0.11111109663899438,
+    -0.09090853372632296,
+    0.07691068881007292,
+    -0.06649749643271889,
+    0.05737117690886101,
+    -0.04485782428957129,
+    0.02278230214208576,
 ];
 
 /// sin(x) = x + x s S(s), s = x^2, on |x| <= pi/2.
@@ -448,6 +451,13 @@ const EXP_POLY: [f64; 10] = [
 const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
 const TAN_3PI_8: f64 = 2.414_213_562_373_095;
 
+/// The centre of the middle range of [`atan`]: 1 + 49845733 ulp, whose arctangent is a double
+/// to within 1/2048 ulp (pi/4 misses its double by 0.28 ulp), so the range's base is exact
+/// (`dynamics/tools/fit_fast_math.py` finds both).
+const C_MID: f64 = 1.000_000_011_067_976;
+/// atan([`C_MID`]).
+const ATAN_C_MID: f64 = 0.785_398_168_931_436_3;
+
 /// The low part of pi/2.
 const FRAC_PI_2_LO: f64 = 6.123_233_995_736_766e-17;
 
@@ -461,10 +471,12 @@ const PI_HI: f64 = std::f64::consts::PI;
 const PI_LO: f64 = 1.2246467991473532e-16;
 
 /// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Horner's scheme with fused
-/// multiply-adds. (Without FMA, Estrin's scheme was faster: its chains are log2(N) deep
-/// instead of N; with FMA each Horner step is one 4-cycle instruction, and Horner needs no
-/// squarings and fewer registers. Measured on this project's machine, with bench_reference:
-/// Horner 5-15 % faster than Estrin and than the even/odd second-order Horner.)
+/// multiply-adds: N - 1 instructions, each a 4-cycle step of one dependent chain. For the sine
+/// Horner stays the fastest in bench_reference: Estrin's scheme or even/odd halves in s^2
+/// made the whole benchmark 10-15 % slower (with about 1 % more instructions, for reasons
+/// of code generation not understood); for the exponential Estrin's scheme changed nothing
+/// measurable. Only `atan`, at the head of the Magic Formula's longest chains, gains from the
+/// shorter chain of [`estrin10`] (about 2 %).
 #[inline(always)]
 fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
     let mut r = V::splat(c[N - 1]);
@@ -472,6 +484,26 @@ fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
         r = r.mul_add(s, V::splat(c[k]));
     }
     r
+}
+
+/// The polynomial of [`poly`] for 10 coefficients by Estrin's scheme: the pairs c\[2i\] +
+/// c\[2i+1\] s side by side, joined with s^2 and then s^4 (the last pair joins the upper
+/// half at s^4, so no s^8 is needed). The chain is four fused multiply-adds after s^2 and s^4
+/// (16 cycles instead of 36), for two extra multiplications. (Written out: an array-and-loop
+/// version is not unrolled into registers and was three times slower.)
+#[inline(always)]
+fn estrin10<V: Lanes4>(c: &[f64; 10], s: V) -> V {
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    let p0 = s.mul_add(V::splat(c[1]), V::splat(c[0]));
+    let p1 = s.mul_add(V::splat(c[3]), V::splat(c[2]));
+    let p2 = s.mul_add(V::splat(c[5]), V::splat(c[4]));
+    let p3 = s.mul_add(V::splat(c[7]), V::splat(c[6]));
+    let p4 = s.mul_add(V::splat(c[9]), V::splat(c[8]));
+    let q0 = s2.mul_add(p1, p0);
+    let q1 = s2.mul_add(p3, p2);
+    let r1 = s4.mul_add(p4, q1);
+    s4.mul_add(r1, q0)
 }
 
 /// min(x, c) lane-wise (x where x <= c or x is NaN).
@@ -514,24 +546,31 @@ pub fn smooth_sign<V: Lanes4>(x: V) -> V {
     x * ((x2 * 3.0 - 10.0) * x2 + 15.0) * 0.125
 }
 
-/// Arctangent of any finite argument: reduction to |t| <= tan(pi/8) with one division,
-/// atan(x) = b + atan(t), (b, t) = (0, |x|), (pi/4, (|x|-1)/(|x|+1)) or (pi/2, -1/|x|) by
-/// the range of |x|; then the odd polynomial, and the sign of x.
+/// Arctangent of any finite argument: reduction to |t| <= tan(pi/8) (+1e-8) with one
+/// division, atan(x) = b + atan(t), (b, t) = (0, |x|), (atan(c), (|x| - c)/(1 + c |x|)) with
+/// c = [`C_MID`] (about 1) or (pi/2, -1/|x|) by the range of |x|; then the odd polynomial
+/// ([`estrin10`]), and the sign of x. In the middle range |x| - c is exact (Sterbenz) and
+/// b = [`ATAN_C_MID`] is atan(c) to 1/2048 ulp, so t carries two roundings (1 + c |x|, the
+/// division) and b none; with c = 1 and b = pi/4 rounded (0.28 ulp off) the error near the
+/// range's ends was 4.8e-16, now 4.0e-16.
 #[inline(always)]
 pub fn atan<V: Lanes4>(x: V) -> V {
     let ax = x.abs();
     let mid = V::splat(TAN_PI_8).lt(ax);
     let big = V::splat(TAN_3PI_8).lt(ax);
-    // (num, den) = (|x|, 1), (|x| - 1, |x| + 1) or (-1, |x|); base 0, pi/4 or pi/2 (= pi/4 +
-    // pi/4 exactly: `big` implies `mid`); and-masks instead of selects where possible
-    let one_mid = V::masked(mid, V::splat(1.0));
-    let num = V::select(big, V::splat(-1.0), ax - one_mid);
-    let den = V::select(big, ax, ax.mul_add(one_mid, V::splat(1.0)));
-    let base = V::masked(mid, V::splat(FRAC_PI_4)) + V::masked(big, V::splat(FRAC_PI_4));
+    // (num, den) = (|x|, 1), (|x| - c, 1 + c |x|) or (-1, |x|); an and-mask instead of a select
+    // where the other value is 0 (NaN fails both comparisons: t = NaN)
+    let c = V::masked(mid, V::splat(C_MID));
+    let num = V::select(big, V::splat(-1.0), ax - c);
+    let den = V::select(big, ax, ax.mul_add(c, V::splat(1.0)));
+    // b = atan(c) or atan(c) + (pi/2 - atan(c)): the difference is exact (Sterbenz), so the
+    // sum is pi/2 as rounded, exactly (`big` implies `mid`)
+    let base =
+        V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
     let t = num / den;
     let s = t * t;
     // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
-    (base + (t * s).mul_add(poly(&ATAN_POLY, s), t)).xor_sign(x)
+    (base + (t * s).mul_add(estrin10(&ATAN_POLY, s), t)).xor_sign(x)
 }
 
 /// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
@@ -697,6 +736,40 @@ mod tests {
         assert!(worst[3] < 1e-15, "exp {}", worst[3]);
         assert_eq!(one(atan, 0.0), 0.0);
         assert_eq!(one(atan, f64::INFINITY), FRAC_PI_2);
+        assert_eq!(one(atan, f64::NEG_INFINITY), -FRAC_PI_2);
+        assert!(one(atan, f64::NAN).is_nan());
+        assert_eq!(one(atan, 0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(one(atan, -0.0).to_bits(), (-0.0f64).to_bits());
+        // atan at and within 400 ulp of the bounds of its reduction ranges and of the middle
+        // range's centre, and at extreme arguments (subnormal to f64::MAX)
+        let mut worst_edge = 0.0f64;
+        for b in [
+            TAN_PI_8,
+            TAN_3PI_8,
+            C_MID,
+            1.0,
+            1e8,
+            1e300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1e-300,
+        ] {
+            for d in -400i64..=400 {
+                let x = f64::from_bits(b.to_bits().wrapping_add_signed(d));
+                if !x.is_finite() {
+                    continue;
+                }
+                for x in [x, -x] {
+                    let e = (one(atan, x) - x.atan()).abs() / x.atan().abs();
+                    worst_edge = worst_edge.max(e);
+                }
+            }
+        }
+        println!("atan near the range bounds: worst {worst_edge:e}");
+        assert!(
+            worst_edge < 6e-16,
+            "atan near the range bounds {worst_edge}"
+        );
         assert_eq!(one(exp, -1000.0), 0.0);
         assert!(one(exp, 800.0).is_finite());
         assert_eq!(one(sin, 0.0), 0.0);
