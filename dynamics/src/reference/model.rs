@@ -452,7 +452,7 @@ pub fn kinematic_angles(p: &RefParams, swa: f64) -> [f64; 2] {
 
 /// Per-substep quantities that only depend on inputs: kinematic steer, drive torques, the
 /// delayed brake commands.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Prepared {
     /// Kinematic road-wheel angles [FL, FR] \[rad\].
     pub delta_kin: [f64; 2],
@@ -460,6 +460,18 @@ pub struct Prepared {
     pub drive: L4,
     /// Brake pressure commands after the dead time \[bar\].
     pub pressure_delayed: L4,
+}
+
+impl Prepared {
+    /// True when every entry has the same bits in `other`.
+    pub fn same_bits(&self, other: &Prepared) -> bool {
+        let bits = |p: &Prepared| {
+            let [a, b] = p.delta_kin;
+            let (t, c) = (p.drive.0, p.pressure_delayed.0);
+            [a, b, t[0], t[1], t[2], t[3], c[0], c[1], c[2], c[3]].map(f64::to_bits)
+        };
+        bits(self) == bits(other)
+    }
 }
 
 /// All quantities of one evaluation (the model's outputs besides the derivative).
@@ -1021,7 +1033,7 @@ macro_rules! fast_backend {
             s: &mut [f64; REF_NX],
             h: f64,
             memory: &mut Option<Ab2Memory>,
-            known: Option<&StateTerms<L4>>,
+            known: Option<&Known>,
         ) {
             substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory, known)
         }
@@ -1127,23 +1139,42 @@ fn heun<B: Backend>(
     out
 }
 
-/// The derivative at `s`: from its [`StateTerms`] when they are `known` (the rest of an
-/// evaluation, the same bits), else a whole evaluation; the terms go to `terms` if given.
+/// What the outputs evaluated at a state, left for the next step's first sub-step.
+#[derive(Clone, Copy, Debug)]
+pub struct Known {
+    /// The state.
+    pub x: [f64; REF_NX],
+    /// Its [`StateTerms`].
+    pub terms: StateTerms<L4>,
+    /// The inputs of that evaluation.
+    pub pre: Prepared,
+    /// The derivative at `x` under `pre`.
+    pub f: [f64; REF_NX],
+}
+
+/// The derivative at `s` (the state of `known`, if given): the known one when the inputs
+/// are those it was computed with (same bits), else from the known [`StateTerms`] (the rest
+/// of an evaluation, the same bits), else a whole evaluation; the terms go to `terms` if
+/// given.
 #[inline(always)]
 fn first_stage<B: Backend>(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    known: Option<&StateTerms<L4>>,
+    known: Option<&Known>,
     terms: Option<&mut StateTerms<L4>>,
 ) -> [f64; REF_NX] {
     match known {
-        Some(t) => {
+        Some(k) => {
             if let Some(out) = terms {
-                *out = *t;
+                *out = k.terms;
             }
-            B::finish(p, d, pre, s, t)
+            if k.pre.same_bits(pre) {
+                k.f
+            } else {
+                B::finish(p, d, pre, s, &k.terms)
+            }
         }
         None => B::eval(p, d, pre, s, None, terms),
     }
@@ -1160,7 +1191,7 @@ fn substep<B: Backend>(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
-    known: Option<&StateTerms<L4>>,
+    known: Option<&Known>,
 ) {
     match method {
         Integrator::Ab2 => match memory {
@@ -1224,7 +1255,7 @@ fn substeps_impl<B: Backend>(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
-    mut known: Option<&StateTerms<L4>>,
+    mut known: Option<&Known>,
 ) {
     let mut pre = *pre;
     if let Some(m) = memory.as_mut().filter(|m| m.stale) {
@@ -1303,7 +1334,7 @@ fn substeps(
     s: &mut [f64; REF_NX],
     h: f64,
     memory: &mut Option<Ab2Memory>,
-    known: Option<&StateTerms<L4>>,
+    known: Option<&Known>,
     force_portable: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
@@ -1458,10 +1489,10 @@ pub struct ReferenceVehicle {
     pub force_portable: bool,
     /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
     kinematic_cache: Option<(f64, [f64; 2])>,
-    /// A state and its [`StateTerms`], left by [`ReferenceVehicle::outputs`] for the next
-    /// step's first sub-step (used only while the state has the same bits and the
-    /// parameters are unchanged).
-    known_terms: RefCell<Option<([f64; REF_NX], StateTerms<L4>)>>,
+    /// What [`ReferenceVehicle::outputs`] evaluated, left for the next step's first sub-step
+    /// (used only while the state has the same bits and the parameters are unchanged; its
+    /// derivative only under the same inputs).
+    known: RefCell<Option<Known>>,
 }
 
 /// What determines a [`ReferenceVehicle`] (its serialised form; derived data is rebuilt).
@@ -1513,7 +1544,7 @@ impl ReferenceVehicle {
             memory: None,
             force_portable: false,
             kinematic_cache: None,
-            known_terms: RefCell::new(None),
+            known: RefCell::new(None),
         };
         v.reset_straight(0.0, 0.0);
         v
@@ -1535,7 +1566,7 @@ impl ReferenceVehicle {
         self.derived = Derived::new(&self.params);
         self.memory = None;
         self.kinematic_cache = None;
-        *self.known_terms.get_mut() = None;
+        *self.known.get_mut() = None;
     }
 
     /// The held input.
@@ -1622,11 +1653,8 @@ impl ReferenceVehicle {
         self.kinematic_cache = Some((u.steering_wheel_angle, pre.delta_kin));
         // the outputs' state terms, if they are of this state (same bits; they depend on
         // nothing else but the parameters, whose change drops them)
-        let cache = self.known_terms.borrow();
-        let mut known = cache
-            .as_ref()
-            .filter(|(x, _)| same_bits(x, &self.state))
-            .map(|(_, t)| t);
+        let cache = self.known.borrow();
+        let mut known = cache.as_ref().filter(|k| same_bits(&k.x, &self.state));
         let mut k = 0;
         while k < n {
             let m = (n - k).min(delayed.len());
@@ -1664,16 +1692,22 @@ impl ReferenceVehicle {
         let mut e = Eval::default();
         let s = &self.state;
         // the next step's first sub-step starts from this state: it needs only the rest
-        let mut known = self.known_terms.borrow_mut();
-        let (x, terms) = known.get_or_insert_with(|| ([0.0; REF_NX], StateTerms::default()));
-        *x = *s;
-        evaluate_once(
+        let mut known = self.known.borrow_mut();
+        let k = known.get_or_insert_with(|| Known {
+            x: [0.0; REF_NX],
+            terms: StateTerms::default(),
+            pre: Prepared::default(),
+            f: [0.0; REF_NX],
+        });
+        k.x = *s;
+        k.pre = pre;
+        k.f = evaluate_once(
             &self.params,
             &self.derived,
             &pre,
             s,
             Some(&mut e),
-            Some(terms),
+            Some(&mut k.terms),
             self.force_portable,
         );
         let arr = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
