@@ -539,8 +539,10 @@ fn outputs_between_steps_leave_the_trajectory_bit_identical() {
             if k == 1000 {
                 v.state[idx::R] += 0.01;
             }
+            // the steering held for 10 steps at a time: the kept derivative is reused in the
+            // steps between the changes, the kept state terms finish the others
             let u = input(
-                0.4 * (6.0 * t).sin(),
+                0.4 * (6.0 * (t * 100.0).floor() / 100.0).sin(),
                 [15.0 * (t > 0.3) as u8 as f64, 0.0, 0.0, 5.0],
                 [0.0; 4],
             );
