@@ -499,6 +499,8 @@ pub struct Eval {
     pub slip_angle: L4,
     /// Lagged slip angle, the atan of the state \[rad\].
     pub tyre_slip_angle: L4,
+    /// Side-slip angle of the CG, atan2(v_y, v_x) \[rad\].
+    pub beta: f64,
     /// Brake torques [N.m].
     pub brake_torque: L4,
     /// Effective rolling radius \[m\].
@@ -528,6 +530,12 @@ pub struct LaneTyre<V> {
 #[inline(always)]
 fn four<V: Lanes4>(s: &[f64; REF_NX], i: usize) -> V {
     V::from_array([s[i], s[i + 1], s[i + 2], s[i + 3]])
+}
+
+/// Write lanes `v` to four consecutive state entries.
+#[inline(always)]
+fn put<V: Lanes4>(s: &mut [f64; REF_NX], i: usize, v: V) {
+    s[i..i + 4].copy_from_slice(&v.to_array());
 }
 
 /// A lane-type value of an [`L4`].
@@ -828,25 +836,25 @@ pub fn finish<V: Lanes4>(
     let du = ld::<V>(d.du_lat) * ay_o + ld::<V>(d.du_lon) * ax_o;
     let dwu = (fz - ld::<V>(d.fz_static) - t.fs - t.farb - jack - du) * ld::<V>(d.inv_mu);
 
+    // written four entries at a time, as the integrators read it (`LaneState`): a wider or
+    // narrower read of entries just stored would wait for the stores (no store forwarding)
+    let body = [
+        [
+            ax_o + vy * r,
+            ay_o - vx * r,
+            smz * d.inv_yaw_inertia,
+            vx * cy - vy * sy,
+        ],
+        [vx * sy + vy * cy, r, ws, dws],
+        [pr, dp, q, dq],
+    ];
     let mut dx = [0.0; REF_NX];
-    dx[VX] = ax_o + vy * r;
-    dx[VY] = ay_o - vx * r;
-    dx[R] = smz * d.inv_yaw_inertia;
-    dx[X] = vx * cy - vy * sy;
-    dx[Y] = vx * sy + vy * cy;
-    dx[YAW] = r;
-    dx[ZS] = ws;
-    dx[WS] = dws;
-    dx[PHI] = pr;
-    dx[P] = dp;
-    dx[THETA] = q;
-    dx[Q] = dq;
-    dx[ZU..ZU + 4].copy_from_slice(&wu.to_array());
-    dx[WU..WU + 4].copy_from_slice(&dwu.to_array());
-    dx[OMEGA..OMEGA + 4].copy_from_slice(&dom.to_array());
-    dx[KAPPA..KAPPA + 4].copy_from_slice(&dkap.to_array());
-    dx[TAN_ALPHA..TAN_ALPHA + 4].copy_from_slice(&dtal.to_array());
-    dx[PRESSURE..PRESSURE + 4].copy_from_slice(&dpb.to_array());
+    for (i, v) in body.into_iter().map(V::from_array).enumerate() {
+        put(&mut dx, 4 * i, v);
+    }
+    for (i, v) in [wu, dwu, dom, dkap, dtal, dpb].into_iter().enumerate() {
+        put(&mut dx, ZU + 4 * i, v);
+    }
     if let Some(e) = diag {
         let a = |v: V| L4(v.to_array());
         let tan_slip = vyw / den;
@@ -862,6 +870,12 @@ pub fn finish<V: Lanes4>(
             tan_slip: a(tan_slip),
             slip_angle: a(lanes::atan(tan_slip)),
             tyre_slip_angle: a(lanes::atan(tal)),
+            // atan2 by the lane kernel where v_x > 0 (the ratio is then finite), else libm's
+            beta: if vx > 0.0 {
+                lanes::atan(sp(vy / vx)).to_array()[0]
+            } else {
+                vy.atan2(vx)
+            },
             brake_torque: a(tb),
             rolling_radius: a(t.re),
             ax: sfx / m,
@@ -1103,8 +1117,10 @@ pub struct Ab2Memory {
     pub x: [f64; REF_NX],
     /// The delayed brake command it was evaluated with \[bar\].
     pub pressure: L4,
-    /// The state's [`StateTerms`] (absent after a restore: then recomputed).
-    pub terms: Option<StateTerms<L4>>,
+    /// The state's [`StateTerms`], if `has_terms`.
+    pub terms: StateTerms<L4>,
+    /// False after a restore: the terms are then recomputed when needed.
+    pub has_terms: bool,
     /// The steering changed since `f` was computed: recompute it before use.
     pub stale: bool,
 }
@@ -1196,16 +1212,35 @@ fn substep<B: Backend>(
     match method {
         Integrator::Ab2 => match memory {
             Some(m) => {
-                let terms = m.terms.get_or_insert_with(StateTerms::default);
-                let k1 = first_stage::<B>(p, d, pre, s, known, Some(terms));
+                // the derivative: the known one (no copy), or finished from the known terms,
+                // or a whole evaluation; the terms go to the memory
+                let fresh: [f64; REF_NX];
+                let k1 = match known {
+                    Some(k) => {
+                        m.terms = k.terms.convert();
+                        if k.pre.same_bits(pre) {
+                            &k.f
+                        } else {
+                            fresh = B::finish(p, d, pre, s, &k.terms);
+                            &fresh
+                        }
+                    }
+                    None => {
+                        fresh = B::eval(p, d, pre, s, None, Some(&mut m.terms));
+                        &fresh
+                    }
+                };
+                m.has_terms = true;
                 let w = 0.5 * h / m.h;
                 let (a, b) = ((1.0 + w) * h, w * h);
-                // one pass: the update, and the memory becomes this sub-step's (no copies)
-                for i in 0..REF_NX {
-                    let x = s[i];
-                    s[i] = x + (k1[i] * a - m.f[i] * b);
-                    m.x[i] = x;
-                    m.f[i] = k1[i];
+                // one pass, four entries at a time as `finish` wrote them: the update, and the
+                // memory becomes this sub-step's (no copies)
+                let (av, bv) = (B::V::splat(a), B::V::splat(b));
+                for i in (0..REF_NX).step_by(4) {
+                    let (x, k): (B::V, B::V) = (four(s, i), four(k1, i));
+                    put(s, i, x + (k * av - four::<B::V>(&m.f, i) * bv));
+                    put(&mut m.x, i, x);
+                    put(&mut m.f, i, k);
                 }
                 m.h = h;
                 m.pressure = pre.pressure_delayed;
@@ -1219,7 +1254,8 @@ fn substep<B: Backend>(
                     h,
                     x: *s,
                     pressure: pre.pressure_delayed,
-                    terms: Some(terms),
+                    terms,
+                    has_terms: true,
                     stale: false,
                 });
                 *s = heun::<B>(p, d, pre, s, &k1, h);
@@ -1265,14 +1301,12 @@ fn substeps_impl<B: Backend>(
             pressure_delayed: m.pressure,
             ..pre
         };
-        let mut terms = StateTerms::default();
-        m.f = match &m.terms {
-            Some(t) => B::finish(p, d, &at, &m.x, t),
-            None => B::eval(p, d, &at, &m.x, None, Some(&mut terms)),
+        m.f = if m.has_terms {
+            B::finish(p, d, &at, &m.x, &m.terms)
+        } else {
+            B::eval(p, d, &at, &m.x, None, Some(&mut m.terms))
         };
-        if m.terms.is_none() {
-            m.terms = Some(terms);
-        }
+        m.has_terms = true;
         m.stale = false;
     }
     for pd in delayed {
@@ -1720,7 +1754,7 @@ impl ReferenceVehicle {
             yaw: s[YAW],
             x: s[X],
             y: s[Y],
-            beta: s[VY].atan2(s[VX]),
+            beta: e.beta,
             roll: s[PHI],
             pitch: s[THETA],
             roll_rate: s[P],
@@ -1792,7 +1826,8 @@ impl ReferenceVehicle {
                 h: *h,
                 x: s.memory_state.as_ref()?.as_slice().try_into().ok()?,
                 pressure: L4(s.memory_pressure?),
-                terms: None,
+                terms: StateTerms::default(),
+                has_terms: false,
                 stale: s.memory_stale,
             })
         })();
