@@ -323,7 +323,7 @@ impl<M: FmuModel> Instance<M> {
             Ok(StepOutcome::Done) => {
                 self.time = t + h;
                 self.last_successful_time = self.time;
-                self.check_outputs("fmi2DoStep")?;
+                // non-finite outputs are refused by fmi2GetReal when read
                 Ok(Fmi2Status::Ok)
             }
             Ok(StepOutcome::Discard { reason, terminate }) => {
@@ -434,14 +434,30 @@ impl<M: FmuModel> Instance<M> {
         Ok(())
     }
 
-    /// fmi2GetReal.
+    /// fmi2GetReal. An output that is not finite is an error (the NaN guard of the steps:
+    /// checked where the values are read, so a step costs no pass over every output).
     pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> CallResult {
         self.before_get("fmi2GetReal")?;
+        let mut bad = None;
         for (vr, o) in vrs.iter().zip(out.iter_mut()) {
-            match &self.lookup("fmi2GetReal", BaseType::Real, *vr)?.access {
+            let v = self.lookup("fmi2GetReal", BaseType::Real, *vr)?;
+            match &v.access {
                 Access::Real { get, .. } => *o = get(&self.model),
                 _ => unreachable!("table indexes by base type"),
             }
+            if !o.is_finite() && v.desc.causality == Causality::Output && bad.is_none() {
+                bad = Some((v.desc.name.clone(), *o));
+            }
+        }
+        if let Some((name, x)) = bad {
+            self.state = S::Error;
+            return Err(self.fail(
+                Fmi2Status::Error,
+                format!(
+                    "fmi2GetReal at t = {}: output '{name}' is {x}; the model left its valid range",
+                    self.time
+                ),
+            ));
         }
         Ok(Fmi2Status::Ok)
     }

@@ -4,7 +4,8 @@
 //!
 //! The layer owns the state machine, the GUID check, resource-URI decoding, logging with
 //! categories, panic catching at every entry point, null/length checks, refusal of NaN and
-//! out-of-range values and of unknown value references, and FMU state get/set/serialize.
+//! out-of-range values and of unknown value references, the NaN guard on outputs (after
+//! initialisation, and on every fmi2GetReal of an output), and FMU state get/set/serialize.
 //! Besides the fmi2* symbols, the library exports `yawguard_model_description_xml` and
 //! `yawguard_documentation_html`, from which packaging writes the FMU archive: the XML comes
 //! from the binary itself, so the two cannot disagree.

@@ -35,7 +35,7 @@ pub enum Access<M> {
 }
 
 /// The four FMI base types, for value-reference namespaces and error messages.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum BaseType {
     Real,
     Integer,
@@ -397,8 +397,13 @@ impl From<&str> for Start {
 /// All variables of a model, indexed by (base type, value reference).
 pub struct Table<M> {
     vars: Vec<Variable<M>>,
-    index: HashMap<(BaseType, u32), usize>,
-    /// Indices of Real outputs, checked for NaN after each step.
+    /// Per base type, index + 1 into `vars` by value reference (0: none), when the value
+    /// references are small (every fmi2Get/Set call makes one lookup per value reference:
+    /// one load, no hashing); `None`: they are not, and `sorted` is searched.
+    dense: Option<[Vec<u32>; 4]>,
+    /// (base type, value reference, index into `vars`), sorted.
+    sorted: Vec<(BaseType, u32, usize)>,
+    /// Indices of Real outputs, checked for NaN after initialisation.
     real_outputs: Vec<usize>,
 }
 
@@ -406,11 +411,11 @@ impl<M> Table<M> {
     /// Builds the index and checks what the XML checker cannot see: accessors present where
     /// the causality needs them, one variable per (type, value reference).
     pub fn new(vars: Vec<Variable<M>>) -> Result<Self, String> {
-        let mut index: HashMap<(BaseType, u32), usize> = HashMap::new();
+        let mut seen: HashMap<(BaseType, u32), usize> = HashMap::new();
         let mut real_outputs = Vec::new();
         for (i, v) in vars.iter().enumerate() {
             let key = (v.base_type(), v.desc.value_reference);
-            if let Some(&j) = index.get(&key) {
+            if let Some(&j) = seen.get(&key) {
                 return Err(format!(
                     "variables '{}' and '{}' share the {} value reference {}",
                     vars[j].desc.name,
@@ -419,7 +424,7 @@ impl<M> Table<M> {
                     key.1
                 ));
             }
-            index.insert(key, i);
+            seen.insert(key, i);
             let needs_setter = matches!(v.desc.causality, Causality::Input | Causality::Parameter);
             if needs_setter && !v.settable() {
                 return Err(format!(
@@ -432,9 +437,29 @@ impl<M> Table<M> {
                 real_outputs.push(i);
             }
         }
+        let mut sorted: Vec<(BaseType, u32, usize)> =
+            seen.into_iter().map(|((t, vr), i)| (t, vr, i)).collect();
+        sorted.sort_unstable();
+        let max_vr = sorted
+            .iter()
+            .map(|&(_, vr, _)| vr as usize)
+            .max()
+            .unwrap_or(0);
+        let dense = (max_vr <= 4 * vars.len() + 4096).then(|| {
+            let mut d: [Vec<u32>; 4] = Default::default();
+            for &(t, vr, i) in &sorted {
+                let col = &mut d[t as usize];
+                if col.len() <= vr as usize {
+                    col.resize(vr as usize + 1, 0);
+                }
+                col[vr as usize] = i as u32 + 1;
+            }
+            d
+        });
         Ok(Table {
             vars,
-            index,
+            dense,
+            sorted,
             real_outputs,
         })
     }
@@ -446,7 +471,17 @@ impl<M> Table<M> {
 
     /// The variable of a base type and value reference.
     pub fn lookup(&self, ty: BaseType, vr: u32) -> Option<&Variable<M>> {
-        self.index.get(&(ty, vr)).map(|&i| &self.vars[i])
+        let i = match &self.dense {
+            Some(d) => (*d[ty as usize].get(vr as usize)? as usize).checked_sub(1)?,
+            None => {
+                let k = self
+                    .sorted
+                    .binary_search_by(|&(t, r, _)| (t, r).cmp(&(ty, vr)))
+                    .ok()?;
+                self.sorted[k].2
+            }
+        };
+        Some(&self.vars[i])
     }
 
     /// The variable with this name.
@@ -454,7 +489,7 @@ impl<M> Table<M> {
         self.vars.iter().find(|v| v.desc.name == name)
     }
 
-    /// Real outputs, for the NaN guard after each step.
+    /// Real outputs, for the NaN guard after initialisation.
     pub fn real_outputs(&self) -> impl Iterator<Item = &Variable<M>> {
         self.real_outputs.iter().map(|&i| &self.vars[i])
     }
@@ -512,6 +547,31 @@ mod tests {
             Variable::integer("i", 1, |_m: &M| 0),
         ]);
         assert!(t.is_ok());
+    }
+
+    #[test]
+    fn lookup_by_type_and_value_reference_dense_and_sparse() {
+        // small value references: the dense index; one huge one: the sorted search
+        for big in [7, 4_000_000_000] {
+            let t = Table::<M>::new(vec![
+                Variable::real("a", 0, |m: &M| m.a),
+                Variable::real("b", 3, |m: &M| m.a),
+                Variable::integer("i", 3, |_m: &M| 0),
+                Variable::real("z", big, |m: &M| m.a),
+            ])
+            .unwrap();
+            assert_eq!(t.dense.is_some(), big == 7);
+            let name = |ty, vr| t.lookup(ty, vr).map(|v| v.desc.name.as_str());
+            assert_eq!(name(BaseType::Real, 0), Some("a"));
+            assert_eq!(name(BaseType::Real, 3), Some("b"));
+            assert_eq!(name(BaseType::Integer, 3), Some("i"));
+            assert_eq!(name(BaseType::Real, big), Some("z"));
+            assert_eq!(name(BaseType::Integer, 0), None);
+            assert_eq!(name(BaseType::Real, 1), None);
+            assert_eq!(name(BaseType::Boolean, 3), None);
+            assert_eq!(name(BaseType::Real, big + 1), None);
+            assert_eq!(name(BaseType::Real, u32::MAX), None);
+        }
     }
 
     #[test]

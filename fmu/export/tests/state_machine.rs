@@ -11,7 +11,8 @@ use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::sync::Mutex;
 
 /// x' = u, with a parameter k that scales the output y = k x; mode selects a failure:
-/// 1 = error at t >= 0.5, 2 = discard at t >= 0.5, 3 = panic at t >= 0.5.
+/// 1 = error at t >= 0.5, 2 = discard at t >= 0.5, 3 = panic at t >= 0.5, 4 = the output
+/// becomes NaN at t >= 0.5.
 #[derive(Clone, Serialize, Deserialize, Debug, PartialEq)]
 struct Integrator {
     u: f64,
@@ -55,7 +56,7 @@ impl FmuModel for Integrator {
             Variable::integer("mode", 5, |m: &Self| m.mode)
                 .set_integer(|m, v| m.mode = v)
                 .parameter(fmu_export::Start::Integer(0))
-                .integer_range(0, 3),
+                .integer_range(0, 4),
             Variable::string("label", 6, |m: &Self| m.label.clone())
                 .set_string(|m, v| m.label = v)
                 .parameter(fmu_export::Start::String("hello".into())),
@@ -92,6 +93,10 @@ impl FmuModel for Integrator {
                     })
                 }
                 3 => panic!("deliberate panic in do_step"),
+                4 => {
+                    self.y = f64::NAN;
+                    return Ok(StepOutcome::Done);
+                }
                 _ => {}
             }
         }
@@ -348,6 +353,30 @@ fn stepping_integrates_and_checks_time() {
     assert!(i.do_step(0.1, f64::NAN).is_err());
     assert!(i.do_step(0.1, 100.0).is_err());
     assert_eq!(i.state(), State::StepComplete);
+}
+
+#[test]
+fn non_finite_output_is_refused_when_read() {
+    let mut i = new_inst();
+    i.set_integer(&[5], &[4]).unwrap();
+    i.setup_experiment(0.0, None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    i.set_real(&[1], &[1.0]).unwrap();
+    let mut y = [0.0];
+    for n in 0..5 {
+        i.do_step(n as f64 * 0.1, 0.1).unwrap();
+        i.get_real(&[4], &mut y).unwrap();
+    }
+    assert!((y[0] - 0.5).abs() < 1e-12);
+    // the step from 0.5 makes y NaN: the step itself succeeds, reading y is an error that
+    // names it, and the instance is in the error state
+    assert_eq!(i.do_step(0.5, 0.1).unwrap(), Fmi2Status::Ok);
+    let e = i.get_real(&[1, 4], &mut [0.0, 0.0]).unwrap_err();
+    assert_eq!(e.status, Fmi2Status::Error);
+    assert!(e.message.contains("output 'y' is NaN"), "{}", e.message);
+    assert_eq!(i.state(), State::Error);
+    assert!(i.do_step(0.6, 0.1).is_err());
 }
 
 #[test]
