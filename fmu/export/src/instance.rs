@@ -279,17 +279,22 @@ impl<M: FmuModel> Instance<M> {
             }
             _ => None,
         });
-        if let Some((name, x)) = bad {
-            self.state = S::Error;
-            return Err(self.fail(
-                Fmi2Status::Error,
-                format!(
-                    "{call} at t = {}: output '{name}' became {x}; the model left its valid range",
-                    self.time
-                ),
-            ));
+        match bad {
+            Some((name, x)) => Err(self.output_not_finite(call, &name, x)),
+            None => Ok(()),
         }
-        Ok(())
+    }
+
+    /// The error of an output that is not finite (the instance goes to the error state).
+    fn output_not_finite(&mut self, call: &str, name: &str, x: f64) -> CallError {
+        self.state = S::Error;
+        self.fail(
+            Fmi2Status::Error,
+            format!(
+                "{call} at t = {}: output '{name}' is {x}; the model left its valid range",
+                self.time
+            ),
+        )
     }
 
     /// fmi2DoStep.
@@ -449,17 +454,10 @@ impl<M: FmuModel> Instance<M> {
                 bad = Some((v.desc.name.clone(), *o));
             }
         }
-        if let Some((name, x)) = bad {
-            self.state = S::Error;
-            return Err(self.fail(
-                Fmi2Status::Error,
-                format!(
-                    "fmi2GetReal at t = {}: output '{name}' is {x}; the model left its valid range",
-                    self.time
-                ),
-            ));
+        match bad {
+            Some((name, x)) => Err(self.output_not_finite("fmi2GetReal", &name, x)),
+            None => Ok(Fmi2Status::Ok),
         }
-        Ok(Fmi2Status::Ok)
     }
 
     /// fmi2GetInteger (Integer and Enumeration variables).
