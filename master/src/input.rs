@@ -177,10 +177,15 @@ fn search_left(t: &[f64], time: f64) -> usize {
 /// Evaluates column values at `time` the way FMPy's `Input.interpolate` does
 /// with `after_event = True` (which is how FMPy applies inputs before a CS step).
 pub fn interpolate(t: &[f64], col: &[f64], time: f64, mode: Interpolation) -> f64 {
+    interpolate_at(t, col, time, mode, search_left(t, time))
+}
+
+/// [`interpolate`] with `i0` = `search_left(t, time)` already known (one search serves
+/// every column of a table).
+fn interpolate_at(t: &[f64], col: &[f64], time: f64, mode: Interpolation, mut i0: usize) -> f64 {
     if t.len() < 2 {
         return col[0];
     }
-    let mut i0 = search_left(t, time);
     if i0 == 0 {
         return col[0];
     }
@@ -211,8 +216,8 @@ pub fn interpolate(t: &[f64], col: &[f64], time: f64, mode: Interpolation) -> f6
     }
 }
 
-/// A table with a cursor, evaluated at increasing times without searching
-/// from the start each time.
+/// A table evaluated column by column at one time after another (one search of the time
+/// column per time, shared by the columns).
 pub struct Source {
     /// The table.
     pub table: Table,
@@ -237,8 +242,9 @@ impl Source {
     #[inline]
     pub fn advance(&mut self, time: f64) {
         let t = &self.table.time;
+        let i0 = search_left(t, time);
         for c in 0..self.values.len() {
-            self.values[c] = interpolate(t, &self.table.columns[c], time, self.modes[c]);
+            self.values[c] = interpolate_at(t, &self.table.columns[c], time, self.modes[c], i0);
         }
     }
 }
@@ -264,6 +270,32 @@ mod tests {
         assert_eq!(h(1.999), 10.0);
         assert_eq!(h(2.0), 50.0);
         assert_eq!(h(9.0), 60.0);
+    }
+
+    #[test]
+    fn source_advance_matches_interpolate_per_column() {
+        let time = vec![0.0, 1.0, 2.0, 2.0, 3.0];
+        let table = Table {
+            path: PathBuf::from("t.csv"),
+            names: vec!["a".into(), "b".into()],
+            time: time.clone(),
+            columns: vec![
+                vec![0.0, 10.0, 20.0, 50.0, 60.0],
+                vec![1.0, -1.0, 2.0, 4.0, 8.0],
+            ],
+        };
+        let mut src = Source::new(table, Interpolation::Linear);
+        src.modes[1] = Interpolation::Hold;
+        for x in [-1.0, 0.0, 0.25, 1.0, 1.5, 2.0, 2.0 + 1e-12, 2.5, 3.0, 7.0] {
+            src.advance(x);
+            for (c, mode) in [Interpolation::Linear, Interpolation::Hold]
+                .into_iter()
+                .enumerate()
+            {
+                let want = interpolate(&time, &src.table.columns[c], x, mode);
+                assert_eq!(src.values[c].to_bits(), want.to_bits(), "column {c} at {x}");
+            }
+        }
     }
 
     #[test]

@@ -1157,15 +1157,15 @@ fn heun<B: Backend>(
 
 /// What the outputs evaluated at a state, left for the next step's first sub-step.
 #[derive(Clone, Copy, Debug)]
-pub struct Known {
+struct Known {
     /// The state.
-    pub x: [f64; REF_NX],
+    x: [f64; REF_NX],
     /// Its [`StateTerms`].
-    pub terms: StateTerms<L4>,
+    terms: StateTerms<L4>,
     /// The inputs of that evaluation.
-    pub pre: Prepared,
+    pre: Prepared,
     /// The derivative at `x` under `pre`.
-    pub f: [f64; REF_NX],
+    f: [f64; REF_NX],
 }
 
 /// The derivative at `s` (the state of `known`, if given): the known one when the inputs
