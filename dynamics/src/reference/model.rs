@@ -452,7 +452,7 @@ pub fn kinematic_angles(p: &RefParams, swa: f64) -> [f64; 2] {
 
 /// Per-substep quantities that only depend on inputs: kinematic steer, drive torques, the
 /// delayed brake commands.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Prepared {
     /// Kinematic road-wheel angles [FL, FR] \[rad\].
     pub delta_kin: [f64; 2],
@@ -465,12 +465,11 @@ pub struct Prepared {
 impl Prepared {
     /// True when every entry has the same bits in `other`.
     pub fn same_bits(&self, other: &Prepared) -> bool {
-        let bits = |p: &Prepared| {
-            let [a, b] = p.delta_kin;
-            let (t, c) = (p.drive.0, p.pressure_delayed.0);
-            [a, b, t[0], t[1], t[2], t[3], c[0], c[1], c[2], c[3]].map(f64::to_bits)
+        let flat = |p: &Prepared| {
+            let ([a, b], t, c) = (p.delta_kin, p.drive.0, p.pressure_delayed.0);
+            [a, b, t[0], t[1], t[2], t[3], c[0], c[1], c[2], c[3]]
         };
-        bits(self) == bits(other)
+        same_bits(&flat(self), &flat(other))
     }
 }
 
@@ -493,8 +492,6 @@ pub struct Eval {
     pub compression: L4,
     /// Kinematic slip ratio (omega R_e - v_x) / d \[1\].
     pub slip_ratio: L4,
-    /// Kinematic tangent of the slip angle v_y / d \[1\].
-    pub tan_slip: L4,
     /// Kinematic slip angle atan(v_y / d) \[rad\].
     pub slip_angle: L4,
     /// Lagged slip angle, the atan of the state \[rad\].
@@ -867,7 +864,6 @@ pub fn finish<V: Lanes4>(
             camber: a(t.camber),
             compression: a(t.comp),
             slip_ratio: a(slip_num / den),
-            tan_slip: a(tan_slip),
             slip_angle: a(lanes::atan(tan_slip)),
             tyre_slip_angle: a(lanes::atan(tal)),
             // atan2 by the lane kernel where v_x > 0 (the ratio is then finite), else libm's
@@ -1169,31 +1165,32 @@ struct Known {
 }
 
 /// The derivative at `s` (the state of `known`, if given): the known one when the inputs
-/// are those it was computed with (same bits), else from the known [`StateTerms`] (the rest
-/// of an evaluation, the same bits), else a whole evaluation; the terms go to `terms` if
-/// given.
+/// are those it was computed with (same bits; read in place), else from the known
+/// [`StateTerms`] (the rest of an evaluation, the same bits), else a whole evaluation, both
+/// into `fresh`; the terms go to `terms` if given.
 #[inline(always)]
-fn first_stage<B: Backend>(
+fn first_stage<'a, B: Backend>(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    known: Option<&Known>,
+    known: Option<&'a Known>,
     terms: Option<&mut StateTerms<L4>>,
-) -> [f64; REF_NX] {
+    fresh: &'a mut [f64; REF_NX],
+) -> &'a [f64; REF_NX] {
     match known {
         Some(k) => {
             if let Some(out) = terms {
-                *out = k.terms;
+                *out = k.terms.convert();
             }
             if k.pre.same_bits(pre) {
-                k.f
-            } else {
-                B::finish(p, d, pre, s, &k.terms)
+                return &k.f;
             }
+            *fresh = B::finish(p, d, pre, s, &k.terms);
         }
-        None => B::eval(p, d, pre, s, None, terms),
+        None => *fresh = B::eval(p, d, pre, s, None, terms),
     }
+    fresh
 }
 
 /// One sub-step of length `h` from `s` (whose [`StateTerms`] may be `known`).
@@ -1212,24 +1209,9 @@ fn substep<B: Backend>(
     match method {
         Integrator::Ab2 => match memory {
             Some(m) => {
-                // the derivative: the known one (no copy), or finished from the known terms,
-                // or a whole evaluation; the terms go to the memory
-                let fresh: [f64; REF_NX];
-                let k1 = match known {
-                    Some(k) => {
-                        m.terms = k.terms.convert();
-                        if k.pre.same_bits(pre) {
-                            &k.f
-                        } else {
-                            fresh = B::finish(p, d, pre, s, &k.terms);
-                            &fresh
-                        }
-                    }
-                    None => {
-                        fresh = B::eval(p, d, pre, s, None, Some(&mut m.terms));
-                        &fresh
-                    }
-                };
+                // the terms go to the memory
+                let mut fresh = [0.0; REF_NX];
+                let k1 = first_stage::<B>(p, d, pre, s, known, Some(&mut m.terms), &mut fresh);
                 m.has_terms = true;
                 let w = 0.5 * h / m.h;
                 let (a, b) = ((1.0 + w) * h, w * h);
@@ -1248,7 +1230,8 @@ fn substep<B: Backend>(
             }
             None => {
                 let mut terms = StateTerms::default();
-                let k1 = first_stage::<B>(p, d, pre, s, known, Some(&mut terms));
+                let k1 =
+                    *first_stage::<B>(p, d, pre, s, known, Some(&mut terms), &mut [0.0; REF_NX]);
                 *memory = Some(Ab2Memory {
                     f: k1,
                     h,
@@ -1262,11 +1245,11 @@ fn substep<B: Backend>(
             }
         },
         Integrator::Heun => {
-            let k1 = first_stage::<B>(p, d, pre, s, known, None);
+            let k1 = *first_stage::<B>(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
             *s = heun::<B>(p, d, pre, s, &k1, h);
         }
         Integrator::Rk4 => {
-            let k1 = first_stage::<B>(p, d, pre, s, known, None);
+            let k1 = *first_stage::<B>(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
             let k2 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k1), None, None);
             let k3 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k2), None, None);
             let k4 = B::eval(p, d, pre, &axpy(s, h, &k3), None, None);
@@ -1482,7 +1465,7 @@ pub struct RefOutputs {
 }
 
 /// True when `a` and `b` hold the same bits (no early exit: one vectorisable pass).
-fn same_bits(a: &[f64; REF_NX], b: &[f64; REF_NX]) -> bool {
+fn same_bits<const N: usize>(a: &[f64; N], b: &[f64; N]) -> bool {
     a.iter()
         .zip(b)
         .fold(0, |acc, (x, y)| acc | (x.to_bits() ^ y.to_bits()))
