@@ -394,15 +394,21 @@ impl From<&str> for Start {
     }
 }
 
+/// The index of a [`Table`].
+enum Index {
+    /// Per base type, index + 1 into the variables by value reference (0: none): for small
+    /// value references, a lookup is one load.
+    Dense([Vec<u32>; 4]),
+    /// (base type, value reference, index), sorted, binary-searched: for large ones.
+    Sorted(Vec<(BaseType, u32, usize)>),
+}
+
 /// All variables of a model, indexed by (base type, value reference).
 pub struct Table<M> {
     vars: Vec<Variable<M>>,
-    /// Per base type, index + 1 into `vars` by value reference (0: none), when the value
-    /// references are small (every fmi2Get/Set call makes one lookup per value reference:
-    /// one load, no hashing); `None`: they are not, and `sorted` is searched.
-    dense: Option<[Vec<u32>; 4]>,
-    /// (base type, value reference, index into `vars`), sorted.
-    sorted: Vec<(BaseType, u32, usize)>,
+    /// Where each (base type, value reference) is in `vars` (every fmi2Get/Set call makes
+    /// one lookup per value reference: no hashing).
+    index: Index,
     /// Indices of Real outputs, checked for NaN after initialisation.
     real_outputs: Vec<usize>,
 }
@@ -445,7 +451,7 @@ impl<M> Table<M> {
             .map(|&(_, vr, _)| vr as usize)
             .max()
             .unwrap_or(0);
-        let dense = (max_vr <= 4 * vars.len() + 4096).then(|| {
+        let index = if max_vr <= 4 * vars.len() + 4096 {
             let mut d: [Vec<u32>; 4] = Default::default();
             for &(t, vr, i) in &sorted {
                 let col = &mut d[t as usize];
@@ -454,12 +460,13 @@ impl<M> Table<M> {
                 }
                 col[vr as usize] = i as u32 + 1;
             }
-            d
-        });
+            Index::Dense(d)
+        } else {
+            Index::Sorted(sorted)
+        };
         Ok(Table {
             vars,
-            dense,
-            sorted,
+            index,
             real_outputs,
         })
     }
@@ -471,14 +478,13 @@ impl<M> Table<M> {
 
     /// The variable of a base type and value reference.
     pub fn lookup(&self, ty: BaseType, vr: u32) -> Option<&Variable<M>> {
-        let i = match &self.dense {
-            Some(d) => (*d[ty as usize].get(vr as usize)? as usize).checked_sub(1)?,
-            None => {
-                let k = self
-                    .sorted
+        let i = match &self.index {
+            Index::Dense(d) => (*d[ty as usize].get(vr as usize)? as usize).checked_sub(1)?,
+            Index::Sorted(sorted) => {
+                let k = sorted
                     .binary_search_by(|&(t, r, _)| (t, r).cmp(&(ty, vr)))
                     .ok()?;
-                self.sorted[k].2
+                sorted[k].2
             }
         };
         Some(&self.vars[i])
@@ -560,7 +566,7 @@ mod tests {
                 Variable::real("z", big, |m: &M| m.a),
             ])
             .unwrap();
-            assert_eq!(t.dense.is_some(), big == 7);
+            assert_eq!(matches!(t.index, Index::Dense(_)), big == 7);
             let name = |ty, vr| t.lookup(ty, vr).map(|v| v.desc.name.as_str());
             assert_eq!(name(BaseType::Real, 0), Some("a"));
             assert_eq!(name(BaseType::Real, 3), Some("b"));
