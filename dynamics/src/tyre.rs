@@ -229,6 +229,23 @@ fn weight<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
     (c * (bx - e * (bx - bx.mf_atan())).mf_atan()).mf_cos()
 }
 
+/// [`weight`] where its argument is small (the denominators, at the combined-slip shifts):
+/// when |B x|, the inner argument and C times its arctangent are within the small ranges of
+/// the kernels in every lane, the arctangents and the cosine without range reduction (the
+/// same operations otherwise, so the same value; for the lane types two divisions fewer),
+/// else [`weight`].
+#[inline(always)]
+fn weight_small<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
+    let bx = b * x;
+    let y = bx - e * (bx - bx.mf_atan_small());
+    let z = c * y.mf_atan_small();
+    if bx.mf_within(T::ATAN_SMALL) && y.mf_within(T::ATAN_SMALL) && z.mf_within(T::COS_SMALL) {
+        z.mf_cos_small()
+    } else {
+        weight(c, b, e, x)
+    }
+}
+
 /// The one Magic Formula: Vehicle7's form, plus (`FULL`) the terms of the full PAC2002 set
 /// given by `full` = (extra coefficients, camber). Every `if FULL` below changes nothing when
 /// `FULL` is false, so [`mf_core`] performs exactly the operations it always did.
@@ -322,7 +339,8 @@ fn mf_eval<T: MfNum, const FULL: bool>(
     let gxa = match xf {
         Some((x, _)) => {
             let exa = (x.rex1 + x.rex2 * dfz).mf_min_c(1.0);
-            weight(c[RCX1], bxa, exa, a + x.rhx1) * weight(c[RCX1], bxa, exa, x.rhx1).mf_recip()
+            weight(c[RCX1], bxa, exa, a + x.rhx1)
+                * weight_small(c[RCX1], bxa, exa, x.rhx1).mf_recip()
         }
         None => (c[RCX1] * (bxa * a).mf_atan()).mf_cos(),
     };
@@ -335,7 +353,8 @@ fn mf_eval<T: MfNum, const FULL: bool>(
         Some((x, _)) => {
             let eyk = (x.rey1 + x.rey2 * dfz).mf_min_c(1.0);
             let shyk = x.rhy1 + x.rhy2 * dfz;
-            weight(c[RCY1], byk, eyk, kappa + shyk) * weight(c[RCY1], byk, eyk, shyk).mf_recip()
+            weight(c[RCY1], byk, eyk, kappa + shyk)
+                * weight_small(c[RCY1], byk, eyk, shyk).mf_recip()
         }
         None => (c[RCY1] * (byk * kappa).mf_atan()).mf_cos(),
     };
@@ -443,6 +462,21 @@ pub trait MfNum:
     fn mf_sign(self) -> Self;
     /// |x|.
     fn mf_abs(self) -> Self;
+    /// The largest |x| that [`MfNum::mf_atan_small`] takes.
+    const ATAN_SMALL: f64 = f64::INFINITY;
+    /// The largest |x| that [`MfNum::mf_cos_small`] takes.
+    const COS_SMALL: f64 = f64::INFINITY;
+    /// Arctangent for |x| <= [`MfNum::ATAN_SMALL`], the same value as [`MfNum::mf_atan`]
+    /// (the lane types skip the range reduction and its division).
+    fn mf_atan_small(self) -> Self {
+        self.mf_atan()
+    }
+    /// Cosine for |x| <= [`MfNum::COS_SMALL`], the same value as [`MfNum::mf_cos`].
+    fn mf_cos_small(self) -> Self {
+        self.mf_cos()
+    }
+    /// False when |x| > `bound` (in any lane; by the real part for dual numbers).
+    fn mf_within(self, bound: f64) -> bool;
 }
 
 impl<T: Scalar> MfNum for T {
@@ -489,6 +523,11 @@ impl<T: Scalar> MfNum for T {
         } else {
             self
         }
+    }
+    #[inline(always)]
+    fn mf_within(self, bound: f64) -> bool {
+        // NaN is "within", as for the lane types
+        self.re().abs() <= bound || self.re().is_nan()
     }
 }
 
@@ -795,6 +834,36 @@ mod tests {
 
     fn p() -> Params<f64> {
         Params::defaults()
+    }
+
+    #[test]
+    fn small_weight_gives_the_bits_of_the_weight() {
+        use crate::reference::lanes::L4;
+        let bits = |v: L4| v.0.map(f64::to_bits);
+        let (c, e) = (L4([1.2568, 1.0719, 2.0, 0.5]), L4([0.65, -0.28, 1.0, -4.0]));
+        for k in 0..400 {
+            let u = k as f64 / 400.0;
+            // shifts of the published size, then up to the bounds of the parameters (the
+            // small kernels' ranges left in some lanes: the full weight is used)
+            for (b, x) in [
+                (
+                    L4([13.3, 7.1, 50.0 * u, 0.1]),
+                    L4([0.005, 1e-5, -0.008 * u, 0.0]),
+                ),
+                (
+                    L4([13.3 * u, 7.1, 50.0, 30.0]),
+                    L4([0.1 * u, -0.1 * u, 0.1, -0.05]),
+                ),
+                (L4([0.0, 50.0, 1.0, 13.3]), L4([0.3 * u, -u, 0.0, f64::NAN])),
+            ] {
+                assert_eq!(bits(weight_small(c, b, e, x)), bits(weight(c, b, e, x)));
+            }
+        }
+        // the published shifts are in the small ranges, so the fast path is the one taken
+        let (b, x) = (L4([13.276; 4]), L4([0.0050722; 4]));
+        let bx = b * x;
+        let y = bx - e * (bx - bx.mf_atan_small());
+        assert!(bx.mf_within(L4::ATAN_SMALL) && y.mf_within(L4::ATAN_SMALL));
     }
 
     #[test]

@@ -188,6 +188,10 @@ impl<V: Lanes4 + MfNum> MfNum for Jet4<V> {
             d: self.d.map(|d| d * s),
         }
     }
+    #[inline(always)]
+    fn mf_within(self, bound: f64) -> bool {
+        self.v.mf_within(bound)
+    }
 }
 
 #[inline(always)]

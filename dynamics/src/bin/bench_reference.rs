@@ -18,7 +18,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dynamics::reference::{fast_backend_name, Integrator, RefParams, ReferenceVehicle};
+use dynamics::reference::{fast_backend_name, Integrator, RefOutputs, RefParams, ReferenceVehicle};
 use dynamics::Input;
 
 /// Steering and braking of the benchmark run at time `t`.
@@ -94,13 +94,16 @@ fn measure(
     let c0 = thread_cpu_time();
     let t0 = Instant::now();
     let mut best = f64::INFINITY;
+    let mut out = RefOutputs::default();
     for _ in 0..reps {
         v.reset_straight(80.0 / 3.6, 0.0);
         let w0 = Instant::now();
         for u in &inputs {
             v.step(black_box(u), h);
             if outputs {
-                black_box(v.outputs());
+                // as the FMU's doStep: into the record the getters read
+                v.outputs_into(&mut out);
+                black_box(&out);
             }
         }
         black_box(v.state);

@@ -79,6 +79,8 @@ pub trait Lanes4:
     fn swap_pairs(self) -> Self;
     /// The lane sums (a0 + a1) + (a2 + a3) of four vectors, as the lanes of one.
     fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self;
+    /// True when `m` is set in any lane.
+    fn any(m: Self::Mask) -> bool;
 }
 
 /// Four f64 values, one per wheel in the order FL, FR, RL, RR (portable backend).
@@ -196,6 +198,10 @@ impl Lanes4 for L4 {
     fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self {
         let s = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
         L4([s(a.0), s(b.0), s(c.0), s(d.0)])
+    }
+    #[inline(always)]
+    fn any(m: [bool; 4]) -> bool {
+        m[0] | m[1] | m[2] | m[3]
     }
 }
 
@@ -401,6 +407,10 @@ pub mod avx {
                 Avx4(_mm256_add_pd(lo, hi))
             }
         }
+        #[inline(always)]
+        fn any(m: __m256d) -> bool {
+            unsafe { _mm256_movemask_pd(m) != 0 }
+        }
     }
 }
 
@@ -570,9 +580,25 @@ pub fn atan<V: Lanes4>(x: V) -> V {
     let base =
         V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
     let t = num / den;
-    let s = t * t;
     // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
-    (base + (t * s).mul_add(estrin10(&ATAN_POLY, s), t)).xor_sign(x)
+    (base + atan_poly(t)).xor_sign(x)
+}
+
+/// The odd polynomial of [`atan`] on its reduced argument `t`: t + t s A(s), s = t^2.
+#[inline(always)]
+fn atan_poly<V: Lanes4>(t: V) -> V {
+    let s = t * t;
+    (t * s).mul_add(estrin10(&ATAN_POLY, s), t)
+}
+
+/// Upper bound of |x| for [`atan_small`]: tan(pi/8), the end of [`atan`]'s first range.
+pub const ATAN_SMALL: f64 = TAN_PI_8;
+
+/// Arctangent for |x| <= [`ATAN_SMALL`]: the polynomial alone, no division. The same bits as
+/// [`atan`] there, whose reduction is then the identity (base +0, t = |x| / 1).
+#[inline(always)]
+pub fn atan_small<V: Lanes4>(x: V) -> V {
+    atan_poly(x.abs()).xor_sign(x)
 }
 
 /// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
@@ -607,6 +633,16 @@ pub fn sin<V: Lanes4>(x: V) -> V {
 pub fn cos<V: Lanes4>(x: V) -> V {
     let (y, sign) = reduce_pi(x);
     sin_kernel(cos_arg(y)).xor_sign(sign)
+}
+
+/// Upper bound of |x| for [`cos_small`] (below pi/2, so [`cos`] reduces with k = 0).
+pub const COS_SMALL: f64 = 1.5;
+
+/// Cosine for |x| <= [`COS_SMALL`]: the kernel without the reduction by multiples of pi. The
+/// same bits as [`cos`] there (the reduction with k = 0 is the identity, its sign +).
+#[inline(always)]
+pub fn cos_small<V: Lanes4>(x: V) -> V {
+    sin_kernel(cos_arg(x))
 }
 
 /// The argument of [`sin_kernel`] that gives the cosine of the reduced `y`.
@@ -693,6 +729,21 @@ macro_rules! mfnum_for_lanes {
             #[inline(always)]
             fn mf_abs(self) -> Self {
                 Lanes4::abs(self)
+            }
+            const ATAN_SMALL: f64 = ATAN_SMALL;
+            const COS_SMALL: f64 = COS_SMALL;
+            #[inline(always)]
+            fn mf_atan_small(self) -> Self {
+                atan_small(self)
+            }
+            #[inline(always)]
+            fn mf_cos_small(self) -> Self {
+                cos_small(self)
+            }
+            #[inline(always)]
+            fn mf_within(self, bound: f64) -> bool {
+                // NaN compares false: it stays "within" (both paths give NaN)
+                !<$t as Lanes4>::any(<$t as Lanes4>::splat(bound).lt(Lanes4::abs(self)))
             }
         }
     };
@@ -795,6 +846,34 @@ mod tests {
         assert_eq!(atan(a).0[1], one(atan, -2.0));
     }
 
+    #[test]
+    fn small_kernels_give_the_bits_of_the_full_ones() {
+        let n = 100_000;
+        let edges = [0.0, -0.0, 5e-324, -1e-300, 1e-8];
+        for (bound, small, full) in [
+            (
+                ATAN_SMALL,
+                atan_small::<L4> as fn(L4) -> L4,
+                atan::<L4> as fn(L4) -> L4,
+            ),
+            (COS_SMALL, cos_small::<L4>, cos::<L4>),
+        ] {
+            let grid = (0..=n).map(|i| bound * (2.0 * i as f64 / n as f64 - 1.0));
+            for x in grid.chain(edges).chain([bound, -bound]) {
+                assert_eq!(one(small, x).to_bits(), one(full, x).to_bits(), "x = {x:e}");
+            }
+            // just outside, the full kernels reduce (atan divides; cos has k = 0 up to pi/2)
+            let out = bound * 1.01;
+            assert!(out.abs() > bound && one(full, out).is_finite());
+        }
+        // the range check: any lane out of range, or NaN counted as within
+        use crate::tyre::MfNum;
+        assert!(L4([0.1, -0.2, 0.4, -ATAN_SMALL]).mf_within(ATAN_SMALL));
+        assert!(!L4([0.1, -0.2, 0.4, -0.42]).mf_within(ATAN_SMALL));
+        assert!(L4([f64::NAN, 0.0, 0.0, 0.0]).mf_within(ATAN_SMALL));
+        assert!(!L4([f64::NAN, 0.0, f64::INFINITY, 0.0]).mf_within(ATAN_SMALL));
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_backend_is_bit_identical() {
@@ -804,7 +883,7 @@ mod tests {
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 10] {
+        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 13] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
             let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
@@ -825,6 +904,9 @@ mod tests {
                     v.neg_mul_add(v, Avx4::splat(0.7)),
                 )
                 .to_array(),
+                atan_small(v).to_array(),
+                cos_small(v).to_array(),
+                [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
             ]
         }
         for k in 0..2000 {
@@ -850,6 +932,9 @@ mod tests {
                 sin_or_cos(v, L4([0.0, 1.0, 1.0, 0.0]).lt(L4::splat(0.5))).0,
                 sign(v).0,
                 Lanes4::sum4(v, v * 0.3, v.swap_pairs(), v.neg_mul_add(v, L4::splat(0.7))).0,
+                atan_small(v).0,
+                cos_small(v).0,
+                [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
             ];
             // the fused kernels give exactly what sin and cos give
             let (sc, cc) = sin_cos(v);

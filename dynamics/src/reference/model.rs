@@ -473,45 +473,6 @@ impl Prepared {
     }
 }
 
-/// All quantities of one evaluation (the model's outputs besides the derivative).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Eval {
-    /// Tyre normal loads \[N\].
-    pub fz: L4,
-    /// Tyre forces in wheel axes \[N\] and aligning moments [N.m].
-    pub fx: L4,
-    /// Lateral tyre forces, wheel axes \[N\].
-    pub fy: L4,
-    /// Aligning moments [N.m].
-    pub mz: L4,
-    /// Road-wheel angles (rear 0) \[rad\].
-    pub delta: L4,
-    /// Camber, outward positive \[rad\].
-    pub camber: L4,
-    /// Suspension compression from static \[m\].
-    pub compression: L4,
-    /// Kinematic slip ratio (omega R_e - v_x) / d \[1\].
-    pub slip_ratio: L4,
-    /// Kinematic slip angle atan(v_y / d) \[rad\].
-    pub slip_angle: L4,
-    /// Lagged slip angle, the atan of the state \[rad\].
-    pub tyre_slip_angle: L4,
-    /// Side-slip angle of the CG, atan2(v_y, v_x) \[rad\].
-    pub beta: f64,
-    /// Brake torques [N.m].
-    pub brake_torque: L4,
-    /// Effective rolling radius \[m\].
-    pub rolling_radius: L4,
-    /// Specific force along x at the CG [m/s^2].
-    pub ax: f64,
-    /// Specific force along y at the CG [m/s^2].
-    pub ay: f64,
-    /// Drag force \[N\] (positive backwards).
-    pub drag: f64,
-    /// Lift forces [front, rear] \[N\].
-    pub lift: [f64; 2],
-}
-
 /// The tyre constants in lanes of `V` (`repr(C)`, so that lane types of one layout can
 /// share the copy in [`Derived::tyre_lanes`]).
 #[derive(Clone, Copy, Debug)]
@@ -706,7 +667,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
     tyre: &LaneTyre<V>,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
+    diag: Option<&mut RefOutputs>,
 ) -> ([f64; REF_NX], StateTerms<V>) {
     let t = state_terms(p, d, tyre, s);
     (finish(p, d, pre, s, &t, diag), t)
@@ -722,7 +683,7 @@ pub fn finish<V: Lanes4>(
     pre: &Prepared,
     s: &[f64; REF_NX],
     t: &StateTerms<V>,
-    diag: Option<&mut Eval>,
+    diag: Option<&mut RefOutputs>,
 ) -> [f64; REF_NX] {
     use idx::*;
     let g = GRAVITY;
@@ -852,32 +813,49 @@ pub fn finish<V: Lanes4>(
     for (i, v) in [wu, dwu, dom, dkap, dtal, dpb].into_iter().enumerate() {
         put(&mut dx, ZU + 4 * i, v);
     }
-    if let Some(e) = diag {
-        let a = |v: V| L4(v.to_array());
+    if let Some(o) = diag {
+        // the outputs, in place (the state's own entries, then what was computed)
+        let a = |v: V| v.to_array();
+        let st = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
+        let delta = a(angles);
         let tan_slip = vyw / den;
-        *e = Eval {
-            fz: a(fz),
-            fx: a(fx),
-            fy: a(fy),
-            mz: a(mz),
-            delta: a(V::select(front, angles, sp(0.0))),
-            camber: a(t.camber),
-            compression: a(t.comp),
-            slip_ratio: a(slip_num / den),
-            slip_angle: a(lanes::atan(tan_slip)),
-            tyre_slip_angle: a(lanes::atan(tal)),
+        *o = RefOutputs {
+            vx,
+            vy,
+            ax: sfx / m,
+            ay: sfy / m,
+            yaw_rate: r,
+            yaw,
+            x: s[X],
+            y: s[Y],
             // atan2 by the lane kernel where v_x > 0 (the ratio is then finite), else libm's
             beta: if vx > 0.0 {
                 lanes::atan(sp(vy / vx)).to_array()[0]
             } else {
                 vy.atan2(vx)
             },
+            roll: s[PHI],
+            pitch: s[THETA],
+            roll_rate: pr,
+            pitch_rate: q,
+            heave: s[ZS],
+            wheel_speed: st(OMEGA),
+            slip_ratio: a(slip_num / den),
+            slip_angle: a(lanes::atan(tan_slip)),
+            tyre_slip_ratio: st(KAPPA),
+            tyre_slip_angle: a(lanes::atan(tal)),
+            fz: a(fz),
+            road_wheel_angle: [delta[0], delta[1]],
+            brake_pressure_actual: st(PRESSURE),
             brake_torque: a(tb),
+            tyre_fx: a(fx),
+            tyre_fy: a(fy),
+            tyre_mz: a(mz),
+            camber: a(t.camber),
+            suspension_compression: a(t.comp),
             rolling_radius: a(t.re),
-            ax: sfx / m,
-            ay: sfy / m,
-            drag,
-            lift,
+            aero_drag: drag,
+            aero_lift: lift,
         };
     }
     dx
@@ -900,7 +878,7 @@ pub trait Backend {
         d: &Derived,
         pre: &Prepared,
         s: &[f64; REF_NX],
-        diag: Option<&mut Eval>,
+        diag: Option<&mut RefOutputs>,
         terms: Option<&mut StateTerms<L4>>,
     ) -> [f64; REF_NX] {
         eval_with::<Self>(p, d, pre, s, diag, terms)
@@ -926,7 +904,7 @@ fn eval_with<B: Backend + ?Sized>(
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
+    diag: Option<&mut RefOutputs>,
     terms: Option<&mut StateTerms<L4>>,
 ) -> [f64; REF_NX] {
     let (dx, t) = evaluate(p, d, B::tyre(d), pre, s, diag);
@@ -984,7 +962,7 @@ macro_rules! fast_backend {
                 d: &Derived,
                 pre: &Prepared,
                 s: &[f64; REF_NX],
-                diag: Option<&mut Eval>,
+                diag: Option<&mut RefOutputs>,
                 terms: Option<&mut StateTerms<L4>>,
             ) -> [f64; REF_NX] {
                 // SAFETY: this backend is only used from the functions below, entered after
@@ -1012,7 +990,7 @@ macro_rules! fast_backend {
             d: &Derived,
             pre: &Prepared,
             s: &[f64; REF_NX],
-            diag: Option<&mut Eval>,
+            diag: Option<&mut RefOutputs>,
             terms: Option<&mut StateTerms<L4>>,
         ) -> [f64; REF_NX] {
             eval_with::<$backend>(p, d, pre, s, diag, terms)
@@ -1055,7 +1033,7 @@ macro_rules! fast_backend {
             d: &Derived,
             pre: &Prepared,
             s: &[f64; REF_NX],
-            diag: Option<&mut Eval>,
+            diag: Option<&mut RefOutputs>,
             terms: Option<&mut StateTerms<L4>>,
         ) -> [f64; REF_NX] {
             $backend::eval(p, d, pre, s, diag, terms)
@@ -1193,7 +1171,8 @@ fn first_stage<'a, B: Backend>(
     fresh
 }
 
-/// One sub-step of length `h` from `s` (whose [`StateTerms`] may be `known`).
+/// One sub-step of length `h` from `s` (whose [`StateTerms`] may be `known`); `last`: no
+/// further sub-step follows in this call (so the AB2 memory must keep its state's terms).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn substep<B: Backend>(
@@ -1205,14 +1184,18 @@ fn substep<B: Backend>(
     h: f64,
     memory: &mut Option<Ab2Memory>,
     known: Option<&Known>,
+    last: bool,
 ) {
     match method {
         Integrator::Ab2 => match memory {
             Some(m) => {
-                // the terms go to the memory
+                // the terms go to the memory, which needs them only when it is kept past the
+                // step (a new steering angle then recomputes its derivative from them): a
+                // following sub-step replaces them, so they are not copied before one
                 let mut fresh = [0.0; REF_NX];
-                let k1 = first_stage::<B>(p, d, pre, s, known, Some(&mut m.terms), &mut fresh);
-                m.has_terms = true;
+                let terms = if last { Some(&mut m.terms) } else { None };
+                let k1 = first_stage::<B>(p, d, pre, s, known, terms, &mut fresh);
+                m.has_terms = last;
                 let w = 0.5 * h / m.h;
                 let (a, b) = ((1.0 + w) * h, w * h);
                 // one pass, four entries at a time as `finish` wrote them: the update, and the
@@ -1292,7 +1275,7 @@ fn substeps_impl<B: Backend>(
         m.has_terms = true;
         m.stale = false;
     }
-    for pd in delayed {
+    for (j, pd) in delayed.iter().enumerate() {
         // The memory is the derivative under the delayed pressure of its own sub-step. That
         // pressure enters only the hydraulic lag, linearly (dp/dt = (p_d - p) / lag), so a
         // new command coming into force turns the memory into the derivative under the new
@@ -1305,7 +1288,8 @@ fn substeps_impl<B: Backend>(
             m.pressure = *pd;
         }
         pre.pressure_delayed = *pd;
-        substep::<B>(method, p, d, &pre, s, h, memory, known.take());
+        let last = j + 1 == delayed.len();
+        substep::<B>(method, p, d, &pre, s, h, memory, known.take(), last);
     }
 }
 
@@ -1378,7 +1362,7 @@ pub fn evaluate_once(
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    diag: Option<&mut Eval>,
+    diag: Option<&mut RefOutputs>,
     terms: Option<&mut StateTerms<L4>>,
     force_portable: bool,
 ) -> [f64; REF_NX] {
@@ -1703,10 +1687,15 @@ impl ReferenceVehicle {
 
     /// The outputs at the current state and held input.
     pub fn outputs(&self) -> RefOutputs {
-        use idx::*;
+        let mut out = RefOutputs::default();
+        self.outputs_into(&mut out);
+        out
+    }
+
+    /// [`ReferenceVehicle::outputs`] written to `out` (no copy of the record).
+    pub fn outputs_into(&self, out: &mut RefOutputs) {
         let mut pre = self.prepared();
         pre.pressure_delayed = L4(self.delayed_command(self.time));
-        let mut e = Eval::default();
         let s = &self.state;
         // the next step's first sub-step starts from this state: it needs only the rest
         let mut known = self.known.borrow_mut();
@@ -1723,44 +1712,10 @@ impl ReferenceVehicle {
             &self.derived,
             &pre,
             s,
-            Some(&mut e),
+            Some(out),
             Some(&mut k.terms),
             self.force_portable,
         );
-        let arr = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
-        RefOutputs {
-            vx: s[VX],
-            vy: s[VY],
-            ax: e.ax,
-            ay: e.ay,
-            yaw_rate: s[R],
-            yaw: s[YAW],
-            x: s[X],
-            y: s[Y],
-            beta: e.beta,
-            roll: s[PHI],
-            pitch: s[THETA],
-            roll_rate: s[P],
-            pitch_rate: s[Q],
-            heave: s[ZS],
-            wheel_speed: arr(OMEGA),
-            slip_ratio: e.slip_ratio.0,
-            slip_angle: e.slip_angle.0,
-            tyre_slip_ratio: arr(KAPPA),
-            tyre_slip_angle: e.tyre_slip_angle.0,
-            fz: e.fz.0,
-            road_wheel_angle: [e.delta.0[0], e.delta.0[1]],
-            brake_pressure_actual: arr(PRESSURE),
-            brake_torque: e.brake_torque.0,
-            tyre_fx: e.fx.0,
-            tyre_fy: e.fy.0,
-            tyre_mz: e.mz.0,
-            camber: e.camber.0,
-            suspension_compression: e.compression.0,
-            rolling_radius: e.rolling_radius.0,
-            aero_drag: e.drag,
-            aero_lift: e.lift,
-        }
     }
 
     /// The serialisable form.

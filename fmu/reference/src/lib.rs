@@ -223,7 +223,7 @@ const WHEEL_OUTPUTS: &[WheelOut<RefOutputs>] = &[
 
 impl Reference {
     fn evaluate(&mut self) {
-        self.out = self.vehicle.outputs();
+        self.vehicle.outputs_into(&mut self.out);
     }
 }
 
