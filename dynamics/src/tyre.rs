@@ -248,7 +248,11 @@ fn weight_small<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
 
 /// The one Magic Formula: Vehicle7's form, plus (`FULL`) the terms of the full PAC2002 set
 /// given by `full` = (extra coefficients, camber). Every `if FULL` below changes nothing when
-/// `FULL` is false, so [`mf_core`] performs exactly the operations it always did.
+/// `FULL` is false, so [`mf_core`] performs exactly the operations it always did. The
+/// coefficients come first, then the arctangents level by level (the independent ones of a
+/// level in one [`MfNum::mf_atan_n`], so the lane types overlap their latencies), then the
+/// sines and cosines in one [`MfNum::mf_sin_cos_n`]: the same operations per value as one
+/// chain after another, so the same values.
 #[inline(always)]
 fn mf_eval<T: MfNum, const FULL: bool>(
     k: &TyreConsts<T>,
@@ -287,11 +291,6 @@ fn mf_eval<T: MfNum, const FULL: bool>(
     let kx_per_fz = (c[KX1] + c[KX2] * dfz) * (c[KX3] * dfz).mf_exp();
     let bx = kx_per_fz * (cx * mux).mf_recip();
     let bxk = bx * kappa_x;
-    let fx0 = dx * (cx * (bxk - ex * (bxk - bxk.mf_atan())).mf_atan()).mf_sin();
-    let fx0 = match xf {
-        Some((x, _)) => fx0 + fz * (x.svx1 + x.svx2 * dfz),
-        None => fx0,
-    };
 
     // ---- pure side slip ((4.E19)-(4.E30)); Ky = PKY1 Fz0 sin(2 atan(Fz / (PKY2 Fz0)))
     //      = 2 PKY1 Fz / (PKY2 (1 + x^2)), x = Fz / (PKY2 Fz0).
@@ -323,56 +322,15 @@ fn mf_eval<T: MfNum, const FULL: bool>(
     };
     let by = ky_per_fz * (cy * muy).mf_recip();
     let bya = by * alpha_y;
-    let fy0 = dy * (cy * (bya - ey * (bya - bya.mf_atan())).mf_atan()).mf_sin();
-    let svy_per_fz = match xf {
-        Some((x, g)) => (x.svy1 + x.svy2 * dfz) + (x.svy3 + x.svy4 * dfz) * g,
-        None => one,
-    };
-    let fy0 = match xf {
-        Some(_) => fy0 + fz * svy_per_fz,
-        None => fy0,
-    };
 
     // ---- combined slip, cosine weighting ((4.E50)-(4.E67)); cos(atan(x)) = 1 / sqrt(1 + x^2)
     let rbk = c[RBX2] * kappa;
     let bxa = c[RBX1] * (rbk * rbk + one).mf_sqrt().mf_recip();
-    let gxa = match xf {
-        Some((x, _)) => {
-            let exa = (x.rex1 + x.rex2 * dfz).mf_min_c(1.0);
-            weight(c[RCX1], bxa, exa, a + x.rhx1)
-                * weight_small(c[RCX1], bxa, exa, x.rhx1).mf_recip()
-        }
-        None => (c[RCX1] * (bxa * a).mf_atan()).mf_cos(),
-    };
     let rba = match xf {
         Some((x, _)) => c[RBY2] * (a - x.rby3),
         None => c[RBY2] * a,
     };
     let byk = c[RBY1] * (rba * rba + one).mf_sqrt().mf_recip();
-    let gyk = match xf {
-        Some((x, _)) => {
-            let eyk = (x.rey1 + x.rey2 * dfz).mf_min_c(1.0);
-            let shyk = x.rhy1 + x.rhy2 * dfz;
-            weight(c[RCY1], byk, eyk, kappa + shyk)
-                * weight_small(c[RCY1], byk, eyk, shyk).mf_recip()
-        }
-        None => (c[RCY1] * (byk * kappa).mf_atan()).mf_cos(),
-    };
-    // kappa-induced side force; DVyk uses the published (positive) mu_y, here -muy
-    let svyk = match xf {
-        Some((x, g)) => {
-            let r4a = x.rvy4 * a;
-            let dvyk = -(muy * fz * (x.rvy1 + x.rvy2 * dfz + x.rvy3 * g))
-                * (r4a * r4a + one).mf_sqrt().mf_recip();
-            dvyk * (x.rvy5 * (x.rvy6 * kappa).mf_atan()).mf_sin()
-        }
-        None => one,
-    };
-    let fx = fx0 * gxa;
-    let fy = match xf {
-        Some(_) => fy0 * gyk + svyk,
-        None => fy0 * gyk,
-    };
 
     // ---- aligning moment: pneumatic trail of the combined-slip equivalent angle
     //      ((4.E31)-(4.E49), (4.E71)-(4.E78)): Mz = -t Fy' + Mzr + s Fx.
@@ -389,44 +347,105 @@ fn mf_eval<T: MfNum, const FULL: bool>(
         Some((x, g)) => a + (x.qhz1 + x.qhz2 * dfz + (x.qhz3 + x.qhz4 * dfz) * g),
         None => a,
     };
-    let et = match xf {
-        Some((x, g)) => {
-            (c[ET1] + (c[ET2] + x.et3 * dfz) * dfz)
-                * (one
-                    + (x.qez4 + x.qez5 * g)
-                        * (bt * c[CT] * alpha_t).mf_atan()
-                        * std::f64::consts::FRAC_2_PI)
-        }
-        None => c[ET1] + c[ET2] * dfz,
-    }
-    .mf_min_c(1.0);
     let kk = kx_per_fz * ky_per_fz.mf_recip() * kappa;
-    // Without the sign-dependent terms t is even in its angle, so the sign of alpha_t,eq is not
-    // needed; the tiny constant keeps the square root differentiable at zero slip.
     let a2 = a * a;
-    let a_eq = match xf {
-        Some(_) => (alpha_t * alpha_t + kk * kk + 1e-18).mf_sqrt() * alpha_t.mf_sign(),
-        None => (a2 + kk * kk + 1e-18).mf_sqrt(),
-    };
     let cos_a = (a2 + one).mf_sqrt().mf_recip();
-    let bta = bt * a_eq;
-    let t = dt * (c[CT] * (bta - et * (bta - bta.mf_atan())).mf_atan()).mf_cos() * cos_a;
-    let s = c[SZ] * fy;
-    let mz = match xf {
+
+    match xf {
         Some((x, g)) => {
+            // combined-slip curvatures and shifts; the weights are cos(C atan(B x - E (B x -
+            // atan(B x)))) at the shifted slip over the same at the shift ([`weight`])
+            let exa = (x.rex1 + x.rex2 * dfz).mf_min_c(1.0);
+            let eyk = (x.rey1 + x.rey2 * dfz).mf_min_c(1.0);
+            let shyk = x.rhy1 + x.rhy2 * dfz;
+            let ux = bxa * (a + x.rhx1);
+            let uy = byk * (kappa + shyk);
+            let [at_x, at_y, at_gx, at_gy, at_vk, at_et] =
+                T::mf_atan_n([bxk, bya, ux, uy, x.rvy6 * kappa, bt * c[CT] * alpha_t]);
+            let et = ((c[ET1] + (c[ET2] + x.et3 * dfz) * dfz)
+                * (one + (x.qez4 + x.qez5 * g) * at_et * std::f64::consts::FRAC_2_PI))
+                .mf_min_c(1.0);
+            // the sign-dependent terms make t odd in its angle: alpha_t,eq carries its sign;
+            // the tiny constant keeps the square root differentiable at zero slip
+            let a_eq = (alpha_t * alpha_t + kk * kk + 1e-18).mf_sqrt() * alpha_t.mf_sign();
+            let bta = bt * a_eq;
+            let [an_x, an_y, an_gx, an_gy, at_t] = T::mf_atan_n([
+                bxk - ex * (bxk - at_x),
+                bya - ey * (bya - at_y),
+                ux - exa * (ux - at_gx),
+                uy - eyk * (uy - at_gy),
+                bta,
+            ]);
+            let an_t = (bta - et * (bta - at_t)).mf_atan();
+            let [sx, sy, wx, wy, sk, ct] = T::mf_sin_cos_n(
+                [
+                    cx * an_x,
+                    cy * an_y,
+                    c[RCX1] * an_gx,
+                    c[RCY1] * an_gy,
+                    x.rvy5 * at_vk,
+                    c[CT] * an_t,
+                ],
+                [false, false, true, true, false, true],
+            );
+            let fx0 = dx * sx + fz * (x.svx1 + x.svx2 * dfz);
+            let svy_per_fz = (x.svy1 + x.svy2 * dfz) + (x.svy3 + x.svy4 * dfz) * g;
+            let fy0 = dy * sy + fz * svy_per_fz;
+            let gxa = wx * weight_small(c[RCX1], bxa, exa, x.rhx1).mf_recip();
+            let gyk = wy * weight_small(c[RCY1], byk, eyk, shyk).mf_recip();
+            // kappa-induced side force; DVyk uses the published (positive) mu_y, here -muy
+            let r4a = x.rvy4 * a;
+            let dvyk = -(muy * fz * (x.rvy1 + x.rvy2 * dfz + x.rvy3 * g))
+                * (r4a * r4a + one).mf_sqrt().mf_recip();
+            let svyk = dvyk * sk;
+            let fx = fx0 * gxa;
+            let fy = fy0 * gyk + svyk;
+            let t = dt * ct * cos_a;
             // residual torque at alpha_r = alpha + SHy + SVy / Ky
             let ar = a + shy + svy_per_fz * ky_per_fz.mf_recip();
             let ar_eq = (ar * ar + kk * kk + 1e-18).mf_sqrt() * ar.mf_sign();
             let bra = (x.br9 + x.qbz10 * by * cy) * ar_eq;
             let dr = fz * ((x.dr6 + x.dr7 * dfz) + (x.dr8 + x.dr9 * dfz) * g);
             let mzr = dr * (bra * bra + one).mf_sqrt().mf_recip() * cos_a;
-            let s = x.s1 + s + (x.s3 + x.s4 * dfz) * g;
-            s * fx + mzr - t * (fy - svyk)
+            let s = x.s1 + c[SZ] * fy + (x.s3 + x.s4 * dfz) * g;
+            let mz = s * fx + mzr - t * (fy - svyk);
+            TyreForces { fx, fy, mz }
         }
-        None => s * fx - t * fy,
-    };
-
-    TyreForces { fx, fy, mz }
+        None => {
+            let et = (c[ET1] + c[ET2] * dfz).mf_min_c(1.0);
+            // Without the sign-dependent terms t is even in its angle, so the sign of
+            // alpha_t,eq is not needed; the tiny constant keeps the square root
+            // differentiable at zero slip.
+            let a_eq = (a2 + kk * kk + 1e-18).mf_sqrt();
+            let bta = bt * a_eq;
+            let [at_x, at_y, at_gx, at_gy, at_t] =
+                T::mf_atan_n([bxk, bya, bxa * a, byk * kappa, bta]);
+            let [an_x, an_y, an_t] = T::mf_atan_n([
+                bxk - ex * (bxk - at_x),
+                bya - ey * (bya - at_y),
+                bta - et * (bta - at_t),
+            ]);
+            let [sx, sy, gxa, gyk, ct] = T::mf_sin_cos_n(
+                [
+                    cx * an_x,
+                    cy * an_y,
+                    c[RCX1] * at_gx,
+                    c[RCY1] * at_gy,
+                    c[CT] * an_t,
+                ],
+                [false, false, true, true, true],
+            );
+            let fx = dx * sx * gxa;
+            let fy = dy * sy * gyk;
+            let t = dt * ct * cos_a;
+            let s = c[SZ] * fy;
+            TyreForces {
+                fx,
+                fy,
+                mz: s * fx - t * fy,
+            }
+        }
+    }
 }
 
 /// What the Magic Formula needs from a number type: arithmetic, the transcendental functions
@@ -477,6 +496,20 @@ pub trait MfNum:
     }
     /// False when |x| > `bound` (in any lane; by the real part for dual numbers).
     fn mf_within(self, bound: f64) -> bool;
+    /// Arctangents of `N` independent values, each the same as [`MfNum::mf_atan`] (the lane
+    /// types compute them side by side, stage by stage).
+    fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
+        x.map(Self::mf_atan)
+    }
+    /// Sines of `N` independent values, cosines where `cos` is set (as [`MfNum::mf_sin`] and
+    /// [`MfNum::mf_cos`]).
+    fn mf_sin_cos_n<const N: usize>(x: [Self; N], cos: [bool; N]) -> [Self; N] {
+        let mut out = x;
+        for i in 0..N {
+            out[i] = if cos[i] { x[i].mf_cos() } else { x[i].mf_sin() };
+        }
+        out
+    }
 }
 
 impl<T: Scalar> MfNum for T {

@@ -584,6 +584,32 @@ pub fn atan<V: Lanes4>(x: V) -> V {
     (base + atan_poly(t)).xor_sign(x)
 }
 
+/// [`atan`] of `N` vectors, stage by stage across them (the same operations per value, so
+/// the same bits): the independent chains interleave in the instruction stream, so the core
+/// overlaps their latencies (division, polynomial) instead of waiting on one chain at a time.
+#[inline(always)]
+pub fn atan_n<V: Lanes4, const N: usize>(x: [V; N]) -> [V; N] {
+    // plain loops over the arrays, no closures (a closure would not inherit the caller's
+    // target features, and its calls would not be inlined)
+    let (mut t, mut base) = (x, x);
+    for i in 0..N {
+        let ax = x[i].abs();
+        let mid = V::splat(TAN_PI_8).lt(ax);
+        let big = V::splat(TAN_3PI_8).lt(ax);
+        let c = V::masked(mid, V::splat(C_MID));
+        let num = V::select(big, V::splat(-1.0), ax - c);
+        let den = V::select(big, ax, ax.mul_add(c, V::splat(1.0)));
+        base[i] =
+            V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
+        t[i] = num / den;
+    }
+    let mut out = x;
+    for i in 0..N {
+        out[i] = (base[i] + atan_poly(t[i])).xor_sign(x[i]);
+    }
+    out
+}
+
 /// The odd polynomial of [`atan`] on its reduced argument `t`: t + t s A(s), s = t^2.
 #[inline(always)]
 fn atan_poly<V: Lanes4>(t: V) -> V {
@@ -660,6 +686,23 @@ pub fn sin_cos<V: Lanes4>(x: V) -> (V, V) {
         sin_kernel(y).xor_sign(sign),
         sin_kernel(cos_arg(y)).xor_sign(sign),
     )
+}
+
+/// Sines of `N` vectors, cosines where `cos` is set (a constant after inlining), stage by
+/// stage across them as [`atan_n`] (the same values as [`sin`] and [`cos`]).
+#[inline(always)]
+pub fn sin_cos_n<V: Lanes4, const N: usize>(x: [V; N], cos: [bool; N]) -> [V; N] {
+    let (mut y, mut sign) = (x, x);
+    for i in 0..N {
+        let (r, sg) = reduce_pi(x[i]);
+        y[i] = if cos[i] { cos_arg(r) } else { r };
+        sign[i] = sg;
+    }
+    let mut out = x;
+    for i in 0..N {
+        out[i] = sin_kernel(y[i]).xor_sign(sign[i]);
+    }
+    out
 }
 
 /// The cosine in the lanes of `use_cos`, the sine in the others: one reduction and one
@@ -739,6 +782,14 @@ macro_rules! mfnum_for_lanes {
             #[inline(always)]
             fn mf_cos_small(self) -> Self {
                 cos_small(self)
+            }
+            #[inline(always)]
+            fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
+                atan_n(x)
+            }
+            #[inline(always)]
+            fn mf_sin_cos_n<const N: usize>(x: [Self; N], cos: [bool; N]) -> [Self; N] {
+                sin_cos_n(x, cos)
             }
             #[inline(always)]
             fn mf_within(self, bound: f64) -> bool {
@@ -874,6 +925,27 @@ mod tests {
         assert!(!L4([f64::NAN, 0.0, f64::INFINITY, 0.0]).mf_within(ATAN_SMALL));
     }
 
+    #[test]
+    fn batched_kernels_give_the_bits_of_single_ones() {
+        let bits = |v: L4| v.0.map(f64::to_bits);
+        for k in 0..3000 {
+            let u = (k as f64 - 1500.0) * 0.0031;
+            let x = [
+                L4([u, -u * 7.0, 1e-9 * u, u * u * u]),
+                L4([u * 300.0, 0.4142 * u, -2.4142, f64::NAN]),
+                L4([1.0 / (u + 1e-3), -0.0, 0.0, u * 40.0]),
+            ];
+            let a = atan_n(x);
+            let sc = sin_cos_n(x, [false, true, false]);
+            for i in 0..3 {
+                assert_eq!(bits(a[i]), bits(atan(x[i])));
+            }
+            assert_eq!(bits(sc[0]), bits(sin(x[0])));
+            assert_eq!(bits(sc[1]), bits(cos(x[1])));
+            assert_eq!(bits(sc[2]), bits(sin(x[2])));
+        }
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_backend_is_bit_identical() {
@@ -883,7 +955,7 @@ mod tests {
             return;
         }
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 13] {
+        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 15] {
             use avx::Avx4;
             let v = Avx4::from_array(x);
             let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
@@ -907,6 +979,8 @@ mod tests {
                 atan_small(v).to_array(),
                 cos_small(v).to_array(),
                 [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
+                atan_n([v * 3.0, v])[1].to_array(),
+                sin_cos_n([v, v * 0.5], [true, false])[0].to_array(),
             ]
         }
         for k in 0..2000 {
@@ -935,6 +1009,8 @@ mod tests {
                 atan_small(v).0,
                 cos_small(v).0,
                 [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
+                atan(v).0,
+                cos(v).0,
             ];
             // the fused kernels give exactly what sin and cos give
             let (sc, cc) = sin_cos(v);
