@@ -658,7 +658,7 @@ pub fn state_terms<V: Lanes4 + MfNum>(
     }
 }
 
-/// The model's right-hand side at state `s` (and, optionally, everything it computed),
+/// The model's right-hand side at state `s` (and, if `diag` is given, the outputs there),
 /// with the four tyres in lanes of `V` ([`L4`] anywhere, AVX2 registers where available).
 #[inline(always)]
 pub fn evaluate<V: Lanes4 + MfNum>(
@@ -675,7 +675,7 @@ pub fn evaluate<V: Lanes4 + MfNum>(
 
 /// The second part of an evaluation: the right-hand side at state `s` from its
 /// [`StateTerms`] `t` and the inputs `pre` (road-wheel angles, drive torques, delayed brake
-/// commands).
+/// commands); the outputs at `s` go to `diag` if given.
 #[inline(always)]
 pub fn finish<V: Lanes4>(
     p: &RefParams,
