@@ -567,21 +567,7 @@ pub fn smooth_sign<V: Lanes4>(x: V) -> V {
 /// range's ends was 4.8e-16, now 4.0e-16.
 #[inline(always)]
 pub fn atan<V: Lanes4>(x: V) -> V {
-    let ax = x.abs();
-    let mid = V::splat(TAN_PI_8).lt(ax);
-    let big = V::splat(TAN_3PI_8).lt(ax);
-    // (num, den) = (|x|, 1), (|x| - c, 1 + c |x|) or (-1, |x|); an and-mask instead of a select
-    // where the other value is 0 (NaN fails both comparisons: t = NaN)
-    let c = V::masked(mid, V::splat(C_MID));
-    let num = V::select(big, V::splat(-1.0), ax - c);
-    let den = V::select(big, ax, ax.mul_add(c, V::splat(1.0)));
-    // b = atan(c) or atan(c) + (pi/2 - atan(c)): the difference is exact (Sterbenz), so the
-    // sum is pi/2 as rounded, exactly (`big` implies `mid`)
-    let base =
-        V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
-    let t = num / den;
-    // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
-    (base + atan_poly(t)).xor_sign(x)
+    atan_n([x])[0]
 }
 
 /// [`atan`] of `N` vectors, stage by stage across them (the same operations per value, so
@@ -596,15 +582,20 @@ pub fn atan_n<V: Lanes4, const N: usize>(x: [V; N]) -> [V; N] {
         let ax = x[i].abs();
         let mid = V::splat(TAN_PI_8).lt(ax);
         let big = V::splat(TAN_3PI_8).lt(ax);
+        // (num, den) = (|x|, 1), (|x| - c, 1 + c |x|) or (-1, |x|); an and-mask instead of a
+        // select where the other value is 0 (NaN fails both comparisons: t = NaN)
         let c = V::masked(mid, V::splat(C_MID));
         let num = V::select(big, V::splat(-1.0), ax - c);
         let den = V::select(big, ax, ax.mul_add(c, V::splat(1.0)));
+        // b = atan(c) or atan(c) + (pi/2 - atan(c)): the difference is exact (Sterbenz), so
+        // the sum is pi/2 as rounded, exactly (`big` implies `mid`)
         base[i] =
             V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
         t[i] = num / den;
     }
     let mut out = x;
     for i in 0..N {
+        // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
         out[i] = (base[i] + atan_poly(t[i])).xor_sign(x[i]);
     }
     out
