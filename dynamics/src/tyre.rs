@@ -229,11 +229,9 @@ fn weight<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
     (c * (bx - e * (bx - bx.mf_atan())).mf_atan()).mf_cos()
 }
 
-/// [`weight`] where its argument is small (the denominators, at the combined-slip shifts):
-/// when |B x|, the inner argument and C times its arctangent are within the small ranges of
-/// the kernels in every lane, the arctangents and the cosine without range reduction (the
-/// same operations otherwise, so the same value; for the lane types two divisions fewer),
-/// else [`weight`].
+/// [`weight`] at a small argument (the denominators, at the combined-slip shifts): by the
+/// division-free small-range kernels where every lane is in their ranges (the same bits),
+/// else by [`weight`].
 #[inline(always)]
 fn weight_small<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
     let bx = b * x;
@@ -892,11 +890,22 @@ mod tests {
                 assert_eq!(bits(weight_small(c, b, e, x)), bits(weight(c, b, e, x)));
             }
         }
+        // B x in range in every lane, but in lane 3 the inner argument (E = -4: y = 0.48) or
+        // C times its arctangent (C = 6: 2.28, beyond pi/2) is not: each guard alone sends
+        // these to the full weight (checked: without either guard this fails)
+        let (b, x) = (L4([1.0; 4]), L4([0.01, -0.2, 0.3, 0.4]));
+        let c6 = L4([1.2568, 1.0719, 2.0, 6.0]);
+        let e0 = L4([0.65, -0.28, 1.0, 0.0]);
+        for (c, e) in [(c, e), (c6, e0)] {
+            assert_eq!(bits(weight_small(c, b, e, x)), bits(weight(c, b, e, x)));
+        }
         // the published shifts are in the small ranges, so the fast path is the one taken
         let (b, x) = (L4([13.276; 4]), L4([0.0050722; 4]));
         let bx = b * x;
         let y = bx - e * (bx - bx.mf_atan_small());
+        let z = c * y.mf_atan_small();
         assert!(bx.mf_within(L4::ATAN_SMALL) && y.mf_within(L4::ATAN_SMALL));
+        assert!(z.mf_within(L4::COS_SMALL));
     }
 
     #[test]

@@ -904,10 +904,10 @@ mod tests {
             for x in grid.chain(edges).chain([bound, -bound]) {
                 assert_eq!(one(small, x).to_bits(), one(full, x).to_bits(), "x = {x:e}");
             }
-            // just outside, the full kernels reduce (atan divides; cos has k = 0 up to pi/2)
-            let out = bound * 1.01;
-            assert!(out.abs() > bound && one(full, out).is_finite());
         }
+        // beyond tan(pi/8) the polynomial alone is no longer the arctangent: the range matters
+        let out = ATAN_SMALL * 3.0;
+        assert!((one(atan_small, out) - one(atan, out)).abs() > 1e-6);
         // the range check: any lane out of range, or NaN counted as within
         use crate::tyre::MfNum;
         assert!(L4([0.1, -0.2, 0.4, -ATAN_SMALL]).mf_within(ATAN_SMALL));

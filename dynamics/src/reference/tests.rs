@@ -558,3 +558,41 @@ fn outputs_between_steps_leave_the_trajectory_bit_identical() {
     assert!(ay_sum.abs() > 1.0, "the outputs were computed");
     assert_eq!(plain, observed);
 }
+
+#[test]
+fn kept_state_terms_are_those_of_the_memory_state_with_many_sub_steps() {
+    // 10 sub-steps per step (the step loop runs them in chunks of 8 and 2) and a steering
+    // angle that changes every third step: the memory's derivative is then recomputed from
+    // its kept state terms. A copy saved and restored before every step has none (it
+    // recomputes them from the memory's state); both must follow the same trajectory to the
+    // bit, so the kept terms are exactly those of the memory's state.
+    let mut v = ReferenceVehicle::new(RefParams::escort());
+    v.max_substep = H / 10.0;
+    v.reset_straight(25.0, 0.0);
+    let mut w = v.clone();
+    let u = |k: usize| {
+        let swa = 0.4 * ((k / 3) as f64 * 0.02).sin();
+        input(
+            swa,
+            [15.0 * (k as f64 * 0.003).sin().max(0.0), 0.0, 0.0, 4.0],
+            [30.0, 30.0, 0.0, 0.0],
+        )
+    };
+    let mut stale_seen = 0;
+    for k in 0..1500 {
+        v.step(&u(k), H);
+        w = ReferenceVehicle::restore(&w.save());
+        w.hold_input(&u(k));
+        stale_seen += usize::from(w.save().memory_stale);
+        w.step(&u(k), H);
+        assert_eq!(
+            v.state.map(f64::to_bits),
+            w.state.map(f64::to_bits),
+            "step {k}"
+        );
+    }
+    assert!(
+        stale_seen > 400,
+        "the steering changed in {stale_seen} steps"
+    );
+}
