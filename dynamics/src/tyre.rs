@@ -495,12 +495,19 @@ pub trait MfNum:
     /// False when |x| > `bound` (in any lane; by the real part for dual numbers).
     fn mf_within(self, bound: f64) -> bool;
     /// Arctangents of `N` independent values, each the same as [`MfNum::mf_atan`] (the lane
-    /// types compute them side by side, stage by stage).
+    /// types compute them side by side, stage by stage). A loop, not `array::map`: a closure
+    /// or std function would not inherit the caller's target features (AVX2 lanes of jets).
+    #[inline(always)]
     fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
-        x.map(Self::mf_atan)
+        let mut out = x;
+        for i in 0..N {
+            out[i] = x[i].mf_atan();
+        }
+        out
     }
     /// Sines of `N` independent values, cosines where `cos` is set (as [`MfNum::mf_sin`] and
     /// [`MfNum::mf_cos`]).
+    #[inline(always)]
     fn mf_sin_cos_n<const N: usize>(x: [Self; N], cos: [bool; N]) -> [Self; N] {
         let mut out = x;
         for i in 0..N {
