@@ -1,19 +1,21 @@
 //! Benchmark of the reference vehicle (issue 6): real-time factor at a 1 ms communication
 //! step on one core (internal sub-steps of 0.5 ms), for each lane backend and integrator.
 //!
-//! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optionally
-//! `-- <repetitions>` of a 9 s run, default 20, and a filter: only the configurations whose
-//! name contains it, e.g. `-- 20 AB2`). A 9 s FMVSS 126-like sine with dwell at
-//! 80 km/h (100 deg) with ESC-like braking, so every code path runs (the steering changes in
-//! about a fifth of the steps, each of which recomputes the AB2 memory's derivative from its
-//! kept state terms, about a third of an evaluation); and the worst
-//! case, every input changing at every step; each also with the outputs computed after every
-//! step, as the FMU's doStep does (they leave their state terms to the next step's first
-//! sub-step, so they cost about a third of an evaluation). Reports wall-clock time,
-//! the thread's CPU time (Linux schedstat) and the wall time of the fastest single 9 s run
-//! without its reset (on a shared virtual machine whose sibling vCPU or other guests load the
-//! core, the least disturbed measurement); real-time factors are 1 ms over the CPU time and
-//! over the best run. Results go to BENCHMARKS.md by hand.
+//! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optional
+//! arguments: repetitions of a 9 s run per round, default 20; a filter, only the
+//! configurations whose name contains it, e.g. `-- 20 AB2`; rounds, default 7: each
+//! configuration is measured once per round, the configurations interleaved, so that a
+//! disturbed minute of a shared machine spreads over all of them).
+//!
+//! The run: a 9 s FMVSS 126-like sine with dwell at 80 km/h (100 deg) with ESC-like braking,
+//! so every code path runs (the steering changes in about a fifth of the steps, each of which
+//! recomputes the AB2 memory's derivative from its kept state terms, about a third of an
+//! evaluation); and the worst case, every input changing at every step; each also with the
+//! outputs computed after every step, as the FMU's doStep does (they leave their state terms
+//! and derivative to the next step's first sub-step). Reports the thread's CPU time per step
+//! (Linux schedstat) of the least disturbed and of the median round, and the wall time of the
+//! fastest single 9 s run without its reset; real-time factors are 1 ms over each. Results go
+//! to BENCHMARKS.md by hand.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -119,28 +121,33 @@ fn measure(
 }
 
 fn main() {
-    let reps: usize = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(20);
+    let arg = |i: usize| std::env::args().nth(i);
+    let reps: usize = arg(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     // optional second argument: run only the configurations whose name contains it
-    let only = std::env::args().nth(2).unwrap_or_default();
+    let only = arg(2).unwrap_or_default();
+    // optional third argument: rounds (each configuration measured once per round, the
+    // configurations interleaved, so that a disturbed minute of a shared machine spreads
+    // over all of them)
+    let rounds: usize = arg(3).and_then(|s| s.parse().ok()).unwrap_or(7).max(1);
     #[cfg(target_arch = "x86_64")]
     let avx2 =
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
     #[cfg(not(target_arch = "x86_64"))]
     let avx2 = false;
     println!(
-        "reference plant, 1 ms communication step, sub-steps <= 0.5 ms, {reps} x 9 s; \
-         fast lanes: {}",
+        "reference plant, 1 ms communication step, sub-steps <= 0.5 ms; {rounds} rounds of \
+         {reps} x 9 s; fast lanes: {}",
         fast_backend_name()
     );
-    println!("per 1 ms step [us]; real-time factor = 1 ms / time per step");
     println!(
-        "{:<26} {:>9} {:>9} {:>9} {:>10} {:>11}",
-        "configuration", "wall us", "cpu us", "best run", "RT x (cpu)", "RT x (best)"
+        "per 1 ms step [us]: CPU time of the least disturbed round and the median round, \
+         fastest single 9 s run; real-time factor = 1 ms / time per step"
     );
-    for (name, integrator, portable, busy, outputs) in [
+    println!(
+        "{:<26} {:>8} {:>8} {:>8} {:>9} {:>9} {:>9}",
+        "configuration", "cpu min", "cpu med", "best run", "RT x min", "RT x med", "RT x best"
+    );
+    let configs = [
         (
             "AB2 (default), fast lanes",
             Integrator::Ab2,
@@ -171,19 +178,34 @@ fn main() {
         ),
         ("AB2, portable lanes", Integrator::Ab2, true, false, false),
         ("Heun, fast lanes", Integrator::Heun, false, false, false),
-    ] {
-        if (!avx2 && !portable) || !name.contains(only.as_str()) {
-            continue;
+    ];
+    let chosen: Vec<_> = configs
+        .iter()
+        .filter(|(name, _, portable, _, _)| (avx2 || *portable) && name.contains(only.as_str()))
+        .collect();
+    // per configuration: CPU time per step of each round, fastest single run
+    let mut cpu = vec![Vec::new(); chosen.len()];
+    let mut best = vec![f64::INFINITY; chosen.len()];
+    for _ in 0..rounds {
+        for (i, (_, integrator, portable, busy, outputs)) in chosen.iter().enumerate() {
+            let [_, c, b] = measure(*integrator, *portable, *busy, *outputs, reps);
+            cpu[i].push(c);
+            best[i] = best[i].min(b);
         }
-        let [wall, cpu, best] = measure(integrator, portable, busy, outputs, reps);
+    }
+    for (i, (name, ..)) in chosen.iter().enumerate() {
+        let c = &mut cpu[i];
+        c.sort_by(f64::total_cmp);
+        let (min, med) = (c[0], c[c.len() / 2]);
         println!(
-            "{:<26} {:>9.3} {:>9.3} {:>9.3} {:>10.0} {:>11.0}",
+            "{:<26} {:>8.3} {:>8.3} {:>8.3} {:>9.0} {:>9.0} {:>9.0}",
             name,
-            wall * 1e6,
-            cpu * 1e6,
-            best * 1e6,
-            1e-3 / cpu,
-            1e-3 / best
+            min * 1e6,
+            med * 1e6,
+            best[i] * 1e6,
+            1e-3 / min,
+            1e-3 / med,
+            1e-3 / best[i]
         );
     }
 }
