@@ -222,11 +222,18 @@ pub fn mf_full<T: MfNum>(
     mf_eval::<T, true>(k, Some((x, gamma)), fz, tan_alpha, kappa)
 }
 
+/// `B x - E (B x - atan(B x))` from `bx` = B x and its arctangent: the curved argument of
+/// every Magic Formula shape (the outer arctangent takes it).
+#[inline(always)]
+fn curved<T: MfNum>(bx: T, e: T, atan_bx: T) -> T {
+    bx - e * (bx - atan_bx)
+}
+
 /// `cos(C atan(B x - E (B x - atan(B x))))`: the combined-slip weighting shape.
 #[inline(always)]
 fn weight<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
     let bx = b * x;
-    (c * (bx - e * (bx - bx.mf_atan())).mf_atan()).mf_cos()
+    (c * curved(bx, e, bx.mf_atan()).mf_atan()).mf_cos()
 }
 
 /// [`weight`] at a small argument (the denominators, at the combined-slip shifts): by the
@@ -235,7 +242,7 @@ fn weight<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
 #[inline(always)]
 fn weight_small<T: MfNum>(c: T, b: T, e: T, x: T) -> T {
     let bx = b * x;
-    let y = bx - e * (bx - bx.mf_atan_small());
+    let y = curved(bx, e, bx.mf_atan_small());
     let z = c * y.mf_atan_small();
     if bx.mf_within(T::ATAN_SMALL) && y.mf_within(T::ATAN_SMALL) && z.mf_within(T::COS_SMALL) {
         z.mf_cos_small()
@@ -368,13 +375,13 @@ fn mf_eval<T: MfNum, const FULL: bool>(
             let a_eq = (alpha_t * alpha_t + kk * kk + 1e-18).mf_sqrt() * alpha_t.mf_sign();
             let bta = bt * a_eq;
             let [an_x, an_y, an_gx, an_gy, at_t] = T::mf_atan_n([
-                bxk - ex * (bxk - at_x),
-                bya - ey * (bya - at_y),
-                ux - exa * (ux - at_gx),
-                uy - eyk * (uy - at_gy),
+                curved(bxk, ex, at_x),
+                curved(bya, ey, at_y),
+                curved(ux, exa, at_gx),
+                curved(uy, eyk, at_gy),
                 bta,
             ]);
-            let an_t = (bta - et * (bta - at_t)).mf_atan();
+            let an_t = curved(bta, et, at_t).mf_atan();
             let [sx, sy, wx, wy, sk, ct] = T::mf_sin_cos_n(
                 [
                     cx * an_x,
@@ -419,9 +426,9 @@ fn mf_eval<T: MfNum, const FULL: bool>(
             let [at_x, at_y, at_gx, at_gy, at_t] =
                 T::mf_atan_n([bxk, bya, bxa * a, byk * kappa, bta]);
             let [an_x, an_y, an_t] = T::mf_atan_n([
-                bxk - ex * (bxk - at_x),
-                bya - ey * (bya - at_y),
-                bta - et * (bta - at_t),
+                curved(bxk, ex, at_x),
+                curved(bya, ey, at_y),
+                curved(bta, et, at_t),
             ]);
             let [sx, sy, gxa, gyk, ct] = T::mf_sin_cos_n(
                 [
