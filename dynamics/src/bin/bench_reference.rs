@@ -70,8 +70,8 @@ fn thread_cpu_time() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
-/// Per 1 ms step, over `reps` runs of 9 s: wall time, CPU time, and the wall time of the
-/// fastest single run (the least disturbed one on a shared machine; wall
+/// Per 1 ms step, over `reps` runs of 9 s: CPU time (wall time where the OS gives none), and
+/// the wall time of the fastest single run (the least disturbed one on a shared machine; wall
 /// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
 /// `outputs`: also compute the outputs after every step, as the FMU's doStep does.
 fn measure(
@@ -80,7 +80,7 @@ fn measure(
     busy: bool,
     outputs: bool,
     reps: usize,
-) -> [f64; 3] {
+) -> [f64; 2] {
     let h = 1e-3;
     let n = 9000;
     let input = if busy { busy_input_at } else { input_at };
@@ -117,7 +117,7 @@ fn measure(
         _ => wall,
     };
     let steps = (reps * n) as f64;
-    [wall / steps, cpu / steps, best / n as f64]
+    [cpu / steps, best / n as f64]
 }
 
 fn main() {
@@ -188,7 +188,7 @@ fn main() {
     let mut best = vec![f64::INFINITY; chosen.len()];
     for _ in 0..rounds {
         for (i, (_, integrator, portable, busy, outputs)) in chosen.iter().enumerate() {
-            let [_, c, b] = measure(*integrator, *portable, *busy, *outputs, reps);
+            let [c, b] = measure(*integrator, *portable, *busy, *outputs, reps);
             cpu[i].push(c);
             best[i] = best[i].min(b);
         }
