@@ -1,6 +1,7 @@
 //! Exact Jacobians of one model step by forward-mode dual numbers (num-dual): with respect to
 //! state and input together, and with respect to any subset of the parameters.
 
+use nalgebra::SMatrix;
 use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
@@ -15,10 +16,10 @@ pub const NXU: usize = NX + NU;
 pub struct StepJacobian {
     /// x_{n+1} (the same as [`crate::step`] with `f64`).
     pub next: State<f64>,
-    /// dx\[i\]\[j\] = d x_{n+1,i} / d x_{n,j}, state order of [`crate::STATE_NAMES`].
-    pub dx: [[f64; NX]; NX],
-    /// du\[i\]\[j\] = d x_{n+1,i} / d u_j, input order of [`crate::INPUT_NAMES`].
-    pub du: [[f64; NU]; NX],
+    /// dx\[(i, j)\] = d x_{n+1,i} / d x_{n,j}, state order of [`crate::STATE_NAMES`].
+    pub dx: SMatrix<f64, NX, NX>,
+    /// du\[(i, j)\] = d x_{n+1,i} / d u_j, input order of [`crate::INPUT_NAMES`].
+    pub du: SMatrix<f64, NX, NU>,
 }
 
 fn eps_vec<const N: usize>(d: &DualSVec64<N>) -> [f64; N] {
@@ -44,8 +45,8 @@ pub const STAGE_DIRECTIONS: usize = STAGE_SEEDS.len();
 
 type StageDual = DualSVec64<STAGE_DIRECTIONS>;
 
-/// A 12 x 21 matrix: derivatives of 12 state-sized quantities w.r.t. (state, input).
-type Mat = [[f64; NXU]; NX];
+/// Derivatives of 12 state-sized quantities w.r.t. (state, input): 12 x 21.
+type Mat = SMatrix<f64, NX, NXU>;
 
 /// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du].
 fn stage_partials(
@@ -63,18 +64,18 @@ fn stage_partials(
     let xd: [StageDual; NX] = std::array::from_fn(seed);
     let ud: [StageDual; NU] = std::array::from_fn(|j| seed(NX + j));
     let f = derivative(pd, &State::from_array(&xd), &Input::from_array(&ud));
-    let mut m = [[0.0; NXU]; NX];
-    for (row, fi) in m.iter_mut().zip(&f) {
+    let mut m = Mat::zeros();
+    for (r, fi) in f.iter().enumerate() {
         let e = eps_vec(fi);
         for (k, &v) in STAGE_SEEDS.iter().enumerate() {
-            row[v] = e[k];
+            m[(r, v)] = e[k];
         }
     }
     let omega = [s[6], s[7], s[8], s[9]];
     let (d_pressure, d_drive) = spin_input_partials(p1, omega, u);
     for w in 0..4 {
-        m[6 + w][NX + 1 + w] = d_pressure[w];
-        m[6 + w][NX + 5 + w] = d_drive[w];
+        m[(6 + w, NX + 1 + w)] = d_pressure[w];
+        m[(6 + w, NX + 5 + w)] = d_drive[w];
     }
     (f.map(|v| v.re), m)
 }
@@ -102,57 +103,36 @@ pub fn step_jacobian_with(
     for ai in a {
         // stage point and its derivative w.r.t. z
         let mut si = x0;
-        let mut ds: Mat = [[0.0; NXU]; NX];
-        for (r, row) in ds.iter_mut().enumerate() {
-            row[r] = 1.0;
-        }
-        for (j, &aij) in ai.iter().enumerate() {
-            if aij == 0.0 {
-                continue;
-            }
+        let mut ds = Mat::identity(); // [I 0]
+        for (j, &aij) in ai.iter().enumerate().filter(|(_, &aij)| aij != 0.0) {
             let ha = h * aij;
-            for r in 0..NX {
-                si[r] += ha * k[j][r];
-                for (d, g) in ds[r].iter_mut().zip(&dk[j][r]) {
-                    *d += ha * g;
-                }
+            for (s, kj) in si.iter_mut().zip(&k[j]) {
+                *s += ha * kj;
             }
+            ds += dk[j] * ha;
         }
         let (ki, f) = stage_partials(&pd, &p1, &si, u);
-        // dk = f_s ds + [0 f_u]
-        let mut dki: Mat = [[0.0; NXU]; NX];
-        for r in 0..NX {
-            let row = &mut dki[r];
-            row[NX..].copy_from_slice(&f[r][NX..]);
-            for (c, &fc) in f[r][..NX].iter().enumerate() {
-                if fc != 0.0 {
-                    for (o, d) in row.iter_mut().zip(&ds[c]) {
-                        *o += fc * d;
-                    }
-                }
-            }
-        }
+        let dki = if ai.iter().all(|&aij| aij == 0.0) {
+            // s_i = x: ds_i/dz = [I 0], so dk_i/dz = [df/ds | df/du]
+            f
+        } else {
+            let mut d = f.fixed_view::<NX, NX>(0, 0) * ds;
+            let mut du = d.fixed_view_mut::<NX, NU>(0, NX);
+            du += f.fixed_view::<NX, NU>(0, NX);
+            d
+        };
         k.push(ki);
         dk.push(dki);
     }
-    let mut jac = StepJacobian {
-        next: step_with(method, p, x, u, h),
-        dx: [[0.0; NX]; NX],
-        du: [[0.0; NU]; NX],
-    };
-    for r in 0..NX {
-        jac.dx[r][r] = 1.0;
-        for (bi, dki) in b.iter().zip(&dk) {
-            let hb = h * bi;
-            for (o, d) in jac.dx[r].iter_mut().zip(&dki[r][..NX]) {
-                *o += hb * d;
-            }
-            for (o, d) in jac.du[r].iter_mut().zip(&dki[r][NX..]) {
-                *o += hb * d;
-            }
-        }
+    let mut dz = Mat::identity();
+    for (bi, dki) in b.iter().zip(&dk) {
+        dz += dki * (h * bi);
     }
-    jac
+    StepJacobian {
+        next: step_with(method, p, x, u, h),
+        dx: dz.fixed_view::<NX, NX>(0, 0).into_owned(),
+        du: dz.fixed_view::<NX, NU>(0, NX).into_owned(),
+    }
 }
 
 /// Parameter directions per dual pass of [`step_param_jacobian`].

@@ -154,7 +154,7 @@ fn state_and_input_jacobians_match_finite_differences() {
                     step_with(method, &pt.p, &State::from_array(&y), &pt.u, H).to_array()
                 };
                 let col = fd(f, xa[c], 1e-3 * STATE_SCALE[c]);
-                let jd: [f64; NX] = std::array::from_fn(|i| j.dx[i][c]);
+                let jd: [f64; NX] = std::array::from_fn(|i| j.dx[(i, c)]);
                 let b = column_badness(&jd, &col, STATE_SCALE[c]);
                 if b > worst.0 {
                     worst = (b, dynamics::STATE_NAMES[c]);
@@ -167,7 +167,7 @@ fn state_and_input_jacobians_match_finite_differences() {
                     step_with(method, &pt.p, &pt.x, &Input::from_array(&w), H).to_array()
                 };
                 let col = fd(f, ua[c], 1e-3 * INPUT_SCALE[c]);
-                let jd: [f64; NX] = std::array::from_fn(|i| j.du[i][c]);
+                let jd: [f64; NX] = std::array::from_fn(|i| j.du[(i, c)]);
                 let b = column_badness(&jd, &col, INPUT_SCALE[c]);
                 if b > worst.0 {
                     worst = (b, dynamics::INPUT_NAMES[c]);
