@@ -1,7 +1,7 @@
 """driver through FMPy: the FMVSS 126 sine-with-dwell profile and its markers, the J-turn
 ramp, the target yaw rate of control::target, the ISO 3888-2 path follower closing the loop
 over a kinematic bicycle stepped here, seeded free driving, replay of the shipped and of a
-user CSV, and refused settings (control::maneuver; REFERENCE-DATA.md "Maneuvers")."""
+user CSV, and refused settings (the maneuver crate; REFERENCE-DATA.md "Maneuvers")."""
 
 import math
 

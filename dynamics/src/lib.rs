@@ -9,6 +9,8 @@
 //! - [`load_transfer`]: static + quasi-static longitudinal/lateral transfer;
 //! - [`aero`]: drag, side force, yaw moment vs speed and side slip;
 //! - [`body`]: planar rigid-body equations and pose;
+//! - [`bicycle`]: a nonlinear single-track model at constant speed (a small test plant for
+//!   maneuvers and drivers, not a calibrated vehicle);
 //! - [`vehicle`]: Vehicle7 (state, input, outputs, fixed-step integration, InitState, linear
 //!   handling);
 //! - [`params`], [`param_file`]: the parameter table, freeze masks, the TOML file format;
@@ -44,6 +46,7 @@
 #![warn(missing_docs)]
 
 pub mod aero;
+pub mod bicycle;
 pub mod body;
 pub mod jacobian;
 pub mod load_transfer;

@@ -4,11 +4,11 @@
 //! `final`) fold every sample in as it comes; with several `signals` they fold in every
 //! channel (e.g. the largest |slip ratio| of four wheels). Record kinds (`fmvss126`,
 //! `cone_hits`) keep their channels over the window and evaluate at the end with the
-//! criteria code of `control::maneuver` (never reimplemented here); they write several
+//! criteria code of the `maneuver` crate (never reimplemented here); they write several
 //! keys, `<name>_<what>`.
 
-use control::maneuver::dlc::{DlcCourse, DlcStandard};
-use control::maneuver::fmvss126::{evaluate_run, EvalOptions, RunRecord};
+use maneuver::dlc::{DlcCourse, DlcStandard};
+use maneuver::fmvss126::{evaluate_run, EvalOptions, RunRecord};
 use serde::Deserialize;
 use serde_json::Value;
 use toml::Spanned;
@@ -33,14 +33,14 @@ pub enum MetricKind {
     MaxAbs,
     /// The signal's value at the end of the run.
     Final,
-    /// FMVSS 126 sine-with-dwell criteria (`control::maneuver::fmvss126::evaluate_run`):
+    /// FMVSS 126 sine-with-dwell criteria (`maneuver::fmvss126::evaluate_run`):
     /// signals = [steering_wheel_angle \[rad\], yaw_rate [rad/s], ay [m/s^2]]; options
     /// `filter` (default true), `zeroing_end` \[s\], `heavy_vehicle`, `amplitude_in_a`.
     /// Writes `<name>_ratio_1000`, `_ratio_1750`, `_lateral_displacement` \[m\],
     /// `_yaw_rate_peak` [deg/s], `_bos_time`, `_cos_time` \[s\], `_pass_ratio_1000`,
     /// `_pass_ratio_1750`, `_pass_displacement`, `_pass` (booleans), or `_error`.
     Fmvss126,
-    /// ISO 3888 cone hits (`control::maneuver::dlc::DlcCourse::cone_hits`): signals =
+    /// ISO 3888 cone hits (`maneuver::dlc::DlcCourse::cone_hits`): signals =
     /// [x, y, yaw] of the CG in the ground frame [m, m, rad]; options `standard`
     /// ("iso3888_1" or "iso3888_2", default 2), `vehicle_width` \[m\] (default 1.61, the
     /// course's b and the body width), `vehicle_length` \[m\] (4.5), `start_x` \[m\] (30, where
@@ -368,8 +368,8 @@ mod tests {
     /// constant lateral acceleration of 4 m/s^2 gives 0.5 * 4 * 1.07^2 = 2.29 m (passes).
     #[test]
     fn fmvss126_on_known_signals() {
-        use control::maneuver::fmvss126::SineWithDwell;
-        use control::maneuver::Direction;
+        use maneuver::fmvss126::SineWithDwell;
+        use maneuver::Direction;
         let sd = SineWithDwell::standard(100f64.to_radians(), Direction::Left, 1.0);
         let opt = parse_options(
             MetricKind::Fmvss126,

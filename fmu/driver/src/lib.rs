@@ -1,4 +1,4 @@
-//! FMU `driver`: adapts the maneuvers of [`control::maneuver`] and the target yaw rate of
+//! FMU `driver`: adapts the maneuvers of the [`maneuver`] crate and the target yaw rate of
 //! [`control::target`] to FMI 2.0 Co-Simulation. Parameters choose the maneuver and its
 //! settings; inputs are the vehicle's pose and speed (for the path follower and the target);
 //! outputs are the steering-wheel angle, the target yaw rate and markers for the metrics.
@@ -9,14 +9,14 @@
 //! the step). The target yaw rate advances over the step with the new steering angle and the
 //! speed input held.
 
-use control::maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
-use control::maneuver::fmvss126::{SineWithDwell, SIS_RATE};
-use control::maneuver::free::{HumanParams, HumanSteering, SteeringTable};
-use control::maneuver::jturn::{RampHold, JTURN_RATE};
-use control::maneuver::{Direction, Maneuver, Pose};
 use control::target::{TargetParams, TargetYawRate};
 use fmu_export::modeldesc::{DefaultExperiment, EnumItem, SimpleType, SimpleTypeKind};
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable};
+use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
+use maneuver::fmvss126::{SineWithDwell, SIS_RATE};
+use maneuver::free::{HumanParams, HumanSteering, SteeringTable};
+use maneuver::jturn::{RampHold, JTURN_RATE};
+use maneuver::{Direction, Maneuver, Pose};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::path::PathBuf;

@@ -2,7 +2,7 @@
 //! what the human-like generator makes for its seed (regenerate with
 //! `cargo test -p fmu-driver --test sample -- --ignored`).
 
-use control::maneuver::free::{HumanParams, HumanSteering, SteeringTable};
+use maneuver::free::{HumanParams, HumanSteering, SteeringTable};
 
 const FILE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/resources/sample_steering.csv");
 

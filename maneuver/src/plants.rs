@@ -1,12 +1,40 @@
-//! The 7-DOF vehicle of `dynamics` as a [`LateralPlant`], so the slowly increasing steer of
-//! FMVSS 126 runs on the model the project calibrates and controls.
+//! The vehicle models of `dynamics` as plants for the procedures: the nonlinear single-track
+//! model ([`dynamics::bicycle::SingleTrack`]) as a [`LateralPlant`] and a [`Pose`] source, and
+//! the 7-DOF vehicle as a [`LateralPlant`], so the slowly increasing steer of FMVSS 126 runs
+//! on the model the project calibrates and controls. Only the coupling lives here; the
+//! physics is in `dynamics`.
 //!
-//! The SIS is driven at a held speed (S7.6: 80 +- 2 km/h), so the adapter holds the speed with
-//! a proportional drive torque on the rear wheels (the BMW 320i of REFERENCE-DATA.md is rear
-//! driven); no brakes.
+//! The SIS is driven at a held speed (S7.6: 80 +- 2 km/h), so the Vehicle7 adapter holds the
+//! speed with a proportional drive torque on the rear wheels (the BMW 320i of
+//! REFERENCE-DATA.md is rear driven); no brakes.
 
-use super::fmvss126::LateralPlant;
+use crate::fmvss126::LateralPlant;
+use crate::Pose;
+use dynamics::bicycle::SingleTrack;
 use dynamics::{Input, Params, State};
+
+impl From<&SingleTrack> for Pose {
+    /// The pose a driver sees of the single-track model.
+    fn from(v: &SingleTrack) -> Self {
+        Pose {
+            x: v.x,
+            y: v.y,
+            yaw: v.yaw,
+            vx: v.vx,
+        }
+    }
+}
+
+impl LateralPlant for SingleTrack {
+    fn reset(&mut self, speed: f64) {
+        *self = SingleTrack::new(self.params, speed);
+    }
+
+    fn step(&mut self, steering_wheel_angle: f64, h: f64) -> f64 {
+        self.advance(steering_wheel_angle, h);
+        self.ay
+    }
+}
 
 /// Vehicle7 with a speed-holding drive torque.
 #[derive(Debug, Clone)]
@@ -52,7 +80,7 @@ impl LateralPlant for Vehicle7Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::maneuver::fmvss126::{
+    use crate::fmvss126::{
         slowly_increasing_steer, steady_state_angle_bisection, SisConfig, G, SIS_A_G, SIS_RATE,
         TEST_SPEED,
     };

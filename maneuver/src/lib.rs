@@ -2,18 +2,22 @@
 //! (FMVSS 126 sine with dwell, J-turn, ISO 3888 double lane change, free driving), the
 //! procedures and criteria around them (slowly increasing steer, BOS/COS, yaw-rate ratios,
 //! lateral displacement, cone hits) and the filters the FMVSS 126 evaluation prescribes.
-//! FMI-free: the `driver` FMU is a thin adapter over [`Maneuver`].
+//! What a test procedure is, not a decision: the `driver` FMU is a thin adapter over
+//! [`Maneuver`], the master's metrics call the criteria, and learning builds its episodes
+//! from them. FMI-free; depends only on `dynamics` (gravity, and the vehicle models the
+//! procedures are tested on, [`plants`]).
 //!
 //! Numbers come from ../shared/REFERENCE-DATA.md (which names the primary sources); each is
 //! cited where it is defined.
 
-pub mod bicycle;
+#![warn(missing_docs)]
+
 pub mod dlc;
 pub mod filter;
 pub mod fmvss126;
 pub mod free;
 pub mod jturn;
-pub mod vehicle7;
+pub mod plants;
 
 use serde::{Deserialize, Serialize};
 

@@ -276,7 +276,7 @@ pub struct FollowerParams {
     /// Wheelbase \[m\] (BMW 320i of REFERENCE-DATA.md: 1.156 + 1.423).
     pub wheelbase: f64,
     /// Understeer gradient used to turn path curvature into steer [s^2/m] (the target
-    /// yaw-rate default of control::target).
+    /// yaw-rate default of the `control` crate's target).
     pub understeer_gradient: f64,
     /// Steering ratio \[1\] (REFERENCE-DATA.md, typical 15).
     pub steering_ratio: f64,
@@ -377,7 +377,7 @@ impl PathFollower {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::maneuver::bicycle::{SingleTrack, SingleTrackParams};
+    use dynamics::bicycle::{SingleTrack, SingleTrackParams};
 
     const B: f64 = 1.61;
 
@@ -510,10 +510,10 @@ mod tests {
         let mut f = PathFollower::new(c.clone(), FollowerParams::default());
         let mut v = SingleTrack::new(SingleTrackParams::default(), speed);
         v.x = -30.0;
-        f.reset(&v.pose());
+        f.reset(&Pose::from(&v));
         let mut traj = vec![];
         while v.x < c.x_end() + 10.0 {
-            let swa = f.steer(&v.pose(), 1e-3);
+            let swa = f.steer(&Pose::from(&v), 1e-3);
             v.advance(swa, 1e-3);
             traj.push((v.x, v.y, v.yaw));
         }

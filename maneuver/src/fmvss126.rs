@@ -67,7 +67,7 @@ pub const SIS_END_G: f64 = 0.5;
 /// A is the steering-wheel angle for this lateral acceleration \[g\] (S7.6: 0.3 g).
 pub const SIS_A_G: f64 = 0.3;
 /// Standard gravity [m/s^2].
-pub const G: f64 = crate::target::G;
+pub const G: f64 = dynamics::GRAVITY;
 /// Share of the second peak at which the return to zero is extrapolated to find COS \[1\];
 /// ours, not the standard's (see [`evaluate_run`]).
 pub const COS_LEVEL: f64 = 0.2;

@@ -2,7 +2,7 @@
 //! profile's timing, and the SIS against a bisection on the same plant.
 
 use super::*;
-use crate::maneuver::bicycle::{SingleTrack, SingleTrackParams};
+use dynamics::bicycle::{SingleTrack, SingleTrackParams};
 
 const FS: f64 = 1000.0;
 

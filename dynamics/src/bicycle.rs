@@ -1,6 +1,6 @@
 //! A nonlinear single-track ("bicycle") model at constant speed, with saturating axle
-//! forces: a small, self-contained plant for testing maneuvers and drivers inside `control`
-//! without the 7-DOF model of `dynamics`. Not a calibrated vehicle.
+//! forces: a small, self-contained plant for testing maneuvers and drivers (the `maneuver`
+//! crate's tests) without the 7-DOF model. Not a calibrated vehicle.
 //!
 //! Equations (Rajamani, Vehicle Dynamics and Control, 2nd ed., section 2.3, with the small
 //! steer-angle approximation cos(delta) = 1): alpha_f = delta - (vy + lf r)/vx,
@@ -9,9 +9,7 @@
 //! and saturates at mu Fz. Pose: x' = vx cos(psi) - vy sin(psi), y' = vx sin(psi) +
 //! vy cos(psi), psi' = r. Fourth-order Runge-Kutta with the input held over the step.
 
-use super::fmvss126::LateralPlant;
-use super::Pose;
-use crate::target::G;
+use crate::GRAVITY as G;
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the single-track model.
@@ -98,16 +96,6 @@ impl SingleTrack {
         }
     }
 
-    /// The pose a driver sees.
-    pub fn pose(&self) -> Pose {
-        Pose {
-            x: self.x,
-            y: self.y,
-            yaw: self.yaw,
-            vx: self.vx,
-        }
-    }
-
     /// (vy', r', lateral acceleration) for state (vy, r) and road-wheel angle delta.
     fn lateral(&self, vy: f64, r: f64, delta: f64) -> (f64, f64, f64) {
         let p = &self.params;
@@ -158,17 +146,6 @@ impl SingleTrack {
         }
         [self.vy, self.yaw_rate, self.x, self.y, self.yaw] = x1;
         self.ay = self.lateral(self.vy, self.yaw_rate, delta).2;
-    }
-}
-
-impl LateralPlant for SingleTrack {
-    fn reset(&mut self, speed: f64) {
-        *self = SingleTrack::new(self.params, speed);
-    }
-
-    fn step(&mut self, steering_wheel_angle: f64, h: f64) -> f64 {
-        self.advance(steering_wheel_angle, h);
-        self.ay
     }
 }
 
