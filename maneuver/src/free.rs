@@ -241,7 +241,7 @@ impl SteeringTable {
 
     /// Steering-wheel angle \[rad\] at `t`.
     pub fn angle(&self, t: f64) -> f64 {
-        super::fmvss126::interpolate(&self.time, &self.angle, t)
+        crate::interpolate(&self.time, &self.angle, t)
     }
 }
 

@@ -150,3 +150,16 @@ impl Maneuver {
         }
     }
 }
+
+/// Linear interpolation of `v` sampled at increasing `t`, clamped at the ends.
+pub fn interpolate(t: &[f64], v: &[f64], at: f64) -> f64 {
+    match t.partition_point(|&x| x < at) {
+        0 => v[0],
+        i if i >= t.len() => v[t.len() - 1],
+        i => {
+            let (t0, t1) = (t[i - 1], t[i]);
+            let s = if t1 > t0 { (at - t0) / (t1 - t0) } else { 1.0 };
+            v[i - 1] + s * (v[i] - v[i - 1])
+        }
+    }
+}
