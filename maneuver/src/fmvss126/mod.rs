@@ -10,7 +10,7 @@
 //!
 //! Signs follow ISO 8855 (CONVENTIONS.md): positive steering and yaw rate are to the left,
 //! i.e. counter-clockwise at the steering wheel. The standard's "counter-clockwise first"
-//! series is [`Direction::Left`].
+//! series is [`Direction::Left`](crate::Direction::Left).
 //!
 //! The code is in four parts, re-exported here: [`profile`] (the sine-with-dwell steering),
 //! [`series`] (the amplitudes of a test), [`criteria`] (evaluating one run) and [`sis`] (the
