@@ -466,6 +466,31 @@ pub fn step_with<T: Scalar>(
     State::from_array(&s1)
 }
 
+/// Advances by a communication step `h` \[s\] (finite, > 0) in the fewest equal sub-steps of
+/// at most `max_step` \[s\] ([`step`] each, input held): what a plant does when its caller's
+/// step is longer than the model's integration step. A step within 1e-9 relative of a
+/// multiple of `max_step` is not split once more for rounding (1 ms at 1 ms is one step).
+pub fn step_substeps<T: Scalar>(
+    p: &Params<T>,
+    x: &State<T>,
+    u: &Input<T>,
+    h: f64,
+    max_step: f64,
+) -> State<T> {
+    let n = substeps(h, max_step);
+    let dt = h / n as f64;
+    let mut x = *x;
+    for _ in 0..n {
+        x = step(p, &x, u, dt);
+    }
+    x
+}
+
+/// The number of equal sub-steps of at most `max_step` that [`step_substeps`] splits `h` into.
+pub fn substeps(h: f64, max_step: f64) -> usize {
+    ((h / max_step) - 1e-9).ceil().max(1.0) as usize
+}
+
 /// The outputs (augmented state z and plant outputs) at state `x` with input `u`.
 pub fn outputs<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> Outputs<T> {
     let pre = prepare(p, u);

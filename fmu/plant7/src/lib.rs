@@ -12,7 +12,8 @@ use plant_interface::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Largest internal integration step \[s\]: a longer communication step is split evenly.
+/// Largest internal integration step \[s\]: a longer communication step is split evenly
+/// ([`dynamics::step_substeps`]).
 pub const MAX_INTERNAL_STEP: f64 = dynamics::DEFAULT_STEP;
 
 /// The plant: parameters, state, held inputs and the outputs of the last evaluation.
@@ -238,11 +239,8 @@ impl FmuModel for Plant7 {
     }
 
     fn do_step(&mut self, _log: &Log, _t: f64, h: f64) -> Result<StepOutcome, String> {
-        let n = ((h / MAX_INTERNAL_STEP) - 1e-9).ceil().max(1.0) as usize;
-        let dt = h / n as f64;
-        for _ in 0..n {
-            self.state = dynamics::step(&self.params, &self.state, &self.input, dt);
-        }
+        self.state =
+            dynamics::step_substeps(&self.params, &self.state, &self.input, h, MAX_INTERNAL_STEP);
         self.evaluate();
         Ok(StepOutcome::Done)
     }
