@@ -2,15 +2,18 @@
 # The tables of RESULTS.md: the eight scenarios (four maneuvers, open loop and baseline ESC)
 # on plant7 (section 1) and on the reference plant (section 2), which drops in with
 # `--fmu plant=dist/reference.fmu`; for it the driver's target yaw rate and the baseline get
-# the reference vehicle's nominal data (printed by the dynamics example nominal_handling).
+# the reference vehicle's nominal data (the dynamics example nominal_handling prints the
+# driver's flags and writes the baseline's vehicle_file).
 # Runs go to runs/results/<plant>/<open|baseline>/<scenario>/; prints the Markdown rows.
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cargo run --release --quiet -p packaging
 cargo build --release --quiet -p master
 yawguard="${CARGO_TARGET_DIR:-target}/release/yawguard"
 drv=$(cargo run -q --release -p dynamics --example nominal_handling -- driver)
-base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline)
 rm -rf runs/results
+mkdir -p runs/results
+base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline \
+    runs/results/reference_nominal_vehicle7.toml)
 for ctl in open baseline; do
     "$yawguard" batch scenarios/{fmvss126,jturn,dlc,free}_$ctl.toml \
         --out runs/results/plant7/$ctl --no-progress

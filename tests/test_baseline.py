@@ -1,15 +1,34 @@
 """baseline through FMPy: one-sided braking on the right wheel for each sign of over- and
-understeer, the moment-to-pressure chain p = 2M/track R_w / K_b, the dead band, the speed
-gate, and the pressure and pressure-rate limits (control::baseline;
+understeer, the moment-to-pressure chain p = 2M/track R_w / K_b with the car's numbers of
+the FMU's vehicle model (the defaults: plant7's start values; or a parameter file), the dead
+band, the speed gate, and the pressure and pressure-rate limits (control::baseline;
 REFERENCE-DATA.md "Baseline ESC", "Brakes")."""
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 
 from conftest import fmu_path
 
 WHEELS = ["fl", "fr", "rl", "rr"]
+CAR = ["yaw_inertia", "track_front", "track_rear", "wheel_radius", "brake_gain_front",
+       "brake_gain_rear"]
+
+
+def car_numbers(slave_factory, vehicle_file=None):
+    """The car the baseline FMU uses (its calculated parameters after initialisation)."""
+    s = slave_factory("baseline")
+    s.fmu.setupExperiment(startTime=0.0)
+    if vehicle_file is not None:
+        s.fmu.setString([s.vr["vehicle_file"]], [str(vehicle_file)])
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    return {n: s.get(n) for n in CAR}
+
+
+def plant7_starts():
+    md = read_model_description(str(fmu_path("plant7")))
+    return {v.name: float(v.start) for v in md.modelVariables if v.name in CAR}
 
 
 def run(r, r_des, vx=22.0, stop=0.5, **start):
@@ -44,17 +63,59 @@ def test_brakes_one_wheel_in_the_right_direction(r, r_des, wheel, moment_sign, m
     assert res["intervention"][-1] == mode
 
 
-def test_moment_to_pressure_chain():
+def test_the_default_car_is_plant7s(slave_factory):
+    # One source of truth: the baseline's car is the vehicle plant7 starts with.
+    assert car_numbers(slave_factory) == plant7_starts()
+
+
+def test_moment_to_pressure_chain(slave_factory):
+    car = car_numbers(slave_factory)
     kp, db = 15000.0, 0.035
     res = run(0.5, 0.3, ki=0.0, derivative_time=0.0, feedforward_gain=0.0, kp=kp, dead_band=db)
     m = kp * (0.2 - db)
     assert res["yaw_moment_demand"][-1] == pytest.approx(-m, rel=1e-9)
-    expect = 2.0 * m / 1.387 * 0.344 / 15.0  # front track, wheel radius, front brake gain
+    expect = 2.0 * m / car["track_front"] * car["wheel_radius"] / car["brake_gain_front"]
     assert res["brake_pressure_ai_fr"][-1] == pytest.approx(expect, rel=1e-9)
     # The rear axle uses its own track and gain.
     res = run(0.2, 0.4, ki=0.0, derivative_time=0.0, feedforward_gain=0.0, kp=kp, dead_band=db)
-    expect = 2.0 * kp * (0.2 - db) / 1.364 * 0.344 / 7.0
+    expect = 2.0 * kp * (0.2 - db) / car["track_rear"] * car["wheel_radius"] / car["brake_gain_rear"]
     assert res["brake_pressure_ai_rl"][-1] == pytest.approx(expect, rel=1e-9)
+
+
+def test_a_parameter_file_replaces_the_car(slave_factory, tmp_path):
+    # A Vehicle7 parameter file (dynamics::param_file) that doubles the rear brake gain and
+    # changes the rear track: the baseline reads them, the rest stays the default.
+    base = plant7_starts()
+    f = tmp_path / "car.toml"
+    f.write_text(
+        'format_version = 1\nvehicle = "test car"\n'
+        f"[chassis]\ntrack_rear = 1.5\n[wheel_brake]\nbrake_gain_rear = {2 * base['brake_gain_rear']!r}\n"
+    )
+    car = car_numbers(slave_factory, f)
+    assert car == {**base, "track_rear": 1.5, "brake_gain_rear": 2 * base["brake_gain_rear"]}
+    default = run(0.2, 0.4, ki=0.0, derivative_time=0.0, feedforward_gain=0.0)
+    other = run(0.2, 0.4, ki=0.0, derivative_time=0.0, feedforward_gain=0.0, vehicle_file=str(f))
+    ratio = default["brake_pressure_ai_rl"][-1] / other["brake_pressure_ai_rl"][-1]
+    assert ratio == pytest.approx(2.0 * 1.5 / base["track_rear"], rel=1e-9)
+
+
+def test_a_bad_vehicle_file_is_refused_by_name(slave_factory, tmp_path):
+    s = slave_factory("baseline")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.setString([s.vr["vehicle_file"]], [str(tmp_path / "missing.toml")])
+    with pytest.raises(Exception):
+        s.fmu.enterInitializationMode()
+        s.fmu.exitInitializationMode()
+    assert s.logged("vehicle_file") and s.logged("missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('format_version = 1\nvehicle = "x"\n[wheel_brake]\nbrake_gain_rear = -3.0\n')
+    s = slave_factory("baseline")
+    s.fmu.setupExperiment(startTime=0.0)
+    s.fmu.setString([s.vr["vehicle_file"]], [str(bad)])
+    with pytest.raises(Exception):
+        s.fmu.enterInitializationMode()
+        s.fmu.exitInitializationMode()
+    assert s.logged("brake_gain_rear")
 
 
 def test_dead_band_and_speed_gate():

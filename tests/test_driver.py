@@ -7,12 +7,20 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 
 from conftest import fmu_path
 
 DEG = math.pi / 180.0
 F, DWELL = 0.7, 0.5
+
+
+def starts():
+    """The driver's Real start values (the vehicle numbers of its target are those of the
+    dynamics defaults; read here, not retyped)."""
+    md = read_model_description(str(fmu_path("driver")))
+    return {v.name: float(v.start) for v in md.modelVariables
+            if v.type == "Real" and v.start is not None}
 
 
 def sim(stop=4.0, vx=22.0, **start):
@@ -55,15 +63,16 @@ def test_j_turn_ramp():
 
 
 def test_target_yaw_rate_is_the_single_track_steady_state():
-    res = sim(maneuver=1, amplitude=20 * DEG, lag_time_constant=0.0, steering_ratio=15.0,
-              wheelbase=2.579, understeer_gradient=0.0024)
+    p = starts()
+    res = sim(maneuver=1, amplitude=20 * DEG, lag_time_constant=0.0)
     vx = 22.0
-    expect = vx * (res["steering_wheel_angle"] / 15.0) / (2.579 + 0.0024 * vx**2)
+    expect = vx * (res["steering_wheel_angle"] / p["steering_ratio"]) / (
+        p["wheelbase"] + p["understeer_gradient"] * vx**2)
     assert np.allclose(res["yaw_rate_target"], expect, atol=1e-12)
     assert np.max(np.abs(expect)) > 0.05
 
 
-def lanes_iso3888_2(b=1.61, x0=30.0):
+def lanes_iso3888_2(b, x0):
     """REFERENCE-DATA.md: 12 m at 1.1b+0.25, gap 13.5, 11 m at b+1 starting 1 m beyond lane
     1's left edge, gap 12.5, 12 m at 3 m (right edge in line with lane 1's)."""
     w1 = 1.1 * b + 0.25
@@ -76,7 +85,8 @@ def lanes_iso3888_2(b=1.61, x0=30.0):
 def test_iso3888_2_path_follower_closes_the_loop_on_a_kinematic_bicycle(slave_factory):
     s = slave_factory("driver")
     fmu = s.fmu
-    v, L, ratio = 80 / 3.6, 2.579, 15.0
+    p = starts()
+    v, L, ratio = 80 / 3.6, p["wheelbase"], p["steering_ratio"]
     fmu.setupExperiment(startTime=0.0)
     fmu.setInteger([s.vr["maneuver"]], [5])
     for k, val in {"wheelbase": L, "steering_ratio": ratio, "understeer_gradient": 0.0,
@@ -86,8 +96,8 @@ def test_iso3888_2_path_follower_closes_the_loop_on_a_kinematic_bicycle(slave_fa
     fmu.exitInitializationMode()
     x = y = psi = 0.0
     h = 0.001
-    b, length = 1.61, 4.5
-    lanes = lanes_iso3888_2(b)
+    b, length = p["vehicle_width"], 4.5
+    lanes = lanes_iso3888_2(b, p["dlc_start_x"])
     worst = math.inf
     for n in range(int(5.0 / h)):
         fmu.setReal([s.vr["x"], s.vr["y"], s.vr["yaw"], s.vr["vx"]], [x, y, psi, v])

@@ -26,14 +26,72 @@
 //! (understeer) the rear wheel on the side of M, the inner rear wheel. Pressures are limited to
 //! [0, max_pressure] bar and in rate. Wheel order FL, FR, RL, RR (CONVENTIONS.md).
 
+use dynamics::{ParameterSet, Params};
 use serde::{Deserialize, Serialize};
 
-/// Parameters of the baseline ESC.
+/// What the baseline knows of the car: the yaw inertia of the feed-forward and the chain from
+/// yaw moment to brake pressure (tracks, wheel radius, brake gains). Built from a Vehicle7
+/// parameter set, never retyped, so the controller's model is the plant's (or the fitted
+/// set's) and cannot drift from it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BrakeModel {
+    /// Yaw inertia Iz for the feed-forward [kg m^2].
+    pub yaw_inertia: f64,
+    /// Front track \[m\].
+    pub track_front: f64,
+    /// Rear track \[m\].
+    pub track_rear: f64,
+    /// Wheel radius R_w \[m\].
+    pub wheel_radius: f64,
+    /// Brake torque per pressure, each front wheel, K_b [N.m/bar].
+    pub brake_gain_front: f64,
+    /// Brake torque per pressure, each rear wheel, K_b [N.m/bar].
+    pub brake_gain_rear: f64,
+}
+
+impl BrakeModel {
+    /// The numbers of a Vehicle7 parameter vector.
+    pub fn from_params(p: &Params<f64>) -> Self {
+        BrakeModel {
+            yaw_inertia: p.yaw_inertia(),
+            track_front: p.track_front(),
+            track_rear: p.track_rear(),
+            wheel_radius: p.wheel_radius(),
+            brake_gain_front: p.brake_gain_front(),
+            brake_gain_rear: p.brake_gain_rear(),
+        }
+    }
+
+    /// The numbers of a parameter set (a file of `dynamics::param_file`, or the defaults).
+    pub fn from_set(set: &ParameterSet) -> Self {
+        Self::from_params(set.params())
+    }
+
+    /// The pressure \[bar\] that gives yaw moment `moment` [N.m] (magnitude) by braking one
+    /// wheel of the front (`front`) or rear axle, before limits: p = 2|M|/track R_w / K_b.
+    pub fn pressure_for_moment(&self, moment: f64, front: bool) -> f64 {
+        let (track, gain) = if front {
+            (self.track_front, self.brake_gain_front)
+        } else {
+            (self.track_rear, self.brake_gain_rear)
+        };
+        2.0 * moment.abs() / track * self.wheel_radius / gain
+    }
+}
+
+impl Default for BrakeModel {
+    /// The default vehicle of `dynamics` (the plant7 FMU's start values).
+    fn default() -> Self {
+        Self::from_set(&ParameterSet::bmw_320i())
+    }
+}
+
+/// Parameters of the baseline ESC: its gains and limits (the car's numbers are a
+/// [`BrakeModel`]).
 ///
-/// Defaults: the vehicle numbers are the BMW 320i and the brake gains of REFERENCE-DATA.md
-/// ("Vehicles", "Brakes"); the controller gains, dead band and limits are ours, first
-/// guesses sized so that a yaw-rate error of 0.1 rad/s asks for about 1.5 kN.m (about 50 bar
-/// at a front wheel), to be tuned on FMVSS 126 with plant7 (issue 5, item 3).
+/// Defaults: the controller gains, dead band and limits are ours, first guesses sized so
+/// that a yaw-rate error of 0.1 rad/s asks for about 1.5 kN.m (about 50 bar at a front
+/// wheel of the default vehicle), to be tuned on FMVSS 126 with plant7 (issue 5, item 3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BaselineParams {
     /// Proportional gain Kp [N.m per rad/s] (ours: 15000).
@@ -46,8 +104,6 @@ pub struct BaselineParams {
     pub filter_time: f64,
     /// Feed-forward share k_ff of Iz dr_des/dt \[1\] (ours: 0.5).
     pub feedforward_gain: f64,
-    /// Yaw inertia Iz for the feed-forward [kg m^2] (BMW 320i: 1791.6).
-    pub yaw_inertia: f64,
     /// Side-slip-rate gain K_beta [N.m per rad/s] (ours: 0, off).
     pub beta_rate_gain: f64,
     /// Dead band on the yaw-rate error [rad/s] (ours: 0.035, 2 deg/s).
@@ -59,16 +115,6 @@ pub struct BaselineParams {
     /// No braking below this speed [m/s] (ours: 5 m/s; the target is unreliable near
     /// standstill).
     pub min_speed: f64,
-    /// Front track \[m\] (BMW 320i: 1.387).
-    pub track_front: f64,
-    /// Rear track \[m\] (BMW 320i: 1.364).
-    pub track_rear: f64,
-    /// Wheel radius R_w \[m\] (BMW 320i: 0.344).
-    pub wheel_radius: f64,
-    /// Front brake gain K_b [N.m/bar] (REFERENCE-DATA.md "Brakes": 14-16; 15).
-    pub brake_gain_front: f64,
-    /// Rear brake gain K_b [N.m/bar] (REFERENCE-DATA.md "Brakes": 6-8; 7).
-    pub brake_gain_rear: f64,
     /// Largest pressure \[bar\] (CONVENTIONS.md: 200).
     pub max_pressure: f64,
     /// Largest pressure rise rate [bar/s] (ours: 1000, of the order an ESC pump builds).
@@ -85,34 +131,15 @@ impl Default for BaselineParams {
             derivative_time: 0.02,
             filter_time: 0.02,
             feedforward_gain: 0.5,
-            yaw_inertia: 1791.6,
             beta_rate_gain: 0.0,
             dead_band: 0.035,
             integral_limit: 2000.0,
             integral_decay_time: 0.2,
             min_speed: 5.0,
-            track_front: 1.387,
-            track_rear: 1.364,
-            wheel_radius: 0.344,
-            brake_gain_front: 15.0,
-            brake_gain_rear: 7.0,
             max_pressure: 200.0,
             pressure_rise_rate: 1000.0,
             pressure_fall_rate: 2000.0,
         }
-    }
-}
-
-impl BaselineParams {
-    /// The pressure \[bar\] that gives yaw moment `moment` [N.m] (magnitude) by braking one
-    /// wheel of the front (`front`) or rear axle, before limits: p = 2|M|/track R_w / K_b.
-    pub fn pressure_for_moment(&self, moment: f64, front: bool) -> f64 {
-        let (track, gain) = if front {
-            (self.track_front, self.brake_gain_front)
-        } else {
-            (self.track_rear, self.brake_gain_rear)
-        };
-        2.0 * moment.abs() / track * self.wheel_radius / gain
     }
 }
 
@@ -145,6 +172,8 @@ pub enum Intervention {
 pub struct Baseline {
     /// Parameters.
     pub params: BaselineParams,
+    /// The car's numbers.
+    pub vehicle: BrakeModel,
     /// Integral of the dead-banded error \[rad\].
     pub integral: f64,
     /// Filtered derivative of the dead-banded error [rad/s^2].
@@ -166,10 +195,11 @@ pub struct Baseline {
 }
 
 impl Baseline {
-    /// A controller at rest.
-    pub fn new(params: BaselineParams) -> Self {
+    /// A controller at rest for the car `vehicle`.
+    pub fn new(params: BaselineParams, vehicle: BrakeModel) -> Self {
         Baseline {
             params,
+            vehicle,
             integral: 0.0,
             derivative: 0.0,
             target_rate: 0.0,
@@ -190,6 +220,7 @@ impl Baseline {
     /// Advances by `h` \[s\] with `inp` held; returns the pressures FL, FR, RL, RR \[bar\].
     pub fn step(&mut self, inp: &BaselineInput, h: f64) -> [f64; 4] {
         let p = self.params;
+        let car = self.vehicle;
         let e = inp.yaw_rate_target - inp.yaw_rate;
         let e_db = self.dead_band(e);
         if !self.primed {
@@ -226,7 +257,7 @@ impl Baseline {
             self.intervention = Intervention::None;
         } else {
             let beta_rate = inp.ay / inp.vx.max(p.min_speed) - inp.yaw_rate;
-            let without_i = p.feedforward_gain * p.yaw_inertia * self.target_rate
+            let without_i = p.feedforward_gain * car.yaw_inertia * self.target_rate
                 + p.kp * e_db
                 + p.kp * p.derivative_time * self.derivative
                 + p.beta_rate_gain * beta_rate;
@@ -238,7 +269,7 @@ impl Baseline {
             };
             // Conditional integration: not while the command is saturated in e's direction.
             let trial = without_i + p.ki * self.integral;
-            let saturated = p.pressure_for_moment(trial, oversteer) >= p.max_pressure
+            let saturated = car.pressure_for_moment(trial, oversteer) >= p.max_pressure
                 && trial.signum() == e_db.signum();
             if !saturated {
                 self.integral = (self.integral + e_db * h).clamp(-i_max, i_max);
@@ -253,7 +284,7 @@ impl Baseline {
                     (false, true) => 2,  // RL: inner rear in a left-hand understeer
                     (false, false) => 3, // RR: inner rear in a right-hand understeer
                 };
-                command[wheel] = p.pressure_for_moment(m, oversteer).min(p.max_pressure);
+                command[wheel] = car.pressure_for_moment(m, oversteer).min(p.max_pressure);
                 self.intervention = if oversteer {
                     Intervention::Oversteer
                 } else {
@@ -303,7 +334,7 @@ mod tests {
 
     #[test]
     fn oversteer_left_brakes_right_front_with_negative_moment() {
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         let p = run(&mut b, inp(0.5, 0.3), 0.3);
         assert!(b.moment < 0.0);
         assert_eq!(b.intervention, Intervention::Oversteer);
@@ -312,7 +343,7 @@ mod tests {
 
     #[test]
     fn oversteer_right_brakes_left_front() {
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         let p = run(&mut b, inp(-0.5, -0.3), 0.3);
         assert!(b.moment > 0.0);
         assert!(only(p, 0), "{p:?}");
@@ -320,7 +351,7 @@ mod tests {
 
     #[test]
     fn understeer_left_brakes_left_rear_with_positive_moment() {
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         let p = run(&mut b, inp(0.2, 0.4), 0.3);
         assert!(b.moment > 0.0);
         assert_eq!(b.intervention, Intervention::Understeer);
@@ -329,7 +360,7 @@ mod tests {
 
     #[test]
     fn understeer_right_brakes_right_rear() {
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         let p = run(&mut b, inp(-0.2, -0.4), 0.3);
         assert!(b.moment < 0.0);
         assert!(only(p, 3), "{p:?}");
@@ -340,7 +371,7 @@ mod tests {
         // The target has turned left but the vehicle still yaws right, harder than the
         // target: oversteer, a left yaw moment, the left front (the outer wheel of the
         // vehicle's right-hand yaw).
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         let p = run(&mut b, inp(-0.4, 0.2), 0.3);
         assert!(b.moment > 0.0);
         assert!(only(p, 0), "{p:?}");
@@ -348,7 +379,7 @@ mod tests {
 
     #[test]
     fn dead_band_and_low_speed_leave_the_brakes_alone() {
-        let mut b = Baseline::new(BaselineParams::default());
+        let mut b = Baseline::new(BaselineParams::default(), BrakeModel::default());
         assert_eq!(run(&mut b, inp(0.30, 0.32), 0.5), [0.0; 4]);
         let mut slow = inp(0.5, 0.1);
         slow.vx = 3.0;
@@ -359,29 +390,70 @@ mod tests {
 
     #[test]
     fn moment_to_pressure_conversion() {
-        let p = BaselineParams::default();
-        // 1000 N.m at the front: F = 2000/1.387 N, T = F 0.344, p = T / 15.
-        let expect = 2.0 * 1000.0 / 1.387 * 0.344 / 15.0;
-        assert!((p.pressure_for_moment(1000.0, true) - expect).abs() < 1e-12);
-        let expect_r = 2.0 * 1000.0 / 1.364 * 0.344 / 7.0;
-        assert!((p.pressure_for_moment(-1000.0, false) - expect_r).abs() < 1e-12);
+        let set = ParameterSet::bmw_320i();
+        let v = |n: &str| set.get_by_name(n).unwrap();
+        let car = BrakeModel::from_set(&set);
+        // 1000 N.m at the front: F = 2000/track N, T = F R_w, p = T / K_b.
+        let expect = 2.0 * 1000.0 / v("track_front") * v("wheel_radius") / v("brake_gain_front");
+        assert!((car.pressure_for_moment(1000.0, true) - expect).abs() < 1e-12);
+        let expect_r = 2.0 * 1000.0 / v("track_rear") * v("wheel_radius") / v("brake_gain_rear");
+        assert!((car.pressure_for_moment(-1000.0, false) - expect_r).abs() < 1e-12);
         // Proportional part alone, after the pressure has settled (no I: ki = 0, no D/FF).
-        let mut b = Baseline::new(BaselineParams {
-            ki: 0.0,
-            derivative_time: 0.0,
-            feedforward_gain: 0.0,
-            ..p
-        });
+        let p = BaselineParams::default();
+        let mut b = Baseline::new(
+            BaselineParams {
+                ki: 0.0,
+                derivative_time: 0.0,
+                feedforward_gain: 0.0,
+                ..p
+            },
+            car,
+        );
         let out = run(&mut b, inp(0.5, 0.3), 0.5);
         let m = 15_000.0 * (0.2 - 0.035);
         assert!((b.moment + m).abs() < 1e-6);
-        assert!((out[1] - p.pressure_for_moment(m, true)).abs() < 1e-6);
+        assert!((out[1] - car.pressure_for_moment(m, true)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_car_comes_from_the_parameter_set() {
+        // The default is the vehicle of dynamics (the one plant7 starts with), number for
+        // number: no second copy to drift.
+        let d = dynamics::Params::defaults();
+        let car = BrakeModel::default();
+        assert_eq!(car.brake_gain_rear, d.brake_gain_rear());
+        assert_eq!(car, BrakeModel::from_params(&d));
+        // Another set (as a fitted parameter file gives it) changes the pressures.
+        let mut set = ParameterSet::bmw_320i();
+        set.set_by_name("brake_gain_rear", 2.0 * d.brake_gain_rear())
+            .unwrap();
+        set.set_by_name("yaw_inertia", 2000.0).unwrap();
+        let other = BrakeModel::from_set(&set);
+        assert_eq!(other.yaw_inertia, 2000.0);
+        let ratio = car.pressure_for_moment(500.0, false) / other.pressure_for_moment(500.0, false);
+        assert!((ratio - 2.0).abs() < 1e-12, "{ratio}");
+        // ... through the controller too: understeer brakes the rear at half the pressure.
+        let p = BaselineParams {
+            ki: 0.0,
+            derivative_time: 0.0,
+            feedforward_gain: 0.0,
+            ..BaselineParams::default()
+        };
+        let (mut a, mut b) = (Baseline::new(p, car), Baseline::new(p, other));
+        let (pa, pb) = (
+            run(&mut a, inp(0.2, 0.4), 0.5),
+            run(&mut b, inp(0.2, 0.4), 0.5),
+        );
+        assert!(
+            pa[2] > 0.0 && (pa[2] / pb[2] - 2.0).abs() < 1e-9,
+            "{pa:?} {pb:?}"
+        );
     }
 
     #[test]
     fn pressure_and_rate_limits() {
         let p = BaselineParams::default();
-        let mut b = Baseline::new(p);
+        let mut b = Baseline::new(p, BrakeModel::default());
         let first = b.step(&inp(2.0, 0.0), H);
         assert!(first[1] <= p.pressure_rise_rate * H + 1e-12);
         let out = run(&mut b, inp(2.0, 0.0), 1.0);
@@ -397,7 +469,7 @@ mod tests {
     #[test]
     fn integral_does_not_wind_up() {
         let p = BaselineParams::default();
-        let mut b = Baseline::new(p);
+        let mut b = Baseline::new(p, BrakeModel::default());
         run(&mut b, inp(0.0, 0.5), 5.0); // saturated understeer for 5 s
         assert!(p.ki * b.integral.abs() <= p.integral_limit + 1e-9);
         // Inside the dead band the integral decays.

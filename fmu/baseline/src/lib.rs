@@ -6,17 +6,61 @@
 //!
 //! The pressures at t + h are the controller's output for the inputs set at t, held over the
 //! step.
+//!
+//! The car's numbers (yaw inertia, tracks, wheel radius, brake gains: a
+//! [`control::baseline::BrakeModel`]) come from a Vehicle7 parameter file
+//! (`dynamics::param_file`) named by the string parameter `vehicle_file` (relative to the
+//! FMU's resources/ or absolute), or, when it is empty, from the defaults of `dynamics` (the
+//! vehicle plant7 starts with). They are published as calculated parameters; a new file
+//! replaces the model without rebuilding.
 
-use control::baseline::{Baseline, BaselineInput, BaselineParams, Intervention};
+use control::baseline::{Baseline, BaselineInput, BaselineParams, BrakeModel, Intervention};
+use dynamics::ParameterSet;
 use fmu_export::modeldesc::DefaultExperiment;
-use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
+use fmu_export::{
+    export_fmu, resource_file, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+};
 use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
 
-/// The FMU's model: the controller and its held inputs.
+/// The FMU's model: the controller, its held inputs and where its car comes from.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct BaselineFmu {
     ctl: Baseline,
     input: BaselineInput,
+    vehicle_file: String,
+    resources: Option<PathBuf>,
+}
+
+impl BaselineFmu {
+    /// The parameter set `vehicle_file` names (the defaults when it is empty).
+    fn vehicle(&self) -> Result<ParameterSet, String> {
+        if self.vehicle_file.is_empty() {
+            return Ok(ParameterSet::bmw_320i());
+        }
+        let path = resource_file(
+            self.resources.as_deref(),
+            "vehicle_file",
+            &self.vehicle_file,
+        )?;
+        ParameterSet::load(&path).map_err(|e| format!("parameter 'vehicle_file': {e}"))
+    }
+}
+
+/// A number of the car's model as a calculated parameter.
+fn car_number(
+    name: &str,
+    vr: u32,
+    get: fn(&BrakeModel) -> f64,
+    unit: &str,
+    text: &str,
+) -> Variable<BaselineFmu> {
+    Variable::real(name, vr, move |m: &BaselineFmu| get(&m.ctl.vehicle))
+        .calculated_parameter()
+        .unit(unit)
+        .describe(&format!(
+            "{text}, from vehicle_file (or the dynamics defaults)"
+        ))
 }
 
 type V = Variable<BaselineFmu>;
@@ -103,33 +147,40 @@ impl FmuModel for BaselineFmu {
             param("derivative_time", 22, |p| p.derivative_time, |p, v| p.derivative_time = v, d.derivative_time, "s", (0.0, 10.0), "Derivative time Td, Kd = Kp Td (ours)"),
             param("filter_time", 23, |p| p.filter_time, |p, v| p.filter_time = v, d.filter_time, "s", (0.0, 10.0), "Time constant of the derivative and feed-forward filters (ours)"),
             param("feedforward_gain", 24, |p| p.feedforward_gain, |p, v| p.feedforward_gain = v, d.feedforward_gain, "1", (0.0, 10.0), "Feed-forward share k_ff of Iz dr_des/dt (ours)"),
-            param("yaw_inertia", 25, |p| p.yaw_inertia, |p, v| p.yaw_inertia = v, d.yaw_inertia, "kg.m2", (1.0, 1e6), "Yaw inertia Iz for the feed-forward (BMW 320i: 1791.6)"),
+            car_number("yaw_inertia", 25, |c| c.yaw_inertia, "kg.m2", "Yaw inertia Iz of the feed-forward"),
             param("beta_rate_gain", 26, |p| p.beta_rate_gain, |p, v| p.beta_rate_gain = v, d.beta_rate_gain, "N.m.s/rad", (-1e7, 1e7), "Gain on the side-slip rate ay/vx - r (0: off)"),
             param("dead_band", 27, |p| p.dead_band, |p, v| p.dead_band = v, d.dead_band, "rad/s", (0.0, 10.0), "Dead band on the yaw-rate error (2 deg/s, ours)"),
             param("integral_limit", 28, |p| p.integral_limit, |p, v| p.integral_limit = v, d.integral_limit, "N.m", (0.0, 1e6), "Largest |Ki int(e)| (anti-windup)"),
             param("integral_decay_time", 29, |p| p.integral_decay_time, |p, v| p.integral_decay_time = v, d.integral_decay_time, "s", (0.0, 100.0), "Decay time of the integral inside the dead band (0: reset at once)"),
             param("min_speed", 30, |p| p.min_speed, |p, v| p.min_speed = v, d.min_speed, "m/s", (0.0, 100.0), "No braking below this speed"),
-            param("track_front", 31, |p| p.track_front, |p, v| p.track_front = v, d.track_front, "m", (0.5, 3.0), "Front track (BMW 320i: 1.387 m)"),
-            param("track_rear", 32, |p| p.track_rear, |p, v| p.track_rear = v, d.track_rear, "m", (0.5, 3.0), "Rear track (BMW 320i: 1.364 m)"),
-            param("wheel_radius", 33, |p| p.wheel_radius, |p, v| p.wheel_radius = v, d.wheel_radius, "m", (0.1, 1.0), "Wheel radius R_w (BMW 320i: 0.344 m)"),
-            param("brake_gain_front", 34, |p| p.brake_gain_front, |p, v| p.brake_gain_front = v, d.brake_gain_front, "N.m/bar", (0.1, 1000.0), "Front brake torque per pressure K_b (14-16 N.m/bar: 15)"),
-            param("brake_gain_rear", 35, |p| p.brake_gain_rear, |p, v| p.brake_gain_rear = v, d.brake_gain_rear, "N.m/bar", (0.1, 1000.0), "Rear brake torque per pressure K_b (6-8 N.m/bar: 7)"),
+            car_number("track_front", 31, |c| c.track_front, "m", "Front track"),
+            car_number("track_rear", 32, |c| c.track_rear, "m", "Rear track"),
+            car_number("wheel_radius", 33, |c| c.wheel_radius, "m", "Wheel radius R_w"),
+            car_number("brake_gain_front", 34, |c| c.brake_gain_front, "N.m/bar", "Front brake torque per pressure K_b"),
+            car_number("brake_gain_rear", 35, |c| c.brake_gain_rear, "N.m/bar", "Rear brake torque per pressure K_b"),
+            Variable::string("vehicle_file", 1, |m: &Self| m.vehicle_file.clone())
+                .set_string(|m, v| m.vehicle_file = v).parameter(Start::String(String::new()))
+                .describe("Vehicle7 parameter file (dynamics::param_file format) the controller's car comes from, relative to the FMU's resources/ or absolute; empty: the defaults of dynamics (plant7's start values)"),
             param("max_pressure", 36, |p| p.max_pressure, |p, v| p.max_pressure = v, d.max_pressure, "bar", (0.0, 400.0), "Largest pressure command (200 bar)"),
             param("pressure_rise_rate", 37, |p| p.pressure_rise_rate, |p, v| p.pressure_rise_rate = v, d.pressure_rise_rate, "bar/s", (1.0, 1e6), "Largest pressure rise rate (1000 bar/s, ours)"),
             param("pressure_fall_rate", 38, |p| p.pressure_fall_rate, |p, v| p.pressure_fall_rate = v, d.pressure_fall_rate, "bar/s", (1.0, 1e6), "Largest pressure fall rate (2000 bar/s, ours)"),
         ]
     }
 
-    fn instantiate(_ctx: &Context) -> Result<Self, String> {
+    fn instantiate(ctx: &Context) -> Result<Self, String> {
         Ok(BaselineFmu {
-            ctl: Baseline::new(BaselineParams::default()),
+            ctl: Baseline::new(BaselineParams::default(), BrakeModel::default()),
             input: BaselineInput::default(),
+            vehicle_file: String::new(),
+            resources: ctx.resources.clone(),
         })
     }
 
-    fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
-        // At rest: no braking before the first step; parameters as set.
-        self.ctl = Baseline::new(self.ctl.params);
+    fn initialize(&mut self, log: &Log, _start_time: f64) -> Result<(), String> {
+        // At rest: no braking before the first step; parameters as set, the car from its file.
+        let set = self.vehicle()?;
+        self.ctl = Baseline::new(self.ctl.params, BrakeModel::from_set(&set));
+        log.event(&format!("baseline: vehicle model '{}'", set.vehicle));
         Ok(())
     }
 

@@ -11,7 +11,9 @@
 
 use control::target::{TargetParams, TargetYawRate};
 use fmu_export::modeldesc::{DefaultExperiment, EnumItem, SimpleType, SimpleTypeKind};
-use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable};
+use fmu_export::{
+    export_fmu, resource_file, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+};
 use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
 use maneuver::fmvss126::{SineWithDwell, SIS_RATE};
 use maneuver::free::{HumanParams, HumanSteering, SteeringTable};
@@ -134,20 +136,7 @@ impl DriverFmu {
                 ..s.human
             })),
             7 => {
-                let p = PathBuf::from(&s.replay_file);
-                let path = if p.is_absolute() {
-                    p
-                } else {
-                    match &self.resources {
-                        Some(r) => r.join(p),
-                        None => {
-                            return Err(format!(
-                                "parameter 'replay_file' is the relative path '{}' but the FMU has no resources directory; give an absolute path",
-                                s.replay_file
-                            ))
-                        }
-                    }
-                };
+                let path = resource_file(self.resources.as_deref(), "replay_file", &s.replay_file)?;
                 Maneuver::Replay(SteeringTable::load(&path).map_err(|e| e.to_string())?)
             }
             m => {

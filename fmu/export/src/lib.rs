@@ -23,6 +23,7 @@ pub use log::Log;
 pub use model::{Context, FmuModel, ModelInfo, StepOutcome};
 pub use modeldesc;
 pub use table::{Start, Table, Variable};
+pub use uri::resource_file;
 
 /// Exports the FMI 2.0 Co-Simulation C API for a type implementing [`FmuModel`].
 /// Use it once, in the crate root of a `cdylib`.

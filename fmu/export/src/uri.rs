@@ -1,7 +1,7 @@
 //! Decoding of fmuResourceLocation: a `file:` URI (RFC 8089 forms `file:///p`, `file:/p`,
 //! `file://localhost/p`), percent-encoded.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// The local directory a resource-location URI names, or why it names none.
 pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
@@ -32,9 +32,48 @@ pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
     Ok(PathBuf::from(decoded.as_ref()))
 }
 
+/// The file a string parameter names: an absolute path as given, a relative one inside the
+/// FMU's resources directory (`resources`, from [`crate::Context`]). `parameter` names the
+/// parameter in the error when a relative path has no resources directory to resolve in.
+pub fn resource_file(
+    resources: Option<&Path>,
+    parameter: &str,
+    file: &str,
+) -> Result<PathBuf, String> {
+    let p = Path::new(file);
+    if p.is_absolute() {
+        return Ok(p.to_path_buf());
+    }
+    resources.map(|r| r.join(p)).ok_or_else(|| {
+        format!(
+            "parameter '{parameter}' is the relative path '{file}' but the FMU has no resources \
+             directory; give an absolute path"
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resource_files_resolve_in_resources_or_as_given() {
+        let r = Path::new("/fmu/resources");
+        assert_eq!(
+            resource_file(Some(r), "f", "a/b.csv").unwrap(),
+            PathBuf::from("/fmu/resources/a/b.csv")
+        );
+        assert_eq!(
+            resource_file(Some(r), "f", "/data/b.csv").unwrap(),
+            PathBuf::from("/data/b.csv")
+        );
+        assert_eq!(
+            resource_file(None, "f", "/data/b.csv").unwrap(),
+            PathBuf::from("/data/b.csv")
+        );
+        let e = resource_file(None, "replay_file", "b.csv").unwrap_err();
+        assert!(e.contains("'replay_file'") && e.contains("'b.csv'"), "{e}");
+    }
 
     #[test]
     fn forms() {
