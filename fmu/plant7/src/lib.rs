@@ -7,8 +7,8 @@ use dynamics::{Input, Outputs, Params, State, NU, NX, PARAM_INFO};
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use plant_interface::{
-    input_variables, output_variables, parameter_variables, vx0_variable, ParamRow, ScalarOut,
-    WheelOut, VR_CALCULATED,
+    input_variables, output_variables, parameter_variables, vx0_variable, Output, ParamRow,
+    ScalarOut, VR_CALCULATED,
 };
 use serde::{Deserialize, Serialize};
 
@@ -69,36 +69,8 @@ impl From<Saved> for Plant7 {
     }
 }
 
-/// The scalar outputs: name, unit, description, accessor.
-const SCALAR_OUTPUTS: &[ScalarOut<Outputs<f64>>] = &[
-    (
-        "vx",
-        "m/s",
-        "Longitudinal velocity of the CG, body frame",
-        |o| o.vx,
-    ),
-    ("vy", "m/s", "Lateral velocity of the CG, body frame", |o| {
-        o.vy
-    }),
-    (
-        "ax",
-        "m/s2",
-        "Longitudinal acceleration of the CG as an IMU reads it",
-        |o| o.ax,
-    ),
-    (
-        "ay",
-        "m/s2",
-        "Lateral acceleration of the CG as an IMU reads it",
-        |o| o.ay,
-    ),
-    ("yaw_rate", "rad/s", "Yaw rate, positive to the left", |o| {
-        o.yaw_rate
-    }),
-    ("yaw", "rad", "Yaw angle in the ground frame", |o| o.yaw),
-    ("x", "m", "CG position x in the ground frame", |o| o.x),
-    ("y", "m", "CG position y in the ground frame", |o| o.y),
-    ("beta", "rad", "Side slip angle atan2(vy, vx)", |o| o.beta),
+/// Plant7's outputs beyond the plant interface: aerodynamic loads.
+const EXTRA_SCALARS: &[ScalarOut<Outputs<f64>>] = &[
     ("aero_fx", "N", "Aerodynamic force along body x", |o| {
         o.aero_fx
     }),
@@ -106,47 +78,6 @@ const SCALAR_OUTPUTS: &[ScalarOut<Outputs<f64>>] = &[
         o.aero_fy
     }),
     ("aero_mz", "N.m", "Aerodynamic yaw moment", |o| o.aero_mz),
-];
-
-/// The per-wheel outputs (one variable per wheel): prefix, unit, description, accessor.
-const WHEEL_OUTPUTS: &[WheelOut<Outputs<f64>>] = &[
-    ("wheel_speed", "rad/s", "Wheel spin speed", |o, i| {
-        o.wheel_speed[i]
-    }),
-    (
-        "slip_ratio",
-        "1",
-        "Longitudinal slip ratio, braking negative",
-        |o, i| o.slip_ratio[i],
-    ),
-    ("slip_angle", "rad", "Tyre slip angle (ISO)", |o, i| {
-        o.slip_angle[i]
-    }),
-    ("fz", "N", "Tyre normal load", |o, i| o.fz[i]),
-    (
-        "brake_pressure_actual",
-        "bar",
-        "Brake pressure at the wheel (no hydraulics: the command)",
-        |o, i| o.brake_pressure_actual[i],
-    ),
-    (
-        "brake_torque",
-        "N.m",
-        "Brake torque at the wheel",
-        |o, i| o.brake_torque[i],
-    ),
-    (
-        "tyre_fx",
-        "N",
-        "Tyre longitudinal force, wheel axes",
-        |o, i| o.tyre_fx[i],
-    ),
-    ("tyre_fy", "N", "Tyre lateral force, wheel axes", |o, i| {
-        o.tyre_fy[i]
-    }),
-    ("tyre_mz", "N.m", "Tyre aligning moment", |o, i| {
-        o.tyre_mz[i]
-    }),
 ];
 
 impl Plant7 {
@@ -188,10 +119,9 @@ impl FmuModel for Plant7 {
         ));
         vars.extend(output_variables(
             |m: &Self| &m.out,
-            SCALAR_OUTPUTS,
-            WHEEL_OUTPUTS,
-            |o, i| o.road_wheel_angle[i],
-            "Road-wheel angle",
+            &[(Output::BrakePressureActual, "no hydraulics, the command")],
+            EXTRA_SCALARS,
+            &[],
         ));
         type LinGet = fn(&dynamics::LinearHandling) -> f64;
         let calculated: [(&str, &str, &str, LinGet); 4] = [

@@ -12,8 +12,8 @@ use dynamics::{Input, NU};
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use plant_interface::{
-    input_variables, output_variables, parameter_variables, vx0_variable, ParamRow, ScalarOut,
-    WheelOut,
+    input_variables, output_variables, parameter_variables, vx0_variable, Output, ParamRow,
+    ScalarOut, WheelOut,
 };
 use serde::{Deserialize, Serialize};
 
@@ -67,39 +67,24 @@ impl From<Saved> for Reference {
     }
 }
 
-/// The scalar outputs: name, unit, description, accessor.
-const SCALAR_OUTPUTS: &[ScalarOut<RefOutputs>] = &[
+/// What the reference model means by some of the plant interface's outputs.
+const NOTES: &[(Output, &str)] = &[
+    (Output::Vx, "the yaw frame, without roll and pitch"),
+    (Output::Vy, "the yaw frame, without roll and pitch"),
+    (Output::Ax, "yaw frame, no gravity"),
+    (Output::Ay, "yaw frame, no gravity"),
+    (Output::SlipRatio, "(omega R_e - v_x) / max(|v_x|, v_low)"),
+    (Output::SlipAngle, "atan(v_y / max(|v_x|, v_low))"),
+    (Output::Fz, "from the tyre deflection"),
     (
-        "vx",
-        "m/s",
-        "Longitudinal velocity of the CG, body (yaw) frame",
-        |o| o.vx,
+        Output::BrakePressureActual,
+        "after the hydraulics (dead time and lag)",
     ),
-    (
-        "vy",
-        "m/s",
-        "Lateral velocity of the CG, body (yaw) frame",
-        |o| o.vy,
-    ),
-    (
-        "ax",
-        "m/s2",
-        "Longitudinal acceleration of the CG as an IMU reads it (yaw frame, no gravity)",
-        |o| o.ax,
-    ),
-    (
-        "ay",
-        "m/s2",
-        "Lateral acceleration of the CG as an IMU reads it (yaw frame, no gravity)",
-        |o| o.ay,
-    ),
-    ("yaw_rate", "rad/s", "Yaw rate, positive to the left", |o| {
-        o.yaw_rate
-    }),
-    ("yaw", "rad", "Yaw angle in the ground frame", |o| o.yaw),
-    ("x", "m", "CG position x in the ground frame", |o| o.x),
-    ("y", "m", "CG position y in the ground frame", |o| o.y),
-    ("beta", "rad", "Side slip angle atan2(vy, vx)", |o| o.beta),
+    (Output::RoadWheelAngle, "kinematic plus compliance"),
+];
+
+/// The reference plant's outputs beyond the plant interface: body motion and aero.
+const EXTRA_SCALARS: &[ScalarOut<RefOutputs>] = &[
     (
         "roll",
         "rad",
@@ -142,53 +127,8 @@ const SCALAR_OUTPUTS: &[ScalarOut<RefOutputs>] = &[
     ),
 ];
 
-/// The per-wheel outputs (one variable per wheel): prefix, unit, description, accessor.
-const WHEEL_OUTPUTS: &[WheelOut<RefOutputs>] = &[
-    ("wheel_speed", "rad/s", "Wheel spin speed", |o, i| {
-        o.wheel_speed[i]
-    }),
-    (
-        "slip_ratio",
-        "1",
-        "Longitudinal slip ratio (omega R_e - v_x) / max(|v_x|, v_low), braking negative",
-        |o, i| o.slip_ratio[i],
-    ),
-    (
-        "slip_angle",
-        "rad",
-        "Tyre slip angle atan(v_y / max(|v_x|, v_low)) (ISO)",
-        |o, i| o.slip_angle[i],
-    ),
-    (
-        "fz",
-        "N",
-        "Tyre normal load (from the tyre deflection)",
-        |o, i| o.fz[i],
-    ),
-    (
-        "brake_pressure_actual",
-        "bar",
-        "Brake pressure at the wheel after the hydraulics (dead time and lag)",
-        |o, i| o.brake_pressure_actual[i],
-    ),
-    (
-        "brake_torque",
-        "N.m",
-        "Brake torque at the wheel",
-        |o, i| o.brake_torque[i],
-    ),
-    (
-        "tyre_fx",
-        "N",
-        "Tyre longitudinal force, wheel axes",
-        |o, i| o.tyre_fx[i],
-    ),
-    ("tyre_fy", "N", "Tyre lateral force, wheel axes", |o, i| {
-        o.tyre_fy[i]
-    }),
-    ("tyre_mz", "N.m", "Tyre aligning moment", |o, i| {
-        o.tyre_mz[i]
-    }),
+/// The reference plant's per-wheel outputs beyond the plant interface.
+const EXTRA_WHEELS: &[WheelOut<RefOutputs>] = &[
     (
         "tyre_slip_ratio",
         "1",
@@ -266,10 +206,9 @@ impl FmuModel for Reference {
         ));
         vars.extend(output_variables(
             |m: &Self| &m.out,
-            SCALAR_OUTPUTS,
-            WHEEL_OUTPUTS,
-            |o, i| o.road_wheel_angle[i],
-            "Road-wheel angle (kinematic plus compliance)",
+            NOTES,
+            EXTRA_SCALARS,
+            EXTRA_WHEELS,
         ));
         vars.extend(parameter_variables(
             REF_PARAM_INFO.iter().map(ParamRow::from),
