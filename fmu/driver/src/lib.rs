@@ -15,7 +15,7 @@ use fmu_export::{
     export_fmu, resource_file, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
 };
 use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
-use maneuver::fmvss126::{SineWithDwell, SIS_RATE};
+use maneuver::fmvss126::{SineWithDwell, DWELL, FREQUENCY, SIS_RATE};
 use maneuver::free::{HumanParams, HumanSteering, SteeringTable};
 use maneuver::jturn::{RampHold, JTURN_RATE};
 use maneuver::{Direction, Maneuver, Pose};
@@ -61,8 +61,8 @@ pub const MANEUVERS: &[(i32, &str, &str)] = &[
     ),
 ];
 
-/// Parameters of the driver FMU.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+/// Parameters of the driver FMU (their defaults are the start values of the variable table).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct DriverSettings {
     maneuver: i32,
     direction: i32,
@@ -249,9 +249,9 @@ impl FmuModel for DriverFmu {
                 "Steering amplitude of sine with dwell, J-turn and steer ramp (final angle) (default 100 deg, ours)"),
             V::real_parameter("start_time", 21, |m| m.s.start_time, |m, v| m.s.start_time = v, 1.0, "s", (-1e6, 1e6),
                 "When the steering program starts (sine, ramps, free driving)"),
-            V::real_parameter("frequency", 22, |m| m.s.frequency, |m, v| m.s.frequency = v, 0.7, "1/s", (0.01, 10.0),
+            V::real_parameter("frequency", 22, |m| m.s.frequency, |m, v| m.s.frequency = v, FREQUENCY, "1/s", (0.01, 10.0),
                 "Sine-with-dwell frequency [Hz] (FMVSS 126: 0.7 Hz)"),
-            V::real_parameter("dwell", 23, |m| m.s.dwell, |m, v| m.s.dwell = v, 0.5, "s", (0.0, 10.0),
+            V::real_parameter("dwell", 23, |m| m.s.dwell, |m, v| m.s.dwell = v, DWELL, "s", (0.0, 10.0),
                 "Dwell at the second peak (FMVSS 126: 500 ms)"),
             V::real_parameter("sis_rate", 24, |m| m.s.sis_rate, |m, v| m.s.sis_rate = v, SIS_RATE, "rad/s", (1e-4, 100.0),
                 "Steer-ramp rate (FMVSS 126 slowly increasing steer: 13.5 deg/s)"),
@@ -299,22 +299,8 @@ impl FmuModel for DriverFmu {
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
         Ok(DriverFmu {
-            s: DriverSettings {
-                maneuver: 1,
-                direction: 1,
-                amplitude: 100.0 * DEG,
-                start_time: 1.0,
-                frequency: 0.7,
-                dwell: 0.5,
-                sis_rate: SIS_RATE,
-                jturn_rate: JTURN_RATE,
-                vehicle_width: 1.61,
-                dlc_start_x: 30.0,
-                follower: FollowerParams::default(),
-                human: HumanParams::default(),
-                seed: 1,
-                replay_file: String::new(),
-            },
+            // every setting gets its start value from the variable table (applied next)
+            s: DriverSettings::default(),
             maneuver: Maneuver::Straight,
             target: TargetYawRate::new(TargetParams::default()),
             resources: ctx.resources.clone(),
