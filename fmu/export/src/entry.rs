@@ -857,11 +857,12 @@ pub unsafe fn get_string_status<M: FmuModel>(c: Fmi2Component, kind: c_int) -> F
     }
 }
 
-/// The text of modelDescription.xml for this model, or `error: ...` if it is invalid.
+/// The text of modelDescription.xml for this model after the full check
+/// ([`crate::model::validate`]), or `error: ...` if it is invalid.
 pub fn model_description_xml<M: FmuModel>() -> String {
     match catch_unwind(|| {
-        crate::instance::describe::<M>()
-            .and_then(|(_, md)| modeldesc::to_xml(&md).map_err(|e| e.to_string()))
+        crate::model::validate::<M>()
+            .and_then(|md| modeldesc::to_xml(&md).map_err(|e| e.to_string()))
     }) {
         Ok(Ok(xml)) => xml,
         Ok(Err(m)) => format!("error: {m}"),

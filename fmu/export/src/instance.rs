@@ -132,9 +132,10 @@ pub struct Instance<M: FmuModel> {
     pub string_buffer: Vec<CString>,
 }
 
-/// The model's table and description (XML text and GUID), or why there is none.
+/// The model's table and description (with its GUID), unchecked: what fmi2Instantiate
+/// needs. The checks run at packaging and in tests ([`crate::model::validate`]).
 pub fn describe<M: FmuModel>() -> Result<(Table<M>, modeldesc::ModelDescription), String> {
-    let table = Table::new(M::variables())?;
+    let table = Table::new(M::variables());
     let md = build_description(&M::info(), &table)?;
     Ok((table, md))
 }

@@ -9,6 +9,10 @@
 //! Besides the fmi2* symbols, the library exports `yawguard_model_description_xml` and
 //! `yawguard_documentation_html`, from which packaging writes the FMU archive: the XML comes
 //! from the binary itself, so the two cannot disagree.
+//!
+//! The full check of a model (its variable table and every FMI 2.0 rule, [`model::validate`])
+//! runs when packaging and in the test `export_fmu!` adds to every FMU crate; fmi2Instantiate
+//! only builds the table's index and derives the GUID.
 
 pub mod entry;
 pub mod ffi;
@@ -425,6 +429,17 @@ macro_rules! export_fmu {
             }
             #[allow(dead_code)]
             fn _opaque(_: *mut c_void) {}
+
+            /// Every FMU crate gets this test by construction: the full check of its
+            /// variable table and modelDescription (duplicate value references, setters,
+            /// every FMI 2.0 rule), which instantiation does not run.
+            #[cfg(test)]
+            #[test]
+            fn model_description_passes_the_full_check() {
+                if let Err(e) = $crate::model::validate::<M>() {
+                    panic!("{e}");
+                }
+            }
         }
     };
 }

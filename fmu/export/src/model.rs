@@ -84,7 +84,8 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
 ];
 
 /// Builds the modelDescription of a model from its info and variable table, with the GUID
-/// derived from the content. Fails with a readable message if the checker refuses it.
+/// derived from the content (what fmi2Instantiate compares). Fails only when a unit is not
+/// in the registry; the FMI rules are checked by [`validate`], not here.
 pub fn build_description<M>(
     info: &ModelInfo,
     table: &Table<M>,
@@ -170,6 +171,20 @@ pub fn build_description<M>(
         },
     };
     md.guid = modeldesc::derive_guid(&md);
+    Ok(md)
+}
+
+/// The full check of a model, run when packaging (through `yawguard_model_description_xml`)
+/// and by the test that `export_fmu!` adds to every FMU crate, never at instantiation: the
+/// table's own rules ([`Table::validate`]: one variable per type and value reference, setters
+/// where needed) and every FMI 2.0 rule of `modeldesc::check`. Returns the description.
+pub fn validate<M: FmuModel>() -> Result<ModelDescription, String> {
+    let info = M::info();
+    let table = Table::new(M::variables());
+    table
+        .validate()
+        .map_err(|e| format!("variable table of '{}': {e}", info.model_identifier))?;
+    let md = build_description(&info, &table)?;
     modeldesc::check(&md).map_err(|problems| {
         let lines: Vec<String> = problems.iter().map(|p| p.to_string()).collect();
         format!(

@@ -414,31 +414,15 @@ pub struct Table<M> {
 }
 
 impl<M> Table<M> {
-    /// Builds the index and checks what the XML checker cannot see: accessors present where
-    /// the causality needs them, one variable per (type, value reference).
-    pub fn new(vars: Vec<Variable<M>>) -> Result<Self, String> {
+    /// Builds the index. Nothing is checked here (this runs at every fmi2Instantiate):
+    /// [`Table::validate`] refuses what the index would hide, a second variable on a
+    /// (type, value reference), which the index leaves out.
+    pub fn new(vars: Vec<Variable<M>>) -> Self {
         let mut seen: HashMap<(BaseType, u32), usize> = HashMap::new();
         let mut real_outputs = Vec::new();
         for (i, v) in vars.iter().enumerate() {
-            let key = (v.base_type(), v.desc.value_reference);
-            if let Some(&j) = seen.get(&key) {
-                return Err(format!(
-                    "variables '{}' and '{}' share the {} value reference {}",
-                    vars[j].desc.name,
-                    v.desc.name,
-                    key.0.name(),
-                    key.1
-                ));
-            }
-            seen.insert(key, i);
-            let needs_setter = matches!(v.desc.causality, Causality::Input | Causality::Parameter);
-            if needs_setter && !v.settable() {
-                return Err(format!(
-                    "variable '{}' is a {} but has no setter",
-                    v.desc.name,
-                    v.desc.causality.as_str()
-                ));
-            }
+            seen.entry((v.base_type(), v.desc.value_reference))
+                .or_insert(i);
             if v.desc.causality == Causality::Output && v.base_type() == BaseType::Real {
                 real_outputs.push(i);
             }
@@ -464,11 +448,40 @@ impl<M> Table<M> {
         } else {
             Index::Sorted(sorted)
         };
-        Ok(Table {
+        Table {
             vars,
             index,
             real_outputs,
-        })
+        }
+    }
+
+    /// What the XML checker cannot see: one variable per (type, value reference), and
+    /// setters where the causality needs them. Run by packaging and by the test every
+    /// `export_fmu!` generates ([`crate::model::validate`]), not at instantiation.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut seen: HashMap<(BaseType, u32), usize> = HashMap::new();
+        for (i, v) in self.vars.iter().enumerate() {
+            let key = (v.base_type(), v.desc.value_reference);
+            if let Some(&j) = seen.get(&key) {
+                return Err(format!(
+                    "variables '{}' and '{}' share the {} value reference {}",
+                    self.vars[j].desc.name,
+                    v.desc.name,
+                    key.0.name(),
+                    key.1
+                ));
+            }
+            seen.insert(key, i);
+            let needs_setter = matches!(v.desc.causality, Causality::Input | Causality::Parameter);
+            if needs_setter && !v.settable() {
+                return Err(format!(
+                    "variable '{}' (causality {}) has no setter",
+                    v.desc.name,
+                    v.desc.causality.as_str()
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The variables in declaration order (the order of ModelVariables).
@@ -541,9 +554,11 @@ mod tests {
             Variable::real("b", 1, |m: &M| m.a),
         ]);
         assert!(t
-            .err()
-            .unwrap()
+            .validate()
+            .unwrap_err()
             .contains("share the Real value reference 1"));
+        // the index keeps the first
+        assert_eq!(t.lookup(BaseType::Real, 1).unwrap().desc.name, "a");
     }
 
     #[test]
@@ -552,7 +567,7 @@ mod tests {
             Variable::real("a", 1, |m: &M| m.a),
             Variable::integer("i", 1, |_m: &M| 0),
         ]);
-        assert!(t.is_ok());
+        assert_eq!(t.validate(), Ok(()));
     }
 
     #[test]
@@ -564,8 +579,7 @@ mod tests {
                 Variable::real("b", 3, |m: &M| m.a),
                 Variable::integer("i", 3, |_m: &M| 0),
                 Variable::real("z", big, |m: &M| m.a),
-            ])
-            .unwrap();
+            ]);
             assert_eq!(matches!(t.index, Index::Dense(_)), big == 7);
             let name = |ty, vr| t.lookup(ty, vr).map(|v| v.desc.name.as_str());
             assert_eq!(name(BaseType::Real, 0), Some("a"));
@@ -583,15 +597,14 @@ mod tests {
     #[test]
     fn input_without_setter_refused() {
         let t = Table::<M>::new(vec![Variable::real("a", 1, |m: &M| m.a).input(0.0.into())]);
-        assert!(t.err().unwrap().contains("no setter"));
+        assert!(t.validate().unwrap_err().contains("no setter"));
     }
 
     #[test]
     fn starts_applied() {
         let t = Table::<M>::new(vec![Variable::real("a", 1, |m: &M| m.a)
             .set_real(|m, v| m.a = v)
-            .parameter(2.5.into())])
-        .unwrap();
+            .parameter(2.5.into())]);
         let mut m = M { a: 0.0 };
         t.apply_starts(&mut m);
         assert_eq!(m.a, 2.5);
