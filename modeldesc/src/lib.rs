@@ -10,6 +10,10 @@ pub mod write;
 #[cfg(test)]
 mod tests;
 
+// The test sample is shared with the examples, which name this crate `modeldesc`.
+#[cfg(test)]
+extern crate self as modeldesc;
+
 pub use check::{check, Problem};
 pub use types::*;
 pub use write::{derive_guid, to_xml, WriteError};

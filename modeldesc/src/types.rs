@@ -1,8 +1,12 @@
 //! Rust types for an FMI 2.0 Co-Simulation `modelDescription.xml`.
 //!
 //! The types follow the FMI 2.0.4 standard, section 2.2 (fmiModelDescription), restricted to
-//! what a Co-Simulation FMU declares (no ModelExchange element). Optional XML attributes are
-//! `Option`s; `None` means the attribute is not written.
+//! what yawguard's Co-Simulation FMUs declare: no ModelExchange element or attributes, flat
+//! variable names, no exposed states (derivatives, `Derivatives`), no dependency lists, no
+//! independent variable, no source files, no generation date (it would change the archive
+//! on every build). What the types cannot express the writer cannot emit and the checker
+//! need not check. Optional XML attributes are `Option`s; `None` means the attribute is not
+//! written.
 
 /// The root element `fmiModelDescription`.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,10 +29,6 @@ pub struct ModelDescription {
     pub license: Option<String>,
     /// `generationTool`: what wrote this description.
     pub generation_tool: Option<String>,
-    /// `generationDateAndTime`, an xs:dateTime such as `2026-12-13T10:00:00Z`.
-    pub generation_date_and_time: Option<String>,
-    /// `variableNamingConvention`: how variable names are to be parsed.
-    pub variable_naming_convention: NamingConvention,
     /// `numberOfEventIndicators`: a ModelExchange count; written only if set.
     pub number_of_event_indicators: Option<u32>,
     /// The `CoSimulation` element (this crate describes CS FMUs only).
@@ -43,28 +43,8 @@ pub struct ModelDescription {
     pub default_experiment: Option<DefaultExperiment>,
     /// `ModelVariables` in index order (the 1-based ModelStructure indices refer to it).
     pub model_variables: Vec<ScalarVariable>,
-    /// `ModelStructure`: outputs, derivatives and initial unknowns with dependencies.
+    /// `ModelStructure`: outputs and initial unknowns.
     pub model_structure: ModelStructure,
-}
-
-/// `variableNamingConvention`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum NamingConvention {
-    #[default]
-    /// Names are any string (yawguard's convention).
-    Flat,
-    /// Names follow the structured grammar (`a.b[1]`, `der(x)`).
-    Structured,
-}
-
-impl NamingConvention {
-    /// The XML attribute value.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            NamingConvention::Flat => "flat",
-            NamingConvention::Structured => "structured",
-        }
-    }
 }
 
 /// The `CoSimulation` element with its capability flags (FMI 2.0 section 4.3.1).
@@ -92,8 +72,6 @@ pub struct CoSimulation {
     pub can_serialize_fmu_state: bool,
     /// `providesDirectionalDerivative`: fmi2GetDirectionalDerivative is supported.
     pub provides_directional_derivative: bool,
-    /// Source files (`SourceFiles/File@name`); empty for binary-only FMUs.
-    pub source_files: Vec<String>,
 }
 
 /// Exponents of the SI base units and the affine map `value_SI = factor * value + offset`.
@@ -271,8 +249,6 @@ pub enum Causality {
     #[default]
     /// Internal; may be readable (the default).
     Local,
-    /// The independent variable (time); at most one, a continuous Real.
-    Independent,
 }
 
 impl Causality {
@@ -284,7 +260,6 @@ impl Causality {
             Causality::Input => "input",
             Causality::Output => "output",
             Causality::Local => "local",
-            Causality::Independent => "independent",
         }
     }
 }
@@ -355,8 +330,6 @@ pub struct ScalarVariable {
     pub variability: Variability,
     /// `None`: the attribute is absent and the standard's default applies.
     pub initial: Option<Initial>,
-    /// `canHandleMultipleSetPerTimeInstant` (ModelExchange only; must be `None` here).
-    pub can_handle_multiple_set_per_time_instant: Option<bool>,
     /// The type element (`Real`, `Integer`, ...) with its attributes.
     pub kind: VariableKind,
 }
@@ -405,10 +378,6 @@ pub struct RealAttrs {
     pub unbounded: Option<bool>,
     /// Start value (required or forbidden by causality/variability/initial).
     pub start: Option<f64>,
-    /// 1-based index of the variable this one is the derivative of.
-    pub derivative: Option<u32>,
-    /// `reinit` (ModelExchange only; must be `None` here).
-    pub reinit: Option<bool>,
 }
 
 /// Attributes of an `Integer` variable.
@@ -465,53 +434,18 @@ impl VariableKind {
     }
 }
 
-/// One `Unknown` of ModelStructure: a 1-based variable index and what it depends on.
+/// One `Unknown` of ModelStructure: a 1-based variable index (no dependency list: the
+/// standard then assumes it depends on every known).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Unknown {
     /// 1-based index into ModelVariables.
     pub index: u32,
-    /// `None`: the attribute is absent (depends on everything). `Some(vec![])`: on nothing.
-    pub dependencies: Option<Vec<u32>>,
-    /// Same length as `dependencies` when present.
-    pub dependencies_kind: Option<Vec<DependencyKind>>,
 }
 
 impl Unknown {
-    /// An unknown with no dependency information (the standard then assumes all).
+    /// The unknown at `index`.
     pub fn new(index: u32) -> Self {
-        Unknown {
-            index,
-            dependencies: None,
-            dependencies_kind: None,
-        }
-    }
-}
-
-/// `dependenciesKind` entries.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DependencyKind {
-    /// No particular structure.
-    Dependent,
-    /// A constant factor times the known (Real knowns only).
-    Constant,
-    /// A fixed-parameter factor times the known (Real only; not in InitialUnknowns).
-    Fixed,
-    /// A tunable-parameter factor times the known (Real only; not in InitialUnknowns).
-    Tunable,
-    /// A discrete factor times the known (Real only; not in InitialUnknowns).
-    Discrete,
-}
-
-impl DependencyKind {
-    /// The XML token.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            DependencyKind::Dependent => "dependent",
-            DependencyKind::Constant => "constant",
-            DependencyKind::Fixed => "fixed",
-            DependencyKind::Tunable => "tunable",
-            DependencyKind::Discrete => "discrete",
-        }
+        Unknown { index }
     }
 }
 
@@ -520,14 +454,12 @@ impl DependencyKind {
 pub struct ModelStructure {
     /// `Outputs`: every causality=output variable, ascending.
     pub outputs: Vec<Unknown>,
-    /// `Derivatives`: the exposed state derivatives (optional in Co-Simulation).
-    pub derivatives: Vec<Unknown>,
     /// `InitialUnknowns`: what is computed during initialisation, ascending.
     pub initial_unknowns: Vec<Unknown>,
 }
 
 /// The `initial` the standard assumes when the attribute is absent (FMI 2.0 table in 2.2.7),
-/// or `None` where no initial is defined (inputs, independent) or the combination is illegal.
+/// or `None` where no initial is defined (inputs) or the combination is illegal.
 pub fn default_initial(c: Causality, v: Variability) -> Option<Initial> {
     use Causality as C;
     use Variability as V;
@@ -570,7 +502,6 @@ pub fn combination_allowed(c: Causality, v: Variability) -> bool {
                 V::Fixed | V::Tunable
             )
             | (C::Input | C::Output | C::Local, V::Discrete | V::Continuous)
-            | (C::Independent, V::Continuous)
     )
 }
 

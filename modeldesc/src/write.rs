@@ -47,8 +47,8 @@ pub fn to_xml(md: &ModelDescription) -> Result<String, WriteError> {
 }
 
 /// A deterministic GUID `{xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx}` for `md`: a UUID v5 over the
-/// canonical rendering of the description with `guid` and `generationDateAndTime` left out,
-/// so it depends on every variable and attribute but not on itself or on when it was built.
+/// canonical rendering of the description with `guid` left out, so it depends on every
+/// variable and attribute but not on itself.
 pub fn derive_guid(md: &ModelDescription) -> String {
     // Rendering into memory cannot fail; should it ever, hash the error text rather than
     // panic (the result is still deterministic).
@@ -192,9 +192,9 @@ impl Out {
     }
 }
 
-/// Renders without checking: for tests that feed invalid descriptions to other validators.
-#[cfg(test)]
-pub(crate) fn to_xml_unchecked(md: &ModelDescription) -> String {
+/// Renders without checking: for feeding invalid descriptions to other validators (the
+/// `write_samples` example's cross-check against FMPy). Never for an FMU: use [`to_xml`].
+pub fn to_xml_unchecked(md: &ModelDescription) -> String {
     render(md, RenderMode::Full).expect("rendering into memory")
 }
 
@@ -217,18 +217,8 @@ fn render(md: &ModelDescription, mode: RenderMode) -> IoResult<String> {
         .opt_s("version", md.version.as_ref())
         .opt_s("copyright", md.copyright.as_ref())
         .opt_s("license", md.license.as_ref())
-        .opt_s("generationTool", md.generation_tool.as_ref());
-    if mode == RenderMode::Full {
-        root = root.opt_s(
-            "generationDateAndTime",
-            md.generation_date_and_time.as_ref(),
-        );
-    }
-    root = root
-        .s(
-            "variableNamingConvention",
-            md.variable_naming_convention.as_str(),
-        )
+        .opt_s("generationTool", md.generation_tool.as_ref())
+        .s("variableNamingConvention", "flat")
         .opt_int("numberOfEventIndicators", md.number_of_event_indicators);
     out.open(root)?;
 
@@ -280,16 +270,7 @@ fn write_co_simulation(out: &mut Out, cs: &CoSimulation) -> IoResult {
             "providesDirectionalDerivative",
             cs.provides_directional_derivative,
         );
-    if cs.source_files.is_empty() {
-        return out.empty(a);
-    }
-    out.open(a)?;
-    out.open_plain("SourceFiles")?;
-    for f in &cs.source_files {
-        out.empty(Attrs::new("File").s("name", f))?;
-    }
-    out.close("SourceFiles")?;
-    out.close("CoSimulation")
+    out.empty(a)
 }
 
 fn write_units(out: &mut Out, units: &[Unit]) -> IoResult {
@@ -429,10 +410,6 @@ fn write_variables(out: &mut Out, vars: &[ScalarVariable]) -> IoResult {
         if let Some(init) = v.initial {
             a = a.s("initial", init.as_str());
         }
-        a = a.opt_bool(
-            "canHandleMultipleSetPerTimeInstant",
-            v.can_handle_multiple_set_per_time_instant,
-        );
         out.open(a)?;
         let t = match &v.kind {
             VariableKind::Real(r) => Attrs::new("Real")
@@ -445,9 +422,7 @@ fn write_variables(out: &mut Out, vars: &[ScalarVariable]) -> IoResult {
                 .opt_real("max", r.max)
                 .opt_real("nominal", r.nominal)
                 .opt_bool("unbounded", r.unbounded)
-                .opt_real("start", r.start)
-                .opt_int("derivative", r.derivative)
-                .opt_bool("reinit", r.reinit),
+                .opt_real("start", r.start),
             VariableKind::Integer(n) => Attrs::new("Integer")
                 .opt_s("declaredType", n.declared_type.as_ref())
                 .opt_s("quantity", n.quantity.as_ref())
@@ -470,14 +445,13 @@ fn write_variables(out: &mut Out, vars: &[ScalarVariable]) -> IoResult {
 }
 
 fn write_structure(out: &mut Out, ms: &ModelStructure) -> IoResult {
-    if ms.outputs.is_empty() && ms.derivatives.is_empty() && ms.initial_unknowns.is_empty() {
+    if ms.outputs.is_empty() && ms.initial_unknowns.is_empty() {
         // Required by the schema, even when empty.
         return out.empty(Attrs::new("ModelStructure"));
     }
     out.open_plain("ModelStructure")?;
     for (name, list) in [
         ("Outputs", &ms.outputs),
-        ("Derivatives", &ms.derivatives),
         ("InitialUnknowns", &ms.initial_unknowns),
     ] {
         if list.is_empty() {
@@ -485,22 +459,9 @@ fn write_structure(out: &mut Out, ms: &ModelStructure) -> IoResult {
         }
         out.open_plain(name)?;
         for u in list {
-            let mut a = Attrs::new("Unknown").int("index", u.index);
-            if let Some(deps) = &u.dependencies {
-                let s = join(deps.iter().map(|d| d.to_string()));
-                a = a.s("dependencies", &s);
-            }
-            if let Some(kinds) = &u.dependencies_kind {
-                let s = join(kinds.iter().map(|k| k.as_str().to_string()));
-                a = a.s("dependenciesKind", &s);
-            }
-            out.empty(a)?;
+            out.empty(Attrs::new("Unknown").int("index", u.index))?;
         }
         out.close(name)?;
     }
     out.close("ModelStructure")
-}
-
-fn join(items: impl Iterator<Item = String>) -> String {
-    items.collect::<Vec<_>>().join(" ")
 }

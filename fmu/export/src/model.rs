@@ -3,8 +3,8 @@
 use crate::log::Log;
 use crate::table::{Table, Variable};
 use modeldesc::{
-    CoSimulation, DefaultExperiment, LogCategory, ModelDescription, ModelStructure,
-    NamingConvention, SimpleType, Unit, Unknown, VariableKind,
+    CoSimulation, DefaultExperiment, LogCategory, ModelDescription, ModelStructure, SimpleType,
+    Unit, Unknown, VariableKind,
 };
 use serde::{de::DeserializeOwned, Serialize};
 use std::path::PathBuf;
@@ -136,8 +136,6 @@ pub fn build_description<M>(
         copyright: None,
         license: Some("MIT OR Apache-2.0".into()),
         generation_tool: Some(format!("yawguard fmu-export {}", env!("CARGO_PKG_VERSION"))),
-        generation_date_and_time: None,
-        variable_naming_convention: NamingConvention::Flat,
         number_of_event_indicators: Some(0),
         co_simulation: CoSimulation {
             model_identifier: info.model_identifier.into(),
@@ -151,7 +149,6 @@ pub fn build_description<M>(
             can_get_and_set_fmu_state: true,
             can_serialize_fmu_state: true,
             provides_directional_derivative: false,
-            source_files: vec![],
         },
         unit_definitions: units,
         type_definitions: info.type_definitions.clone(),
@@ -166,7 +163,6 @@ pub fn build_description<M>(
         model_variables: vars,
         model_structure: ModelStructure {
             outputs,
-            derivatives: vec![],
             initial_unknowns,
         },
     };

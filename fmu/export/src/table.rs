@@ -73,7 +73,6 @@ impl<M> Variable<M> {
                 causality: Causality::Local,
                 variability: Variability::Continuous,
                 initial: None,
-                can_handle_multiple_set_per_time_instant: None,
                 kind,
             },
             access,

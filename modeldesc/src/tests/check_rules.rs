@@ -2,7 +2,7 @@
 //! the grammar and date-time helpers and the "report everything" behaviour.
 
 use super::{ra, real, sample};
-use crate::check::{check, is_c_identifier, is_xs_date_time, name_syntax, Problem, RULES};
+use crate::check::{check, is_c_identifier, name_syntax, Problem, RULES};
 use crate::types::*;
 
 /// Asserts that `md` is refused with a problem of `rule` about `variable`.
@@ -74,14 +74,8 @@ rule_tests! {
     control_characters_are_refused: "xml-char", Some("vx"), |md| {
         var(md, "vx").description = Some("bell \u{7}".into());
     }
-    generation_date_must_be_xs_date_time: "date-time", None, |md| {
-        md.generation_date_and_time = Some("2026-01-31 12:00:00".into());
-    }
     serialize_needs_get_and_set: "fmu-state", None, |md| {
         md.co_simulation.can_get_and_set_fmu_state = false;
-    }
-    source_file_names_not_empty: "source-file", None, |md| {
-        md.co_simulation.source_files = vec!["model.c".into(), String::new()];
     }
     unit_names_unique: "unit-unique", None, |md| {
         let again = md.unit_definitions[0].clone();
@@ -142,9 +136,6 @@ rule_tests! {
     calculated_has_no_start: "start-forbidden", Some("yaw_rate_target"), |md| {
         ra(var(md, "yaw_rate_target")).start = Some(0.0);
     }
-    no_model_exchange_attributes: "cs-only-attribute", Some("vx"), |md| {
-        var(md, "vx").can_handle_multiple_set_per_time_instant = Some(true);
-    }
     start_must_be_finite: "finite", Some("vx"), |md| {
         ra(var(md, "vx")).start = Some(f64::NAN);
     }
@@ -171,27 +162,14 @@ rule_tests! {
             a.start = Some(3);
         }
     }
-    at_most_one_independent: "independent", Some("time2"), |md| {
-        md.model_variables.push(real("time", 100, Causality::Independent, Variability::Continuous));
-        md.model_variables.push(real("time2", 101, Causality::Independent, Variability::Continuous));
-    }
-    derivative_attribute_in_range: "derivative-attr", Some("der(lag_state)"), |md| {
-        ra(var(md, "der(lag_state)")).derivative = Some(13);
-    }
     unknown_index_in_range: "unknown-index", None, |md| {
         md.model_structure.initial_unknowns.push(Unknown::new(13));
     }
     outputs_list_every_output: "outputs", Some("mode"), |md| {
         md.model_structure.outputs.pop();
     }
-    derivatives_have_derivative_attribute: "derivatives", Some("lag_state"), |md| {
-        md.model_structure.derivatives.push(Unknown::new(7));
-    }
     initial_unknowns_list_calculated_parameters: "initial-unknowns", Some("gain"), |md| {
         md.model_structure.initial_unknowns.remove(0);
-    }
-    output_dependencies_are_inputs_or_states: "dependencies", Some("yaw_rate_target"), |md| {
-        md.model_structure.outputs[0].dependencies = Some(vec![1, 3]); // 3 is a parameter
     }
 }
 
@@ -246,32 +224,6 @@ fn approx_needs_start_and_exact_output_is_not_an_initial_unknown() {
 
     var(&mut md, "yaw_rate_target").initial = Some(Initial::Exact);
     assert_rejects(&md, "initial-unknowns", Some("yaw_rate_target"));
-}
-
-#[test]
-fn independent_variable_rules() {
-    let mut md = sample();
-    let mut t = real("time", 100, Causality::Independent, Variability::Continuous);
-    md.model_variables.push(t.clone());
-    assert_eq!(check(&md), Ok(()));
-
-    ra(md.model_variables.last_mut().unwrap()).start = Some(0.0);
-    assert_rejects(&md, "start-forbidden", Some("time"));
-
-    md.model_variables.pop();
-    t.initial = Some(Initial::Exact);
-    md.model_variables.push(t);
-    assert_rejects(&md, "initial-allowed", Some("time"));
-
-    let mut md = sample();
-    md.model_variables.push(ScalarVariable {
-        kind: VariableKind::Integer(IntegerAttrs::default()),
-        variability: Variability::Discrete,
-        ..real("tick", 100, Causality::Independent, Variability::Continuous)
-    });
-    // Integer independent: illegal combination (discrete) — and it must be a Real.
-    assert_rejects(&md, "causality-variability", Some("tick"));
-    assert_rejects(&md, "independent", Some("tick"));
 }
 
 #[test]
@@ -357,68 +309,15 @@ fn outputs_ascending_and_only_outputs() {
 }
 
 #[test]
-fn initial_unknowns_include_derivatives_and_computed_states() {
+fn initial_unknowns_are_computed_outputs_and_calculated_parameters() {
     let mut md = sample();
-    md.model_structure.initial_unknowns.pop(); // der(lag_state)
-    assert_rejects(&md, "initial-unknowns", Some("der(lag_state)"));
+    md.model_structure.initial_unknowns.pop(); // yaw_rate_target
+    assert_rejects(&md, "initial-unknowns", Some("yaw_rate_target"));
 
-    // A state with initial calculated is an initial unknown too (and has no start).
+    // A local is never an initial unknown (no exposed states), whatever its initial.
     let mut md = sample();
-    let s = var(&mut md, "lag_state");
-    s.initial = None;
-    ra(s).start = None;
-    assert_rejects(&md, "initial-unknowns", Some("lag_state"));
-    md.model_structure
-        .initial_unknowns
-        .insert(2, Unknown::new(7));
-    assert_eq!(check(&md), Ok(()));
-}
-
-#[test]
-fn dependency_kinds_match_dependencies() {
-    let mut md = sample();
-    md.model_structure.outputs[0].dependencies_kind = Some(vec![DependencyKind::Dependent]);
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
-
-    let mut md = sample();
-    md.model_structure.outputs[0].dependencies = None;
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
-
-    let mut md = sample();
-    md.model_structure.outputs[0].dependencies = Some(vec![1, 99]);
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
-
-    // During initialisation an unknown may depend on exact parameters, not on outputs.
-    let mut md = sample();
-    md.model_structure.initial_unknowns[0].dependencies = Some(vec![6]);
-    assert_rejects(&md, "dependencies", Some("gain"));
-    let mut md = sample();
-    md.model_structure.initial_unknowns[0].dependencies_kind = Some(vec![DependencyKind::Fixed]);
-    assert_rejects(&md, "dependencies", Some("gain"));
-}
-
-#[test]
-fn dependencies_ascending_real_kinds_and_states() {
-    let mut md = sample();
-    md.model_structure.outputs[0].dependencies = Some(vec![2, 1]);
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
-
-    // "constant" (and fixed, tunable, discrete) factors exist only for Real knowns.
-    let mut md = sample();
-    md.model_variables.push(ScalarVariable {
-        kind: VariableKind::Boolean { start: Some(false) },
-        variability: Variability::Discrete,
-        ..real("brake_switch", 20, Causality::Input, Variability::Discrete)
-    });
-    md.model_structure.outputs[0].dependencies = Some(vec![1, 13]);
-    md.model_structure.outputs[0].dependencies_kind =
-        Some(vec![DependencyKind::Constant, DependencyKind::Constant]);
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
-
-    // A local that is not a continuous state is not a known at communication points.
-    let mut md = sample();
-    md.model_structure.outputs[0].dependencies = Some(vec![1, 8]);
-    assert_rejects(&md, "dependencies", Some("yaw_rate_target"));
+    md.model_structure.initial_unknowns.push(Unknown::new(8)); // lag_rate, initial calculated
+    assert_rejects(&md, "initial-unknowns", Some("lag_rate"));
 }
 
 #[test]
@@ -427,24 +326,6 @@ fn type_names_differ_from_variable_names() {
     md.type_definitions[0].name = "vx".into();
     ra(var(&mut md, "wheelbase")).declared_type = Some("vx".into());
     assert_rejects(&md, "type-unique", Some("vx"));
-}
-
-#[test]
-fn derivative_attribute_must_point_to_another_real() {
-    let mut md = sample();
-    ra(var(&mut md, "der(lag_state)")).derivative = Some(8); // itself
-    assert_rejects(&md, "derivative-attr", Some("der(lag_state)"));
-    ra(var(&mut md, "der(lag_state)")).derivative = Some(10); // count, an Integer
-    assert_rejects(&md, "derivative-attr", Some("der(lag_state)"));
-    ra(var(&mut md, "der(lag_state)")).derivative = Some(0);
-    assert_rejects(&md, "derivative-attr", Some("der(lag_state)"));
-}
-
-#[test]
-fn reinit_is_model_exchange_only() {
-    let mut md = sample();
-    ra(var(&mut md, "lag_state")).reinit = Some(false);
-    assert_rejects(&md, "cs-only-attribute", Some("lag_state"));
 }
 
 #[test]
@@ -499,56 +380,10 @@ fn problem_display_names_variable_and_rule() {
 }
 
 #[test]
-fn structured_names() {
-    use NamingConvention::Structured as S;
-    for ok in [
-        "x",
-        "_a1",
-        "vehicle.body.yaw_rate",
-        "wheel[1].speed",
-        "a[1,2].b[3]",
-        "der(x)",
-        "der(body.vx,2)",
-        "'quoted name'",
-        "'it\\'s'.x",
-        "'a+b*c'[2]",
-    ] {
-        assert_eq!(name_syntax(S, ok), Ok(()), "{ok}");
-    }
-    for bad in [
-        "",
-        "1x",
-        "a..b",
-        "a.",
-        ".a",
-        "a[]",
-        "a[1",
-        "a[x]",
-        "der(x",
-        "der()",
-        "der(x,)",
-        "a b",
-        "''",
-        "'unterminated",
-        "a-b",
-        "der(x))",
-        "'bad\\q'",
-    ] {
-        assert!(name_syntax(S, bad).is_err(), "{bad:?} accepted");
-    }
-    let mut md = sample();
-    md.variable_naming_convention = S;
-    assert_eq!(check(&md), Ok(()), "the sample's names are structured too");
-    var(&mut md, "vx").name = "v..x".into();
-    assert_rejects(&md, "name-syntax", Some("v..x"));
-}
-
-#[test]
 fn flat_names() {
-    use NamingConvention::Flat as F;
-    assert_eq!(name_syntax(F, "a b.c[1] 'x'"), Ok(()));
-    assert!(name_syntax(F, "a\nb").is_err());
-    assert!(name_syntax(F, "a\rb").is_err());
+    assert_eq!(name_syntax("a b.c[1] 'x' der(y)"), Ok(()));
+    assert!(name_syntax("a\nb").is_err());
+    assert!(name_syntax("a\rb").is_err());
 }
 
 #[test]
@@ -558,41 +393,5 @@ fn c_identifiers() {
     }
     for bad in ["", "7plant", "a-b", "a.b", "a b", "ä"] {
         assert!(!is_c_identifier(bad), "{bad}");
-    }
-}
-
-#[test]
-fn date_times() {
-    for ok in [
-        "2026-01-31T12:00:00Z",
-        "2026-01-31T12:00:00",
-        "2026-12-13T10:00:00.125Z",
-        "2026-12-13T10:00:00+01:00",
-        "2026-12-13T10:00:00-14:00",
-        "2026-12-31T24:00:00Z",
-        "12026-01-01T00:00:00Z",
-        "-0044-03-15T12:00:00Z",
-    ] {
-        assert!(is_xs_date_time(ok), "{ok}");
-    }
-    for bad in [
-        "",
-        "2026-01-31",
-        "2026-01-31 12:00:00Z",
-        "2026-13-01T00:00:00Z",
-        "2026-00-01T00:00:00Z",
-        "2026-01-32T00:00:00Z",
-        "2026-01-31T25:00:00Z",
-        "2026-01-31T24:00:01Z",
-        "2026-01-31T12:60:00Z",
-        "2026-01-31T12:00:60Z",
-        "2026-01-31T12:00:00.Z",
-        "2026-01-31T12:00:00+1:00",
-        "2026-01-31T12:00:00+15:00",
-        "2026-01-31T12:00:00ZZ",
-        "226-01-31T12:00:00Z",
-        "02026-01-31T12:00:00Z",
-    ] {
-        assert!(!is_xs_date_time(bad), "{bad:?} accepted");
     }
 }

@@ -1,4 +1,4 @@
-//! derive_guid: format, stability, sensitivity to content, independence of guid and time.
+//! derive_guid: format, stability, sensitivity to content, independence of the guid itself.
 
 use super::{ra, sample};
 use crate::derive_guid;
@@ -34,13 +34,10 @@ fn guid_stable_for_equal_descriptions() {
 }
 
 #[test]
-fn guid_ignores_guid_and_generation_time() {
+fn guid_ignores_the_guid() {
     let a = sample();
     let mut b = sample();
     b.guid = "{something else}".into();
-    b.generation_date_and_time = Some("1999-12-31T23:59:59Z".into());
-    assert_eq!(derive_guid(&a), derive_guid(&b));
-    b.generation_date_and_time = None;
     assert_eq!(derive_guid(&a), derive_guid(&b));
 }
 
@@ -64,7 +61,9 @@ fn guid_changes_when_a_variable_changes() {
         Box::new(|md| {
             md.model_variables.pop();
         }),
-        Box::new(|md| md.model_structure.outputs[0].dependencies = None),
+        Box::new(|md| {
+            md.model_structure.initial_unknowns.pop();
+        }),
         Box::new(|md| md.co_simulation.model_identifier = "other".into()),
         Box::new(|md| md.default_experiment = None),
     ];

@@ -25,8 +25,6 @@ fn tiny() -> ModelDescription {
         copyright: None,
         license: None,
         generation_tool: None,
-        generation_date_and_time: None,
-        variable_naming_convention: NamingConvention::Flat,
         number_of_event_indicators: None,
         co_simulation: CoSimulation {
             model_identifier: "tiny".into(),
@@ -38,12 +36,7 @@ fn tiny() -> ModelDescription {
         default_experiment: None,
         model_variables: vec![u, y],
         model_structure: ModelStructure {
-            outputs: vec![Unknown {
-                index: 2,
-                dependencies: Some(vec![1]),
-                dependencies_kind: Some(vec![DependencyKind::Dependent]),
-            }],
-            derivatives: vec![],
+            outputs: vec![Unknown::new(2)],
             initial_unknowns: vec![Unknown::new(2)],
         },
     }
@@ -67,7 +60,7 @@ fn tiny_description_exact_text() {
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="2" dependencies="1" dependenciesKind="dependent"/>
+      <Unknown index="2"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="2"/>
@@ -172,12 +165,13 @@ fn sample_reads_back_in_schema_order() {
         .map(|e| e.name.as_str())
         .skip_while(|n| *n != "Outputs")
         .collect();
-    assert_eq!(ms, ["Outputs", "Derivatives", "InitialUnknowns"]);
+    assert_eq!(ms, ["Outputs", "InitialUnknowns"]);
 
     let root = &elems[0];
     assert_eq!(root.name, "fmiModelDescription");
     assert_eq!(root.attrs["guid"], md.guid);
-    assert_eq!(root.attrs["generationDateAndTime"], "2026-01-31T12:00:00Z");
+    assert!(!root.attrs.contains_key("generationDateAndTime"));
+    assert_eq!(root.attrs["variableNamingConvention"], "flat");
     assert_eq!(root.attrs["numberOfEventIndicators"], "0");
 
     // One comment per variable, numbered from 1.
@@ -238,7 +232,7 @@ fn sample_reads_back_in_schema_order() {
     assert_eq!(types[2].attrs["declaredType"], "Length");
     assert_eq!(types[2].attrs["nominal"], "2.7");
     assert_eq!(types[6].attrs["start"], "-0");
-    assert_eq!(types[7].attrs["derivative"], "7");
+    assert!(!types[7].attrs.contains_key("derivative"));
     assert_eq!(types[8].attrs["declaredType"], "Mode");
     assert_eq!(types[8].attrs["start"], "1");
     assert_eq!(types[10].attrs["start"], "true");
@@ -270,33 +264,9 @@ fn sample_reads_back_in_schema_order() {
 
     // ModelStructure.
     let unknowns: Vec<&Elem> = elems.iter().filter(|e| e.name == "Unknown").collect();
-    assert_eq!(unknowns.len(), 6);
-    assert_eq!(unknowns[0].attrs["dependencies"], "1 2");
-    assert_eq!(unknowns[0].attrs["dependenciesKind"], "dependent dependent");
-    assert_eq!(unknowns[1].attrs["dependencies"], "");
-    assert_eq!(unknowns[2].attrs["index"], "8");
-    assert!(!unknowns[2].attrs.contains_key("dependenciesKind"));
-    assert!(!unknowns[4].attrs.contains_key("dependencies"));
-}
-
-#[test]
-fn source_files_are_written_inside_co_simulation() {
-    let mut md = tiny();
-    md.co_simulation.source_files = vec!["model.c".into(), "fmi & co.c".into()];
-    let xml = to_xml(&md).unwrap();
-    let (elems, _) = parse(&xml);
-    let names: Vec<(&str, usize)> = elems.iter().map(|e| (e.name.as_str(), e.depth)).collect();
-    assert_eq!(
-        &names[..5],
-        [
-            ("fmiModelDescription", 0),
-            ("CoSimulation", 1),
-            ("SourceFiles", 2),
-            ("File", 3),
-            ("File", 3)
-        ]
-    );
-    assert_eq!(elems[4].attrs["name"], "fmi & co.c");
+    let index: Vec<&str> = unknowns.iter().map(|u| u.attrs["index"].as_str()).collect();
+    assert_eq!(index, ["6", "9", "5", "6"]);
+    assert!(unknowns.iter().all(|u| u.attrs.len() == 1), "index only");
 }
 
 #[test]
