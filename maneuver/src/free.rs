@@ -151,6 +151,24 @@ pub enum ReplayError {
     },
 }
 
+/// The 1-based line of the first record at or after byte `at` of `text`: blank lines and
+/// `#` comment lines are passed over, as the CSV reader does.
+fn line_at(text: &str, at: u64) -> u64 {
+    let mut pos = (at as usize).min(text.len());
+    while pos < text.len() {
+        let line = text[pos..].split('\n').next().unwrap_or("");
+        if !(line.trim().is_empty() || line.starts_with('#')) {
+            break;
+        }
+        pos += line.len() + 1;
+    }
+    let pos = pos.min(text.len());
+    1 + text.as_bytes()[..pos]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count() as u64
+}
+
 /// A recorded steering trace (CSV with a header row naming `time` \[s\] and
 /// `steering_wheel_angle` \[rad\], in any column order; CONVENTIONS.md "Time series"), replayed
 /// by linear interpolation and held at its first and last values outside its time span.
@@ -163,23 +181,32 @@ pub struct SteeringTable {
 }
 
 impl SteeringTable {
-    /// Parses CSV text.
+    /// Parses CSV text (the `csv` crate reads it: quoting, surrounding spaces, blank lines
+    /// and `#` comment lines are handled there; extra columns are ignored).
     pub fn from_csv(text: &str) -> Result<Self, ReplayError> {
-        let fmt = |line: usize, message: String| ReplayError::Format { line, message };
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l.trim()))
-            .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-        let (hl, header) = lines
-            .next()
-            .ok_or_else(|| fmt(1, "empty file; expected a header row".into()))?;
-        let cols: Vec<String> = header
-            .split(',')
-            .map(|c| c.trim().trim_matches('"').to_string())
-            .collect();
+        let fmt = |line: u64, message: String| ReplayError::Format {
+            line: line as usize,
+            message,
+        };
+        // csv's positions point where it began reading, before the blank and comment lines
+        // it skipped, and its line count leaves those lines out: find the line from the byte.
+        let line_of = |p: Option<&csv::Position>| p.map_or(1, |p| line_at(text, p.byte()));
+        let mut rd = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .flexible(true)
+            .from_reader(text.as_bytes());
+        let header = rd
+            .headers()
+            .map_err(|e| fmt(line_of(e.position()), e.to_string()))?
+            .clone();
+        if header.iter().all(str::is_empty) {
+            return Err(fmt(1, "empty file; expected a header row".into()));
+        }
+        let hl = line_of(header.position());
         let find = |name: &str| {
-            cols.iter().position(|c| c == name).ok_or_else(|| {
+            header.iter().position(|c| c == name).ok_or_else(|| {
+                let cols: Vec<&str> = header.iter().collect();
                 fmt(
                     hl,
                     format!("header {cols:?} has no column '{name}' (need 'time' and 'steering_wheel_angle')"),
@@ -188,13 +215,14 @@ impl SteeringTable {
         };
         let (it, ia) = (find("time")?, find("steering_wheel_angle")?);
         let (mut time, mut angle) = (Vec::new(), Vec::new());
-        for (ln, l) in lines {
-            let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        for row in rd.records() {
+            let row = row.map_err(|e| fmt(line_of(e.position()), e.to_string()))?;
+            let ln = line_of(row.position());
             let get = |i: usize, name: &str| -> Result<f64, ReplayError> {
-                let s = f.get(i).ok_or_else(|| {
+                let s = row.get(i).ok_or_else(|| {
                     fmt(
                         ln,
-                        format!("{} fields, no '{name}' (column {})", f.len(), i + 1),
+                        format!("{} fields, no '{name}' (column {})", row.len(), i + 1),
                     )
                 })?;
                 let v: f64 = s
@@ -304,9 +332,17 @@ mod tests {
         assert!((t.angle(0.5) - 0.25).abs() < 1e-15);
         assert!((t.angle(1.5) - 0.0).abs() < 1e-15);
         assert_eq!(t.angle(7.0), -0.5);
-        // Column order is free.
+        // Column order is free; quoted headers, comments and blank lines are fine.
         let u = SteeringTable::from_csv("steering_wheel_angle, time\n1.0, 0.0\n3.0, 2.0").unwrap();
         assert!((u.angle(1.0) - 2.0).abs() < 1e-15);
+        let q = SteeringTable::from_csv(
+            "# recorded\n\"time\",\"steering_wheel_angle\"\n\n0,1\n# pause\n2,3\n",
+        )
+        .unwrap();
+        assert_eq!(
+            (q.time.clone(), q.angle.clone()),
+            (vec![0.0, 2.0], vec![1.0, 3.0])
+        );
     }
 
     #[test]
@@ -319,6 +355,26 @@ mod tests {
         assert!(e.to_string().contains("not a number"), "{e}");
         let e = SteeringTable::from_csv("time,steering_wheel_angle\n").unwrap_err();
         assert!(e.to_string().contains("no data"), "{e}");
+        // Line numbers count comment and blank lines too.
+        let e =
+            SteeringTable::from_csv("# a trace\ntime,steering_wheel_angle\n\n0,1\n# note\n1,nan\n")
+                .unwrap_err();
+        assert!(
+            e.to_string().contains("line 6") && e.to_string().contains("finite"),
+            "{e}"
+        );
+        let e = SteeringTable::from_csv("time,steering_wheel_angle\n0,1\n1\n").unwrap_err();
+        assert!(
+            e.to_string().contains("line 3") && e.to_string().contains("1 fields"),
+            "{e}"
+        );
+        let e = SteeringTable::from_csv("# x\n\n# y\ntime,angle\n0,1\n").unwrap_err();
+        assert!(e.to_string().contains("line 4"), "{e}");
+        let e =
+            SteeringTable::from_csv("time,steering_wheel_angle\r\n0,1\r\n\r\n0,2\r\n").unwrap_err();
+        assert!(e.to_string().contains("line 4"), "{e}");
+        let e = SteeringTable::from_csv("").unwrap_err();
+        assert!(e.to_string().contains("empty file"), "{e}");
         let e = SteeringTable::load(std::path::Path::new("/nonexistent/trace.csv")).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/trace.csv"), "{e}");
     }
