@@ -61,6 +61,25 @@ pub const MANEUVERS: &[(i32, &str, &str)] = &[
     ),
 ];
 
+/// The text of `resources/sample_steering.csv`, the default `replay_file`: 10 s of the
+/// human-like generator for seed 7 at 10 ms (time with 2 decimals, angle with 6). The test
+/// `tests/sample.rs` checks the shipped file against it; the example `write_sample_steering`
+/// writes it.
+pub fn sample_steering_csv() -> String {
+    let g = HumanSteering::new(HumanParams {
+        seed: 7,
+        start_time: 0.5,
+        duration: 9.0,
+        ..HumanParams::default()
+    });
+    let mut s = String::from("time,steering_wheel_angle\n");
+    for i in 0..=1000 {
+        let t = i as f64 * 0.01;
+        s.push_str(&format!("{t:.2},{:.6}\n", g.angle(t)));
+    }
+    s
+}
+
 /// Parameters of the driver FMU (their defaults are the start values of the variable table).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct DriverSettings {
