@@ -1,6 +1,7 @@
 //! Algorithms that decide brake pressures, free of FMI: the target yaw rate the controllers
-//! track and the baseline feed-forward + PID ESC (later: policy inference, safety filter).
-//! The maneuvers they are tested on are the `maneuver` crate's.
+//! track, the baseline feed-forward + PID ESC and the predictive safety filter (later:
+//! policy inference). The maneuvers they are tested on are the `maneuver` crate's.
 
 pub mod baseline;
+pub mod safety_filter;
 pub mod target;

@@ -1,0 +1,448 @@
+//! The predictive safety filter (the paper's second and third contributions): keeps an AI
+//! brake-pressure proposal where it is safe and corrects it where it is not, with minimal
+//! intervention, by an MPC over the per-wheel pressures on the horizon, predicted by Vehicle7
+//! from a parameter set (`dynamics`). FMI-free; `fmu/safety_filter` adapts it.
+//!
+//! One invocation ([`SafetyFilter::step`]), every `interval` (5 ms at 200 Hz):
+//!
+//! 1. [`horizon`]: steering and target yaw rate extended over N intervals (hold or
+//!    first-order extrapolation from the previous sample).
+//! 2. [`warm`]: P initialised from the shifted previous solution, the first interval set to
+//!    the AI proposal or not.
+//! 3. InitState: `dynamics::init_state` from the measurements (the same code calibration
+//!    uses).
+//! 4. [`gradient`] mode: projected gradient descent on J(P) ([`loss`]) with exact adjoint
+//!    gradients; or [`qp`] mode: one condensed QP with hard bounds and rate limits and
+//!    slack-softened linearised slip limits, solved by Clarabel.
+//! 5. The first interval's pressures are applied; the solution is kept for the next warm
+//!    start. If the optimisation fails (non-finite values, solver failure) the output is the
+//!    AI proposal clipped to the bounds, with [`Status::Fallback`].
+//!
+//! Prediction grid: intervals of `interval` (the execution length) with `substeps` Heun
+//! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms, N = 6: 30 ms) are stable from
+//! `min_speed` = 10 m/s up (wheel spin is stiff at low speed: at 5 ms steps the nominal
+//! reference vehicle's wheels go unstable below about 15 m/s, at 2.5 ms below about 8 m/s;
+//! `predict::tests::prediction_grid_is_stable_above_min_speed`). Below `min_speed` the filter
+//! passes the clipped proposal through ([`Status::Passive`]).
+
+pub mod gradient;
+pub mod horizon;
+pub mod loss;
+pub mod predict;
+pub mod qp;
+pub mod warm;
+
+#[cfg(test)]
+mod tests;
+
+use dynamics::{init_state, Measurement, ParameterSet, Params, State};
+use num_dual::DualSVec64;
+use serde::{Deserialize, Serialize};
+
+pub use horizon::Extrapolation;
+pub use loss::Weights;
+pub use qp::QpSettings;
+pub use warm::InitMode;
+
+use horizon::History;
+use loss::{evaluate, Horizon};
+use predict::{Layout, Model};
+
+/// Which optimiser the filter runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Mode {
+    /// Projected gradient descent on the soft-penalty loss (the paper's).
+    #[default]
+    Gradient,
+    /// One QP with hard bounds, rate limits and softened linearised slip limits (Clarabel).
+    Qp,
+}
+
+impl Mode {
+    /// The FMI integer code (0 gradient, 1 QP).
+    pub fn code(self) -> i32 {
+        match self {
+            Mode::Gradient => 0,
+            Mode::Qp => 1,
+        }
+    }
+
+    /// From the FMI integer code.
+    pub fn from_code(c: i32) -> Option<Self> {
+        match c {
+            0 => Some(Mode::Gradient),
+            1 => Some(Mode::Qp),
+            _ => None,
+        }
+    }
+}
+
+/// What an invocation ended with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum Status {
+    /// The optimised pressures are applied.
+    #[default]
+    Ok,
+    /// The optimisation failed: the AI proposal clipped to the bounds is applied.
+    Fallback,
+    /// Below `min_speed` (or not yet invoked): the clipped AI proposal passes through.
+    Passive,
+}
+
+impl Status {
+    /// The FMI integer code (0 ok, 1 fallback, 2 passive).
+    pub fn code(self) -> i32 {
+        match self {
+            Status::Ok => 0,
+            Status::Fallback => 1,
+            Status::Passive => 2,
+        }
+    }
+}
+
+/// Settings of the filter (each an FMI parameter of the FMU).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Config {
+    /// Optimiser.
+    pub mode: Mode,
+    /// Horizon length N in intervals.
+    pub horizon: usize,
+    /// Heun steps of the prediction model per interval.
+    pub substeps: usize,
+    /// Interval (execution) length \[s\].
+    pub interval: f64,
+    /// Horizon construction of steering and target.
+    pub extrapolation: Extrapolation,
+    /// Initialisation of P.
+    pub init_mode: InitMode,
+    /// Gradient iterations per invocation.
+    pub iterations: usize,
+    /// Step size alpha of the gradient descent (on pressures scaled by [`loss::P_REF`]).
+    pub step_size: f64,
+    /// Largest pressure \[bar\].
+    pub max_pressure: f64,
+    /// No optimisation below this speed [m/s].
+    pub min_speed: f64,
+    /// Loss weights and limits.
+    pub weights: Weights,
+    /// QP mode settings.
+    pub qp: QpSettings,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            mode: Mode::Gradient,
+            horizon: 6,
+            substeps: 2,
+            interval: 0.005,
+            extrapolation: Extrapolation::Linear,
+            init_mode: InitMode::AiFirst,
+            iterations: 2,
+            step_size: 0.05,
+            max_pressure: 200.0,
+            min_speed: 10.0,
+            weights: Weights::default(),
+            qp: QpSettings::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Checks the settings; the message names the setting and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v}: must be finite and > 0"))
+            }
+        };
+        let nonneg = |name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v}: must be finite and >= 0"))
+            }
+        };
+        if !(1..=50).contains(&self.horizon) {
+            return Err(format!("horizon = {}: must be in 1..=50", self.horizon));
+        }
+        if !(1..=20).contains(&self.substeps) {
+            return Err(format!("substeps = {}: must be in 1..=20", self.substeps));
+        }
+        if self.iterations > 100 {
+            return Err(format!(
+                "iterations = {}: must be in 0..=100",
+                self.iterations
+            ));
+        }
+        pos("interval", self.interval)?;
+        pos("max_pressure", self.max_pressure)?;
+        nonneg("step_size", self.step_size)?;
+        nonneg("min_speed", self.min_speed)?;
+        let w = &self.weights;
+        for (n, v) in [
+            ("weight_yaw_rate", w.yaw),
+            ("yaw_rate_tolerance", w.yaw_tolerance),
+            ("weight_ai", w.ai),
+            ("weight_smooth", w.smooth),
+            ("weight_slip", w.slip),
+            ("weight_ax", w.ax),
+        ] {
+            nonneg(n, v)?;
+        }
+        pos("slip_limit_front", w.slip_limit_front)?;
+        pos("slip_limit_rear", w.slip_limit_rear)?;
+        pos("ax_limit", w.ax_limit)?;
+        pos("pressure_rate_limit", self.qp.rate_limit)?;
+        if self.qp.max_iterations == 0 {
+            return Err("qp_max_iterations = 0: must be >= 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// One invocation's inputs (CONVENTIONS.md names and units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterInput {
+    /// Measured plant signals.
+    pub measurement: Measurement<f64>,
+    /// Steering-wheel angle \[rad\].
+    pub steering_wheel_angle: f64,
+    /// Target yaw rate [rad/s].
+    pub yaw_rate_target: f64,
+    /// The AI's proposal brake_pressure_ai_fl..rr \[bar\].
+    pub ai_pressure: [f64; 4],
+}
+
+/// One invocation's outputs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+pub struct FilterOutput {
+    /// brake_pressure_fl..rr \[bar\].
+    pub pressure: [f64; 4],
+    /// Euclidean norm of the correction, |pressure - ai| \[bar\].
+    pub intervention: f64,
+    /// J of the applied horizon solution.
+    pub cost: f64,
+    /// Gradient iterations or interior-point iterations taken.
+    pub iterations: u32,
+    /// Largest predicted |slip ratio| over the horizon of the applied solution.
+    pub max_slip: f64,
+    /// How the invocation ended.
+    pub status: Status,
+}
+
+/// Per-invocation data derived from the parameters.
+pub struct Prepared {
+    /// The parameters as 4-direction duals (slip-ratio derivatives).
+    pub p4: Params<DualSVec64<4>>,
+}
+
+/// The filter: settings, prediction model and the memory between invocations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SafetyFilter {
+    /// Settings.
+    pub config: Config,
+    /// Prediction model parameters (Vehicle7).
+    params: Vec<f64>,
+    /// The last solution over the horizon (warm start).
+    solution: Vec<[f64; 4]>,
+    /// The pressures applied last.
+    applied: [f64; 4],
+    steer_history: History,
+    target_history: History,
+    /// The last output.
+    pub output: FilterOutput,
+}
+
+fn clip(p: [f64; 4], p_max: f64) -> [f64; 4] {
+    p.map(|v| {
+        if v.is_finite() {
+            v.clamp(0.0, p_max)
+        } else {
+            0.0
+        }
+    })
+}
+
+fn norm(a: [f64; 4], b: [f64; 4]) -> f64 {
+    a.iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+impl SafetyFilter {
+    /// A filter predicting with the parameter set `set`; fails on invalid settings.
+    pub fn new(config: Config, set: &ParameterSet) -> Result<Self, String> {
+        config.validate()?;
+        Ok(SafetyFilter {
+            config,
+            params: set.params().v.to_vec(),
+            solution: Vec::new(),
+            applied: [0.0; 4],
+            steer_history: History::default(),
+            target_history: History::default(),
+            output: FilterOutput {
+                status: Status::Passive,
+                ..Default::default()
+            },
+        })
+    }
+
+    /// The prediction model's parameters.
+    pub fn params(&self) -> Params<f64> {
+        let mut p = Params::defaults();
+        for (d, v) in p.v.iter_mut().zip(&self.params) {
+            *d = *v;
+        }
+        p
+    }
+
+    /// Forgets the memory (warm start, history, last output): a new run.
+    pub fn reset(&mut self) {
+        self.solution.clear();
+        self.applied = [0.0; 4];
+        self.steer_history.clear();
+        self.target_history.clear();
+        self.output = FilterOutput {
+            status: Status::Passive,
+            ..Default::default()
+        };
+    }
+
+    /// The prediction model on the configured grid.
+    pub fn model(&self) -> Model {
+        Model {
+            params: self.params(),
+            interval: self.config.interval,
+            substeps: self.config.substeps,
+            layout: Layout::new(),
+        }
+    }
+
+    /// The last solution over the horizon (the next warm start).
+    pub fn solution(&self) -> &[[f64; 4]] {
+        &self.solution
+    }
+
+    /// The horizon's steering, targets and pressures for an invocation at time `t`
+    /// (records the history), and the prediction's initial state.
+    fn horizon(&mut self, t: f64, inp: &FilterInput) -> (Horizon, State<f64>) {
+        let c = &self.config;
+        let (n, dt) = (c.horizon, c.interval);
+        let s_slope = self.steer_history.push(t, inp.steering_wheel_angle);
+        let r_slope = self.target_history.push(t, inp.yaw_rate_target);
+        let how = c.extrapolation;
+        // steering over interval k at its midpoint, target at its end
+        let swa = horizon::extend(how, inp.steering_wheel_angle, s_slope, dt, 0.5, n);
+        let target = horizon::extend(how, inp.yaw_rate_target, r_slope, dt, 1.0, n);
+        let ai = clip(inp.ai_pressure, c.max_pressure);
+        let h = Horizon {
+            swa,
+            target,
+            ai,
+            previous: self.applied,
+            interval: dt,
+        };
+        let u = predict::input(inp.steering_wheel_angle, ai);
+        let (x0, _) = init_state(&self.params(), &u, &inp.measurement);
+        (h, x0)
+    }
+
+    /// One invocation at time `t` \[s\]: returns (and keeps) the output.
+    pub fn step(&mut self, t: f64, inp: &FilterInput) -> FilterOutput {
+        let (h, x0) = self.horizon(t, inp);
+        let c = self.config;
+        let ai = h.ai;
+        let finite_inputs = inp.measurement.vx.is_finite()
+            && x0.to_array().iter().all(|v| v.is_finite())
+            && h.swa.iter().chain(&h.target).all(|v| v.is_finite());
+        if !finite_inputs || inp.measurement.vx < c.min_speed {
+            let status = if finite_inputs {
+                Status::Passive
+            } else {
+                Status::Fallback
+            };
+            return self.finish_passthrough(ai, status);
+        }
+        let model = self.model();
+        let prep = Prepared {
+            p4: model.params.cast(),
+        };
+        let mut p = warm::initial(c.init_mode, &self.solution, ai, c.horizon);
+        let iterations = match c.mode {
+            Mode::Gradient => {
+                let ok = gradient::descend(
+                    &model,
+                    &prep,
+                    &c.weights,
+                    &h,
+                    &x0,
+                    &mut p,
+                    c.iterations,
+                    c.step_size,
+                    c.max_pressure,
+                );
+                if !ok {
+                    return self.finish_passthrough(ai, Status::Fallback);
+                }
+                c.iterations as u32
+            }
+            Mode::Qp => {
+                let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    qp::solve(
+                        &model,
+                        &prep,
+                        &c.weights,
+                        &h,
+                        &x0,
+                        &p,
+                        c.max_pressure,
+                        &c.qp,
+                    )
+                }));
+                match solved {
+                    Ok(Some(sol)) => {
+                        p = sol.p;
+                        sol.iterations
+                    }
+                    _ => return self.finish_passthrough(ai, Status::Fallback),
+                }
+            }
+        };
+        let x = model.rollout(&x0, &h.swa, &p);
+        let v = evaluate(&c.weights, &h, &model.layout, &prep.p4, &x, &p, false);
+        if !v.cost.is_finite() || p.iter().flatten().any(|q| !q.is_finite()) {
+            return self.finish_passthrough(ai, Status::Fallback);
+        }
+        let applied = p[0];
+        self.solution = p;
+        self.applied = applied;
+        self.output = FilterOutput {
+            pressure: applied,
+            intervention: norm(applied, ai),
+            cost: v.cost,
+            iterations,
+            max_slip: v.max_slip,
+            status: Status::Ok,
+        };
+        self.output
+    }
+
+    fn finish_passthrough(&mut self, ai: [f64; 4], status: Status) -> FilterOutput {
+        self.solution.clear();
+        self.applied = ai;
+        self.output = FilterOutput {
+            pressure: ai,
+            intervention: 0.0,
+            cost: 0.0,
+            iterations: 0,
+            max_slip: 0.0,
+            status,
+        };
+        self.output
+    }
+}

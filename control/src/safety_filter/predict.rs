@@ -1,0 +1,369 @@
+//! The prediction model: Vehicle7 (`dynamics`) from a parameter set, rolled out over the
+//! horizon with `substeps` Heun steps per interval and the input held over each interval;
+//! its linearisation along a roll-out (exact step Jacobians, chained over the sub-steps);
+//! and the predicted slip ratios with their state derivatives.
+//!
+//! Written over the state size [`NX`] and the state/input layouts of `dynamics`
+//! ([`State::to_array`], [`dynamics::STATE_NAMES`]): a model with more states (brake lag)
+//! needs no change here.
+
+use dynamics::wheel::slips;
+use dynamics::{free_rolling_wheel_speeds, Input, Params, State, NX, STATE_NAMES};
+use nalgebra::SMatrix;
+use num_dual::{Derivative, DualSVec64};
+
+/// A state-sized vector.
+pub type Vx = SMatrix<f64, NX, 1>;
+/// d x_{k+1} / d x_k over one interval.
+pub type Ax = SMatrix<f64, NX, NX>;
+/// d x_{k+1} / d P_k over one interval (the four brake pressures).
+pub type Bx = SMatrix<f64, NX, 4>;
+
+/// Position of a named entry in the state vector (panics at start-up if `dynamics` renamed
+/// it: a programming error, caught by every test).
+fn state_index(name: &str) -> usize {
+    STATE_NAMES
+        .iter()
+        .position(|n| *n == name)
+        .unwrap_or_else(|| panic!("dynamics has no state '{name}'"))
+}
+
+/// Where the filter's signals sit in the state vector.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layout {
+    /// vx.
+    pub vx: usize,
+    /// vy.
+    pub vy: usize,
+    /// yaw rate.
+    pub r: usize,
+    /// Wheel speeds FL, FR, RL, RR.
+    pub omega: [usize; 4],
+}
+
+impl Layout {
+    /// The layout of `dynamics`' state.
+    pub fn new() -> Self {
+        Layout {
+            vx: state_index("vx"),
+            vy: state_index("vy"),
+            r: state_index("yaw_rate"),
+            omega: [
+                state_index("wheel_speed_fl"),
+                state_index("wheel_speed_fr"),
+                state_index("wheel_speed_rl"),
+                state_index("wheel_speed_rr"),
+            ],
+        }
+    }
+}
+
+impl Default for Layout {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Position of the brake pressures in the input vector ([`dynamics::INPUT_NAMES`]).
+fn pressure_inputs() -> [usize; 4] {
+    let at = |name: &str| {
+        dynamics::INPUT_NAMES
+            .iter()
+            .position(|n| *n == name)
+            .unwrap_or_else(|| panic!("dynamics has no input '{name}'"))
+    };
+    [
+        at("brake_pressure_fl"),
+        at("brake_pressure_fr"),
+        at("brake_pressure_rl"),
+        at("brake_pressure_rr"),
+    ]
+}
+
+/// The model's input over one interval: steering and pressures, no drive torque.
+pub fn input(steering_wheel_angle: f64, pressure: [f64; 4]) -> Input<f64> {
+    Input {
+        steering_wheel_angle,
+        brake_pressure: pressure,
+        drive_torque: [0.0; 4],
+    }
+}
+
+/// The prediction model: parameters and the integration grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    /// Vehicle7 parameters (from a parameter file).
+    pub params: Params<f64>,
+    /// Interval length T \[s\] (the execution length).
+    pub interval: f64,
+    /// Heun steps per interval.
+    pub substeps: usize,
+    /// State layout.
+    pub layout: Layout,
+}
+
+/// A roll-out linearised: states x_0..x_N and per interval A_k, B_k.
+#[derive(Clone, Debug)]
+pub struct Linearised {
+    /// x_0..x_N.
+    pub x: Vec<[f64; NX]>,
+    /// d x_{k+1} / d x_k.
+    pub a: Vec<Ax>,
+    /// d x_{k+1} / d P_k.
+    pub b: Vec<Bx>,
+}
+
+/// Converts `dynamics`' step Jacobian into the matrices used here (the one place that knows
+/// its storage).
+fn jacobian_matrices(j: &dynamics::StepJacobian, pin: &[usize; 4]) -> (Ax, Bx) {
+    let a = Ax::from_fn(|r, c| j.dx[r][c]);
+    let b = Bx::from_fn(|r, c| j.du[r][pin[c]]);
+    (a, b)
+}
+
+impl Model {
+    /// The sub-step length \[s\].
+    pub fn h(&self) -> f64 {
+        self.interval / self.substeps as f64
+    }
+
+    /// One interval from `x` with input `u`.
+    pub fn interval_step(&self, x: &State<f64>, u: &Input<f64>) -> State<f64> {
+        let h = self.h();
+        let mut s = *x;
+        for _ in 0..self.substeps {
+            s = dynamics::step(&self.params, &s, u, h);
+        }
+        s
+    }
+
+    /// States x_0..x_N of the roll-out from `x0` with steering `swa[k]` and pressures `p[k]`
+    /// over interval k.
+    pub fn rollout(&self, x0: &State<f64>, swa: &[f64], p: &[[f64; 4]]) -> Vec<[f64; NX]> {
+        let mut out = Vec::with_capacity(p.len() + 1);
+        let mut x = *x0;
+        out.push(x.to_array());
+        for (s, pk) in swa.iter().zip(p) {
+            x = self.interval_step(&x, &input(*s, *pk));
+            out.push(x.to_array());
+        }
+        out
+    }
+
+    /// The roll-out with its exact interval Jacobians (sub-step Jacobians chained).
+    pub fn linearise(&self, x0: &State<f64>, swa: &[f64], p: &[[f64; 4]]) -> Linearised {
+        let pin = pressure_inputs();
+        let h = self.h();
+        let n = p.len();
+        let mut lin = Linearised {
+            x: Vec::with_capacity(n + 1),
+            a: Vec::with_capacity(n),
+            b: Vec::with_capacity(n),
+        };
+        let mut x = *x0;
+        lin.x.push(x.to_array());
+        for (s, pk) in swa.iter().zip(p) {
+            let u = input(*s, *pk);
+            let mut a = Ax::identity();
+            let mut b = Bx::zeros();
+            for _ in 0..self.substeps {
+                let j = dynamics::step_jacobian(&self.params, &x, &u, h);
+                let (ja, jb) = jacobian_matrices(&j, &pin);
+                b = ja * b + jb;
+                a = ja * a;
+                x = j.next;
+            }
+            lin.x.push(x.to_array());
+            lin.a.push(a);
+            lin.b.push(b);
+        }
+        lin
+    }
+}
+
+type D4 = DualSVec64<4>;
+
+/// Predicted slip ratios of the four wheels at state `x` with steering `swa`, and each one's
+/// derivative with respect to the state.
+///
+/// The slip ratio of `dynamics::wheel::slips` at the wheel's contact-point speed (the free
+/// rolling speed of [`free_rolling_wheel_speeds`] times the wheel radius); exactly the
+/// model's slip ratio when the parameter set has no compliance steer, and within the small
+/// effect of the compliance angle on the front contact speed otherwise.
+pub fn slip_ratios(
+    p4: &Params<D4>,
+    layout: &Layout,
+    x: &[f64; NX],
+    swa: f64,
+) -> ([f64; 4], [[f64; NX]; 4]) {
+    let seed = |v: f64, k: usize| D4::from_re(v).derivative(k);
+    let (vx, vy, r) = (
+        seed(x[layout.vx], 0),
+        seed(x[layout.vy], 1),
+        seed(x[layout.r], 2),
+    );
+    let u = Input {
+        steering_wheel_angle: D4::from_re(swa),
+        brake_pressure: [D4::from_re(0.0); 4],
+        drive_torque: [D4::from_re(0.0); 4],
+    };
+    let free = free_rolling_wheel_speeds(p4, &u, vx, vy, r);
+    let radius = p4.wheel_radius();
+    let mut kappa = [0.0; 4];
+    let mut d = [[0.0; NX]; 4];
+    for w in 0..4 {
+        let omega = seed(x[layout.omega[w]], 3);
+        let (k, _) = slips(p4, omega, free[w] * radius, D4::from_re(0.0));
+        kappa[w] = k.re;
+        if let Derivative(Some(e)) = &k.eps {
+            d[w][layout.vx] = e[0];
+            d[w][layout.vy] = e[1];
+            d[w][layout.r] = e[2];
+            d[w][layout.omega[w]] = e[3];
+        }
+    }
+    (kappa, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dynamics::reference::{model::nominal_vehicle7, RefParams};
+
+    fn model(substeps: usize) -> Model {
+        Model {
+            params: *nominal_vehicle7(&RefParams::default()).params(),
+            interval: 0.005,
+            substeps,
+            layout: Layout::new(),
+        }
+    }
+
+    fn turning_state(m: &Model, vx: f64, swa: f64, p: [f64; 4]) -> State<f64> {
+        let mut x = State::straight(&m.params, vx);
+        for _ in 0..300 {
+            x = dynamics::step(&m.params, &x, &input(swa, p), 1e-3);
+        }
+        x
+    }
+
+    /// The slip ratios agree with the model's own outputs (the nominal set has compliance
+    /// steer, so within a small tolerance) and their derivatives with central differences.
+    #[test]
+    fn slip_ratios_match_model_and_differences() {
+        let m = model(2);
+        let p4: Params<D4> = m.params.cast();
+        let x = turning_state(&m, 22.0, 1.2, [40.0, 0.0, 0.0, 30.0]);
+        let u = input(1.2, [40.0, 0.0, 0.0, 30.0]);
+        let out = dynamics::outputs(&m.params, &x, &u);
+        let xa = x.to_array();
+        let (k, d) = slip_ratios(&p4, &m.layout, &xa, 1.2);
+        for w in 0..4 {
+            assert!(
+                (k[w] - out.slip_ratio[w]).abs() < 2e-3,
+                "{k:?} {:?}",
+                out.slip_ratio
+            );
+        }
+        assert!(k[0] < -0.01 && k[3] < -0.005, "braked wheels slip: {k:?}");
+        for j in 0..NX {
+            let e = 1e-6 * (1.0 + xa[j].abs());
+            let (mut xp, mut xm) = (xa, xa);
+            xp[j] += e;
+            xm[j] -= e;
+            let (kp, _) = slip_ratios(&p4, &m.layout, &xp, 1.2);
+            let (km, _) = slip_ratios(&p4, &m.layout, &xm, 1.2);
+            for w in 0..4 {
+                let fd = (kp[w] - km[w]) / (2.0 * e);
+                assert!(
+                    (fd - d[w][j]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "w{w} x{j}: {fd} vs {}",
+                    d[w][j]
+                );
+            }
+        }
+    }
+
+    /// The chained interval Jacobians equal central differences of the interval step.
+    #[test]
+    fn interval_jacobians_match_differences() {
+        let m = model(2);
+        let x = turning_state(&m, 20.0, 1.0, [20.0, 0.0, 10.0, 0.0]);
+        // no pressure at 0: the brake torque has its kink there
+        let p = [30.0, 5.0, 10.0, 2.0];
+        let lin = m.linearise(&x, &[1.0], &[p]);
+        let x1 = m.interval_step(&x, &input(1.0, p));
+        assert_eq!(lin.x[1], x1.to_array());
+        let xa = x.to_array();
+        for j in 0..NX {
+            let e = 1e-6 * (1.0 + xa[j].abs());
+            let (mut xp, mut xm) = (xa, xa);
+            xp[j] += e;
+            xm[j] -= e;
+            let fp = m
+                .interval_step(&State::from_array(&xp), &input(1.0, p))
+                .to_array();
+            let fm = m
+                .interval_step(&State::from_array(&xm), &input(1.0, p))
+                .to_array();
+            for i in 0..NX {
+                let fd = (fp[i] - fm[i]) / (2.0 * e);
+                assert!(
+                    (fd - lin.a[0][(i, j)]).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "A {i},{j}: {fd} vs {}",
+                    lin.a[0][(i, j)]
+                );
+            }
+        }
+        for w in 0..4 {
+            let e = 1e-4;
+            let (mut pp, mut pm) = (p, p);
+            pp[w] += e;
+            pm[w] -= e;
+            let fp = m.interval_step(&x, &input(1.0, pp)).to_array();
+            let fm = m.interval_step(&x, &input(1.0, pm)).to_array();
+            for i in 0..NX {
+                let fd = (fp[i] - fm[i]) / (2.0 * e);
+                assert!(
+                    (fd - lin.b[0][(i, w)]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "B {i},{w}: {fd} vs {}",
+                    lin.b[0][(i, w)]
+                );
+            }
+        }
+    }
+
+    /// The prediction grid (5 ms intervals, 2 Heun sub-steps of 2.5 ms) is stable from the
+    /// filter's lowest active speed up, braked or not: the wheel-spin rows of the interval
+    /// Jacobian contract, and a 30 ms roll-out stays close to the same roll-out at 0.5 ms.
+    #[test]
+    fn prediction_grid_is_stable_above_min_speed() {
+        let m = model(2);
+        let fine = Model {
+            substeps: 10,
+            ..m.clone()
+        };
+        for &vx in &[10.0, 15.0, 22.0, 30.0] {
+            for &swa in &[0.0, 1.5] {
+                for &pb in &[0.0, 50.0, 120.0] {
+                    let p = [pb, 0.0, pb * 0.5, 0.0];
+                    let x = turning_state(&m, vx, swa, [0.0; 4]);
+                    let lin = m.linearise(&x, &[swa; 6], &[p; 6]);
+                    let reference = fine.rollout(&x, &[swa; 6], &[p; 6]);
+                    let dr = (lin.x[6][m.layout.r] - reference[6][m.layout.r]).abs();
+                    assert!(dr < 2e-3, "vx {vx} swa {swa} p {pb}: yaw rate off by {dr}");
+                    for w in 0..4 {
+                        let o = m.layout.omega[w];
+                        let dw = (lin.x[6][o] - reference[6][o]).abs();
+                        assert!(dw < 0.5, "vx {vx} swa {swa} p {pb} wheel {w}: {dw} rad/s");
+                        let diag = lin.a[0][(o, o)];
+                        assert!(
+                            diag.abs() < 1.0,
+                            "vx {vx} swa {swa} p {pb} wheel {w}: {diag}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,290 @@
+//! Behaviour of the whole filter on Vehicle7 with the nominal reference-vehicle parameters.
+
+use super::*;
+use dynamics::reference::{model::nominal_vehicle7, RefParams};
+use dynamics::{outputs, Input, Measurement};
+use rand::{RngExt, SeedableRng};
+
+fn set() -> ParameterSet {
+    nominal_vehicle7(&RefParams::default())
+}
+
+fn filter(mode: Mode) -> SafetyFilter {
+    SafetyFilter::new(
+        Config {
+            mode,
+            ..Config::default()
+        },
+        &set(),
+    )
+    .unwrap()
+}
+
+fn measure(p: &Params<f64>, x: &State<f64>, u: &Input<f64>) -> Measurement<f64> {
+    let o = outputs(p, x, u);
+    Measurement {
+        ax: o.ax,
+        ay: o.ay,
+        vx: o.vx,
+        vy: o.vy,
+        yaw_rate: o.yaw_rate,
+        wheel_speed: o.wheel_speed,
+    }
+}
+
+/// A left turn at `vx` with steering `swa`, settled for 1 s at 1 ms without brakes.
+fn cornering(p: &Params<f64>, vx: f64, swa: f64) -> State<f64> {
+    let mut x = State::straight(p, vx);
+    let u = predict::input(swa, [0.0; 4]);
+    for _ in 0..1000 {
+        x = dynamics::step(p, &x, &u, 1e-3);
+    }
+    x
+}
+
+fn input_at(p: &Params<f64>, x: &State<f64>, swa: f64, target: f64, ai: [f64; 4]) -> FilterInput {
+    FilterInput {
+        measurement: measure(p, x, &predict::input(swa, ai)),
+        steering_wheel_angle: swa,
+        yaw_rate_target: target,
+        ai_pressure: ai,
+    }
+}
+
+/// The adjoint gradient equals central finite differences of J(P) through the roll-out.
+#[test]
+fn gradient_matches_finite_differences() {
+    let f = filter(Mode::Gradient);
+    let m = f.model();
+    let p = m.params;
+    let x = cornering(&p, 22.0, 1.5);
+    let prep = Prepared { p4: p.cast() };
+    let mut w = Weights {
+        ax_limit: 0.5, // make the comfort hinge active too
+        slip_limit_front: 0.02,
+        slip_limit_rear: 0.02,
+        ..Weights::default()
+    };
+    w.yaw_tolerance = 0.0;
+    let n = 6;
+    let h = Horizon {
+        swa: (0..n).map(|k| 1.5 + 0.05 * k as f64).collect(),
+        target: (0..n)
+            .map(|k| x.yaw_rate + 0.08 + 0.01 * k as f64)
+            .collect(),
+        ai: [10.0, 60.0, 20.0, 80.0],
+        previous: [5.0, 50.0, 0.0, 70.0],
+        interval: 0.005,
+    };
+    let pr: Vec<[f64; 4]> = (0..n)
+        .map(|k| [20.0 + 3.0 * k as f64, 40.0, 30.0 - 2.0 * k as f64, 60.0])
+        .collect();
+    let cost = |pp: &[[f64; 4]]| {
+        let xs = m.rollout(&x, &h.swa, pp);
+        loss::evaluate(&w, &h, &m.layout, &prep.p4, &xs, pp, false)
+    };
+    let (v, g) = gradient::value_and_gradient(&m, &prep, &w, &h, &x, &pr);
+    let v0 = cost(&pr);
+    assert_eq!(v.cost, v0.cost);
+    assert!(v0.max_slip > 0.02, "slip hinge active: {}", v0.max_slip);
+    let mut largest = 0.0f64;
+    for k in 0..n {
+        for wh in 0..4 {
+            let e = 1e-3;
+            let (mut pp, mut pm) = (pr.clone(), pr.clone());
+            pp[k][wh] += e;
+            pm[k][wh] -= e;
+            let fd = (cost(&pp).cost - cost(&pm).cost) / (2.0 * e);
+            largest = largest.max(fd.abs());
+            assert!(
+                (fd - g[k][wh]).abs() <= 1e-5 * fd.abs().max(1e-3),
+                "dJ/dP[{k}][{wh}]: finite differences {fd}, adjoint {}",
+                g[k][wh]
+            );
+        }
+    }
+    assert!(
+        largest > 1e-3,
+        "the gradient is not trivially zero: {largest}"
+    );
+}
+
+/// A safe proposal passes nearly unchanged: straight running with no braking, and steady
+/// cornering on target with a light brake pulse; the intervention stays below 1 bar.
+#[test]
+fn safe_proposal_passes_nearly_unchanged() {
+    for mode in [Mode::Gradient, Mode::Qp] {
+        let mut f = filter(mode);
+        let p = f.params();
+        let x = State::straight(&p, 22.0);
+        for i in 0..20 {
+            let out = f.step(0.005 * i as f64, &input_at(&p, &x, 0.0, 0.0, [0.0; 4]));
+            assert_eq!(out.status, Status::Ok);
+            assert!(out.intervention < 1.0, "{mode:?} straight: {out:?}");
+        }
+        let mut f = filter(mode);
+        let x = cornering(&p, 22.0, 1.0);
+        let ai = [0.0, 8.0, 0.0, 8.0];
+        for i in 0..20 {
+            let out = f.step(0.005 * i as f64, &input_at(&p, &x, 1.0, x.yaw_rate, ai));
+            assert_eq!(out.status, Status::Ok);
+            assert!(out.intervention < 1.0, "{mode:?} cornering: {out:?}");
+        }
+    }
+}
+
+/// The paper's case: understeer in a left turn (yaw rate below target) and an AI that
+/// brakes the right wheels, a yaw moment in the wrong direction. The filter corrects it: the
+/// predicted yaw-rate error of its solution is smaller than that of the proposal, and in a
+/// closed-loop simulation on Vehicle7 the yaw-rate error after 0.3 s is smaller with it.
+#[test]
+fn wrong_direction_under_understeer_is_corrected() {
+    for mode in [Mode::Gradient, Mode::Qp] {
+        let mut f = filter(mode);
+        let p = f.params();
+        let swa = 1.5;
+        let x0 = cornering(&p, 22.0, swa);
+        let target = x0.yaw_rate + 0.08;
+        let ai = [0.0, 80.0, 0.0, 80.0];
+        // predicted error: the proposal held vs the filter's solution
+        let out = f.step(0.0, &input_at(&p, &x0, swa, target, ai));
+        assert_eq!(out.status, Status::Ok);
+        assert!(out.intervention > 10.0, "{mode:?}: {out:?}");
+        let m = f.model();
+        let n = f.config.horizon;
+        let err = |pp: &[[f64; 4]]| {
+            let xs = m.rollout(&x0, &vec![swa; n], pp);
+            (xs[n][m.layout.r] - target).abs()
+        };
+        let e_ai = err(&vec![ai; n]);
+        let e_sf = err(f.solution());
+        assert!(
+            e_sf < e_ai,
+            "{mode:?}: predicted error {e_sf} vs {e_ai} with the AI"
+        );
+        // closed loop, 0.3 s: plant at 1 ms, filter every 5 ms
+        let run = |filtered: bool| {
+            let mut f = filter(mode);
+            let mut x = x0;
+            let mut cmd = ai;
+            for i in 0..300 {
+                if i % 5 == 0 && filtered {
+                    cmd = f
+                        .step(i as f64 * 1e-3, &input_at(&p, &x, swa, target, ai))
+                        .pressure;
+                }
+                x = dynamics::step(&p, &x, &predict::input(swa, cmd), 1e-3);
+            }
+            (x.yaw_rate - target).abs()
+        };
+        let (open, closed) = (run(false), run(true));
+        assert!(
+            closed < 0.7 * open,
+            "{mode:?}: simulated error {closed} vs {open} with the AI"
+        );
+    }
+}
+
+/// Whatever comes in (pressures far outside the range, NaN), the output lies in
+/// [0, max_pressure]; a NaN measurement falls back, a slow car passes through.
+#[test]
+fn bounds_always_hold() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    for mode in [Mode::Gradient, Mode::Qp] {
+        let mut f = filter(mode);
+        f.config.max_pressure = 120.0;
+        let p = f.params();
+        let x = cornering(&p, 20.0, 1.0);
+        for i in 0..60 {
+            let ai: [f64; 4] = std::array::from_fn(|_| rng.random_range(-100.0..400.0));
+            let target = rng.random_range(-0.8..0.8);
+            let swa = rng.random_range(-2.0..2.0);
+            let out = f.step(0.005 * i as f64, &input_at(&p, &x, swa, target, ai));
+            for v in out.pressure {
+                assert!((0.0..=120.0).contains(&v), "{mode:?}: {out:?}");
+            }
+        }
+        let mut bad = input_at(&p, &x, 1.0, 0.3, [f64::NAN, 10.0, 500.0, -3.0]);
+        let out = f.step(1.0, &bad);
+        assert!(
+            out.pressure.iter().all(|v| (0.0..=120.0).contains(v)),
+            "{out:?}"
+        );
+        bad.measurement.vy = f64::NAN;
+        let out = f.step(1.005, &bad);
+        assert_eq!(out.status, Status::Fallback);
+        assert_eq!(out.pressure, [0.0, 10.0, 120.0, 0.0]);
+        let slow = input_at(&p, &State::straight(&p, 5.0), 0.0, 0.0, [30.0; 4]);
+        let out = f.step(1.01, &slow);
+        assert_eq!((out.status, out.pressure), (Status::Passive, [30.0; 4]));
+    }
+}
+
+/// In the QP mode the linearised slip limits hold on the prediction: a proposal of heavy
+/// braking on every wheel would lock the wheels; the QP's linearised slip ratios stay within
+/// the per-axle limits (slacks zero) while the pressures stay within the hard bounds and the
+/// rate limits (here wide enough to release the 150 bar applied before within an interval).
+#[test]
+fn qp_linearised_slip_limits_hold() {
+    let mut f = filter(Mode::Qp);
+    f.config.qp.rate_limit = 40_000.0;
+    let m = f.model();
+    let p = m.params;
+    let c = f.config;
+    let x = cornering(&p, 22.0, 0.5);
+    let prep = Prepared { p4: p.cast() };
+    let n = c.horizon;
+    let ai = [150.0; 4];
+    let h = Horizon {
+        swa: vec![0.5; n],
+        target: vec![x.yaw_rate; n],
+        ai,
+        previous: [150.0; 4],
+        interval: c.interval,
+    };
+    let w = c.weights;
+    // the proposal itself violates the limits
+    let xs = m.rollout(&x, &h.swa, &vec![ai; n]);
+    let v = loss::evaluate(&w, &h, &m.layout, &prep.p4, &xs, &vec![ai; n], false);
+    assert!(
+        v.max_slip > 0.2,
+        "the proposal locks wheels: {}",
+        v.max_slip
+    );
+    let sol = qp::solve(&m, &prep, &w, &h, &x, &vec![ai; n], c.max_pressure, &c.qp).unwrap();
+    for k in 0..n {
+        for wh in 0..4 {
+            let lim = w.slip_limit(wh);
+            assert!(
+                sol.kappa[k][wh].abs() <= lim + 1e-4,
+                "k {k} w {wh}: {:?}",
+                sol.kappa[k]
+            );
+            assert!(sol.slack[k][wh] < 1e-4, "{:?}", sol.slack[k]);
+            assert!((0.0..=c.max_pressure).contains(&sol.p[k][wh]));
+        }
+        let prev = if k == 0 { h.previous } else { sol.p[k - 1] };
+        for wh in 0..4 {
+            let rate = (sol.p[k][wh] - prev[wh]).abs() / c.interval;
+            assert!(rate <= c.qp.rate_limit * (1.0 + 1e-6) + 1e-6, "rate {rate}");
+        }
+    }
+}
+
+#[test]
+fn bad_settings_are_refused() {
+    let s = set();
+    let e = SafetyFilter::new(
+        Config {
+            horizon: 0,
+            ..Config::default()
+        },
+        &s,
+    )
+    .unwrap_err();
+    assert!(e.contains("horizon"), "{e}");
+    let mut c = Config::default();
+    c.weights.slip_limit_rear = f64::NAN;
+    let e = SafetyFilter::new(c, &s).unwrap_err();
+    assert!(e.contains("slip_limit_rear"), "{e}");
+}
