@@ -1,23 +1,29 @@
 //! Hard-constraint mode (not in the paper): one QP per invocation, real-time-iteration style.
 //!
 //! The model is linearised along the warm-start roll-out (P_bar, x_bar; exact interval
-//! Jacobians A_k, B_k), the state sensitivities S_{k,j} = d x_k / d P_j condensed
-//! (S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j}), and the predicted yaw rate, slip ratios and
-//! mean ax become affine in P. The QP in z = (P, t, s, a) (pressures, yaw-rate slacks,
-//! slip slacks, ax slacks):
+//! Jacobians A_k, B_k) and condensed: S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j} with
+//! S_{k,j} = d x_k / d P_j, so the predicted yaw rate, slip ratios and mean ax are affine in
+//! P. Move blocking keeps the QP small: `blocks` distinct pressure vectors (default 2: the
+//! applied interval, and one for the rest of the horizon). The QP in
+//! z = (P_b, t_k, s_w, a) (block pressures, yaw-rate slacks per interval, slip slacks per
+//! wheel, one ax slack):
 //!
 //! ```text
-//! min  closeness + smoothness (as in J) + w_yaw (t/R)^2 + w_slip ((s/K)^2 + s/K) + w_ax (a/A)^2   (means over k)
-//! s.t. 0 <= P_kw <= p_max                            hard bounds
-//!      |P_kw - P_(k-1)w| <= rate T                   hard rate limits (P_-1: applied last)
-//!      |e_k(P)| <= tol + t_k,          t >= 0        tracking outside the tolerance, as J's hinge
-//!      |kappa_kw(P)| <= kappa_lim + s_kw, s >= 0     linearised slip limits, softened by slacks
-//!      |a_k(P)| <= ax_lim + a_k,       a >= 0        comfort limit, softened
+//! min  closeness + smoothness (J's terms over the intervals) + w_yaw mean_k (t_k/R)^2
+//!      + w_slip sum_w ((s_w/K)^2 + s_w/K) + w_ax (a/A)^2
+//! s.t. 0 <= P_bw <= p_max                                hard bounds
+//!      |P_bw - P_(b-1)w| <= rate T                       hard rate limits (P_-1: applied last)
+//!      |e_k(P)| <= tol + t_k,  t_k >= 0                  tracking outside the tolerance, as J
+//!      kappa_kw(P) >= -kappa_lim,axle - s_w,  s_w >= 0   linearised slip limits, softened
+//!      a_k(P) >= -ax_lim - a,  a >= 0                    comfort limit, softened
 //! ```
 //!
-//! The slip slacks carry a linear term besides the quadratic one (an exact penalty: where the
-//! linearised limits can be met, they are). Always feasible (P = P_-1 with large slacks), so
-//! a failure is numerical; the caller falls back. Solved by Clarabel (interior point).
+//! Brakes only make slip ratios and ax negative, so the braking side is the one constrained.
+//! The slip slacks carry a linear term besides the quadratic one (an exact penalty: where
+//! the linearised limits can be met, they are). Always feasible (P = P_-1 with large slacks),
+//! so a failure is numerical and the caller falls back. Solved by Clarabel (interior point).
+//! The applied pressures are those of block 0; the cost and predicted slip the filter reports
+//! come from the nonlinear roll-out of the solution, as in the gradient mode.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -36,6 +42,11 @@ pub struct QpSettings {
     pub rate_limit: f64,
     /// Clarabel's iteration limit.
     pub max_iterations: u32,
+    /// Clarabel's duality-gap and feasibility tolerances (absolute and relative).
+    pub tolerance: f64,
+    /// Move blocking: the number of distinct pressure vectors over the horizon (interval 0,
+    /// ..., the last block holding the rest); the horizon length gives full freedom.
+    pub blocks: usize,
 }
 
 impl Default for QpSettings {
@@ -43,6 +54,8 @@ impl Default for QpSettings {
         QpSettings {
             rate_limit: 2000.0,
             max_iterations: 30,
+            tolerance: 1e-5,
+            blocks: 2,
         }
     }
 }
@@ -59,6 +72,9 @@ pub struct QpSolution {
     /// The slip slacks.
     pub slack: Vec<[f64; 4]>,
 }
+
+/// An affine function of the QP variables: (column, coefficient) entries and an offset.
+type Affine = (Vec<(usize, f64)>, f64);
 
 /// Row builder for the constraint matrix (triplets) and its right-hand side.
 struct Rows {
@@ -93,6 +109,12 @@ impl Rows {
     }
 }
 
+/// The block of interval `k` with `blocks` blocks: interval 0 alone, ..., the last block
+/// holding the rest of the horizon (move blocking).
+pub fn block_of(k: usize, blocks: usize) -> usize {
+    k.min(blocks - 1)
+}
+
 /// Solves the QP around the roll-out of `pbar`. `None` if Clarabel does not report a
 /// solution (or its answer is not finite).
 #[allow(clippy::too_many_arguments)]
@@ -107,65 +129,89 @@ pub fn solve(
     qs: &QpSettings,
 ) -> Option<QpSolution> {
     let n = pbar.len();
+    let nb = qs.blocks.clamp(1, n);
     let l = &m.layout;
     let lin = m.linearise(x0, &h.swa, pbar);
-    // sensitivities S[k][j] = d x_k / d P_j, k = 1..N, j < k
-    let mut sens: Vec<Vec<Bx>> = vec![Vec::new(); n + 1];
+    // block sensitivities G[k][b] = sum over intervals j < k of block b of d x_k / d P_j,
+    // from S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j}; and the offsets sum_j S_{k,j} P_bar_j
+    let mut sens: Vec<Bx> = Vec::with_capacity(n);
+    let mut g: Vec<Vec<Bx>> = vec![vec![Bx::zeros(); nb]; n + 1];
+    let mut shift: Vec<[f64; NX]> = vec![[0.0; NX]; n + 1];
     for k in 1..=n {
-        let mut row = Vec::with_capacity(k);
-        for j in 0..k {
-            row.push(if j == k - 1 {
-                lin.b[j]
-            } else {
-                lin.a[k - 1] * sens[k - 1][j]
-            });
+        for s in sens.iter_mut() {
+            *s = lin.a[k - 1] * *s;
         }
-        sens[k] = row;
+        sens.push(lin.b[k - 1]);
+        for (j, s) in sens.iter().enumerate() {
+            g[k][block_of(j, nb)] += s;
+            let pj = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&pbar[j]);
+            let d = s * pj;
+            for (o, v) in shift[k].iter_mut().zip(d.iter()) {
+                *o += v;
+            }
+        }
     }
-    let nv = 10 * n;
-    let ip = |k: usize, wh: usize| 4 * k + wh;
-    let it = |k: usize| 4 * n + k;
-    let is = |k: usize, wh: usize| 5 * n + 4 * k + wh;
-    let ia = |k: usize| 9 * n + k;
+    // variables: block pressures, yaw-rate slacks per interval, slip slacks per wheel, ax slack
+    let ip = |b: usize, wh: usize| 4 * b + wh;
+    let it = |k: usize| 4 * nb + k;
+    let is = |wh: usize| 4 * nb + n + wh;
+    let ia = 4 * nb + n + 4;
+    let nv = ia + 1;
     let inv_n = 1.0 / n as f64;
+    let count: Vec<f64> = (0..nb)
+        .map(|b| (0..n).filter(|&k| block_of(k, nb) == b).count() as f64)
+        .collect();
 
     // objective (upper triangle)
     let (mut hi, mut hj, mut hv) = (Vec::new(), Vec::new(), Vec::new());
+    let diag =
+        |c: usize, v: f64, hi: &mut Vec<usize>, hj: &mut Vec<usize>, hv: &mut Vec<f64>| {
+            hi.push(c);
+            hj.push(c);
+            hv.push(v.max(1e-9));
+        };
     let mut q = vec![0.0; nv];
     let sa = w.ai * inv_n / (P_REF * P_REF);
     let ss = w.smooth * inv_n / (P_REF * P_REF);
-    for k in 0..n {
+    for (b, &count_b) in count.iter().enumerate() {
         for wh in 0..4 {
-            let c = ip(k, wh);
-            let diag = 2.0 * sa + 2.0 * ss + if k + 1 < n { 2.0 * ss } else { 0.0 };
-            hi.push(c);
-            hj.push(c);
-            hv.push(diag);
-            q[c] -= 2.0 * sa * h.ai[wh];
-            if k == 0 {
+            let c = ip(b, wh);
+            // closeness over the block's intervals; smoothness at its first interval (to the
+            // previous block, or to the pressures applied last) and at the next block's
+            let next = if b + 1 < nb { 2.0 * ss } else { 0.0 };
+            diag(
+                c,
+                2.0 * sa * count_b + 2.0 * ss + next,
+                &mut hi,
+                &mut hj,
+                &mut hv,
+            );
+            q[c] -= 2.0 * sa * count_b * h.ai[wh];
+            if b == 0 {
                 q[c] -= 2.0 * ss * h.previous[wh];
             } else {
-                hi.push(ip(k - 1, wh));
+                hi.push(ip(b - 1, wh));
                 hj.push(c);
                 hv.push(-2.0 * ss);
             }
         }
-        let sy = 2.0 * w.yaw * inv_n / (YAW_RATE_SCALE * YAW_RATE_SCALE);
-        hi.push(it(k));
-        hj.push(it(k));
-        hv.push(sy.max(1e-9));
-        let sk = w.slip * inv_n / (SLIP_SCALE * SLIP_SCALE);
-        for wh in 0..4 {
-            hi.push(is(k, wh));
-            hj.push(is(k, wh));
-            hv.push((2.0 * sk).max(1e-9));
-            q[is(k, wh)] += sk * SLIP_SCALE;
-        }
-        let sx = 2.0 * w.ax * inv_n / (AX_SCALE * AX_SCALE);
-        hi.push(ia(k));
-        hj.push(ia(k));
-        hv.push(sx.max(1e-9));
     }
+    let sy = 2.0 * w.yaw * inv_n / (YAW_RATE_SCALE * YAW_RATE_SCALE);
+    for k in 0..n {
+        diag(it(k), sy, &mut hi, &mut hj, &mut hv);
+    }
+    let sk = w.slip / (SLIP_SCALE * SLIP_SCALE);
+    for wh in 0..4 {
+        diag(is(wh), 2.0 * sk, &mut hi, &mut hj, &mut hv);
+        q[is(wh)] += sk * SLIP_SCALE;
+    }
+    diag(
+        ia,
+        2.0 * w.ax / (AX_SCALE * AX_SCALE),
+        &mut hi,
+        &mut hj,
+        &mut hv,
+    );
 
     let mut rows = Rows {
         i: Vec::new(),
@@ -174,79 +220,77 @@ pub fn solve(
         b: Vec::new(),
     };
     let rate = qs.rate_limit * h.interval;
-    for k in 0..n {
+    for b in 0..nb {
         for wh in 0..4 {
-            let c = ip(k, wh);
+            let c = ip(b, wh);
             rows.push(&[(c, 1.0)], p_max);
             rows.push(&[(c, -1.0)], 0.0);
-            if k == 0 {
+            if b == 0 {
                 rows.push(&[(c, 1.0)], rate + h.previous[wh]);
                 rows.push(&[(c, -1.0)], rate - h.previous[wh]);
             } else {
-                let cp = ip(k - 1, wh);
+                let cp = ip(b - 1, wh);
                 rows.push(&[(c, 1.0), (cp, -1.0)], rate);
                 rows.push(&[(c, -1.0), (cp, 1.0)], rate);
             }
         }
     }
-    // affine output y(P) = y_bar + sum_j g_j (P_j - P_bar_j): entries and offset
-    let affine = |grad: &dyn Fn(&Bx) -> [f64; 4], k: usize, ybar: f64| {
-        let mut e = Vec::with_capacity(4 * k);
+    for c in (0..n).map(it).chain((0..4).map(is)).chain([ia]) {
+        rows.push(&[(c, -1.0)], 0.0);
+    }
+    // an output y = c^T x_k, affine in the block pressures: (entries, offset)
+    let affine = |c: &[(usize, f64)], k: usize, ybar: f64| {
+        let mut e = Vec::with_capacity(4 * nb);
         let mut off = ybar;
-        for (j, s) in sens[k].iter().enumerate() {
-            let g = grad(s);
+        for &(i, ci) in c {
+            off -= ci * shift[k][i];
+        }
+        for (b, gb) in g[k].iter().enumerate() {
             for wh in 0..4 {
-                e.push((ip(j, wh), g[wh]));
-                off -= g[wh] * pbar[j][wh];
+                let v: f64 = c.iter().map(|&(i, ci)| ci * gb[(i, wh)]).sum();
+                e.push((ip(b, wh), v));
             }
         }
         (e, off)
     };
-    let mut kappa_rows: Vec<[(Vec<(usize, f64)>, f64); 4]> = Vec::with_capacity(n);
+    let mut kappa_rows: Vec<[Affine; 4]> = Vec::with_capacity(n);
     for k in 0..n {
         let xe = &lin.x[k + 1];
-        // yaw rate
-        let (e, off) = affine(
-            &|s: &Bx| std::array::from_fn(|c| s[(l.r, c)]),
-            k + 1,
-            xe[l.r],
-        );
+        // yaw rate, two-sided around the target with the tolerance
+        let (e, off) = affine(&[(l.r, 1.0)], k + 1, xe[l.r]);
         rows.two_sided(&e, off - h.target[k], w.yaw_tolerance, it(k));
-        rows.push(&[(it(k), -1.0)], 0.0);
-        // slip ratios
+        // slip ratios: brakes only make them negative, so the braking side is the constraint
+        // kappa >= -lim - s
         let (kap, dk) = slip_ratios(&prep.p4, l, xe, h.swa[k]);
-        let kr: [(Vec<(usize, f64)>, f64); 4] = std::array::from_fn(|wh| {
-            let dkw: &[f64; NX] = &dk[wh];
-            affine(
-                &|s: &Bx| std::array::from_fn(|c| (0..NX).map(|i| dkw[i] * s[(i, c)]).sum()),
-                k + 1,
-                kap[wh],
-            )
+        let kr: [Affine; 4] = std::array::from_fn(|wh| {
+            let c: Vec<(usize, f64)> = (0..NX)
+                .filter(|&i| dk[wh][i] != 0.0)
+                .map(|i| (i, dk[wh][i]))
+                .collect();
+            affine(&c, k + 1, kap[wh])
         });
         for (wh, (e, off)) in kr.iter().enumerate() {
-            rows.two_sided(e, *off, w.slip_limit(wh), is(k, wh));
-            rows.push(&[(is(k, wh), -1.0)], 0.0);
+            let mut dn: Vec<(usize, f64)> = e.iter().map(|&(c, v)| (c, -v)).collect();
+            dn.push((is(wh), -1.0));
+            rows.push(&dn, w.slip_limit(wh) + off);
         }
         kappa_rows.push(kr);
-        // mean ax over interval k: depends on x_k and x_{k+1}
+        // mean ax over interval k (x_k and x_{k+1}); brakes decelerate: a >= -lim - slack
         let (a, d0, d1) = mean_ax(l, &lin.x[k], xe, h.interval);
         let idx = [l.vx, l.vy, l.r];
-        let (mut e, mut off) = affine(
-            &|s: &Bx| std::array::from_fn(|c| (0..3).map(|i| d1[i] * s[(idx[i], c)]).sum()),
-            k + 1,
-            a,
-        );
+        let c1: Vec<(usize, f64)> = (0..3).map(|i| (idx[i], d1[i])).collect();
+        let (mut e, mut off) = affine(&c1, k + 1, a);
         if k > 0 {
-            let (e0, off0) = affine(
-                &|s: &Bx| std::array::from_fn(|c| (0..3).map(|i| d0[i] * s[(idx[i], c)]).sum()),
-                k,
-                0.0,
-            );
-            e.extend(e0);
+            let c0: Vec<(usize, f64)> = (0..3).map(|i| (idx[i], d0[i])).collect();
+            let (e0, off0) = affine(&c0, k, 0.0);
+            for (x, y) in e.iter_mut().zip(e0) {
+                x.1 += y.1;
+            }
             off += off0;
         }
-        rows.two_sided(&e, off, w.ax_limit, ia(k));
-        rows.push(&[(ia(k), -1.0)], 0.0);
+        let mut dn: Vec<(usize, f64)> = e.iter().map(|&(c, v)| (c, -v)).collect();
+        dn.push((ia, -1.0));
+        rows.push(&dn, w.ax_limit + off);
     }
 
     let nrows = rows.b.len();
@@ -256,6 +300,10 @@ pub fn solve(
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(qs.max_iterations)
+        .tol_gap_abs(qs.tolerance)
+        .tol_gap_rel(qs.tolerance)
+        .tol_feas(qs.tolerance)
+        .tol_ktratio(qs.tolerance.sqrt().min(1e-3))
         .build()
         .ok()?;
     let mut solver = DefaultSolver::new(&hm, &q, &am, &rows.b, &cones, settings).ok()?;
@@ -270,7 +318,7 @@ pub fn solve(
     }
     let z = &sol.x;
     let p: Vec<[f64; 4]> = (0..n)
-        .map(|k| std::array::from_fn(|wh| z[ip(k, wh)].clamp(0.0, p_max)))
+        .map(|k| std::array::from_fn(|wh| z[ip(block_of(k, nb), wh)].clamp(0.0, p_max)))
         .collect();
     let kappa = kappa_rows
         .iter()
@@ -281,9 +329,7 @@ pub fn solve(
             })
         })
         .collect();
-    let slack = (0..n)
-        .map(|k| std::array::from_fn(|wh| z[is(k, wh)]))
-        .collect();
+    let slack = vec![std::array::from_fn(|wh| z[is(wh)]); n];
     Some(QpSolution {
         p,
         iterations: sol.iterations,

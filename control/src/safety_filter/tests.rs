@@ -221,8 +221,8 @@ fn bounds_always_hold() {
 }
 
 /// In the QP mode the linearised slip limits hold on the prediction: a proposal of heavy
-/// braking on every wheel would lock the wheels; the QP's linearised slip ratios stay within
-/// the per-axle limits (slacks zero) while the pressures stay within the hard bounds and the
+/// braking on every wheel would lock the wheels; the QP's linearised slip ratios stay above
+/// the per-axle limits on the braking side (slacks zero) while the pressures stay within the hard bounds and the
 /// rate limits (here wide enough to release the 150 bar applied before within an interval).
 #[test]
 fn qp_linearised_slip_limits_hold() {
@@ -255,8 +255,9 @@ fn qp_linearised_slip_limits_hold() {
     for k in 0..n {
         for wh in 0..4 {
             let lim = w.slip_limit(wh);
+            // the braking side (brakes only make slip ratios negative)
             assert!(
-                sol.kappa[k][wh].abs() <= lim + 1e-4,
+                sol.kappa[k][wh] >= -lim - 1e-4,
                 "k {k} w {wh}: {:?}",
                 sol.kappa[k]
             );
@@ -264,8 +265,8 @@ fn qp_linearised_slip_limits_hold() {
             assert!((0.0..=c.max_pressure).contains(&sol.p[k][wh]));
         }
         let prev = if k == 0 { h.previous } else { sol.p[k - 1] };
-        for wh in 0..4 {
-            let rate = (sol.p[k][wh] - prev[wh]).abs() / c.interval;
+        for (now, before) in sol.p[k].iter().zip(prev) {
+            let rate = (now - before).abs() / c.interval;
             assert!(rate <= c.qp.rate_limit * (1.0 + 1e-6) + 1e-6, "rate {rate}");
         }
     }

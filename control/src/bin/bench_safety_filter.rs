@@ -1,0 +1,172 @@
+//! Time per invocation of the safety filter at its default settings, both modes.
+//!
+//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS]`
+//!
+//! A closed loop on Vehicle7 (the nominal reference-vehicle parameters, as the FMU's default
+//! parameter file): a 100 deg sine with dwell at 80 km/h (0.7 Hz, 500 ms dwell, from 1 s),
+//! the target yaw rate of `control::target`, and as the AI the baseline ESC with its left
+//! and right wheels swapped (a wrong-direction yaw moment); the filter runs every 5 ms and
+//! its output brakes the plant. Every active invocation (not passive below `min_speed`) is
+//! timed (wall clock, `Instant`); per mode and round the median, p90, p99 and max are
+//! printed, the mean iterations, and the invocations per status.
+//! Rounds alternate the modes, so both see the same machine load.
+
+use std::time::Instant;
+
+use control::baseline::{Baseline, BaselineInput, BaselineParams};
+use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status};
+use control::target::{TargetParams, TargetYawRate};
+use dynamics::reference::{model::nominal_vehicle7, RefParams};
+use dynamics::{outputs, Input, Measurement, State};
+
+fn steering(t: f64) -> f64 {
+    let a = 100f64.to_radians();
+    let f = 0.7;
+    let t1 = 1.0;
+    let q3 = t1 + 0.75 / f; // the third quarter-period ends at the dwell
+    if t < t1 {
+        0.0
+    } else if t < q3 {
+        a * (2.0 * std::f64::consts::PI * f * (t - t1)).sin()
+    } else if t < q3 + 0.5 {
+        -a
+    } else if t < q3 + 0.5 + 0.25 / f {
+        -a * (2.0 * std::f64::consts::PI * f * (t - q3 - 0.5)).cos()
+    } else {
+        0.0
+    }
+}
+
+struct Stats {
+    /// Wall time of each active (not passive) invocation.
+    times_us: Vec<f64>,
+    status: [usize; 3],
+    iterations: u64,
+}
+
+fn run(mode: Mode) -> Stats {
+    let set = nominal_vehicle7(&RefParams::default());
+    let p = *set.params();
+    let mut f = SafetyFilter::new(
+        Config {
+            mode,
+            ..Config::default()
+        },
+        &set,
+    )
+    .expect("default settings are valid");
+    let mut ai = Baseline::new(BaselineParams::default());
+    let mut target = TargetYawRate::new(TargetParams::for_vehicle(&p));
+    let mut x = State::straight(&p, 80.0 / 3.6);
+    let mut cmd = [0.0; 4];
+    let mut st = Stats {
+        times_us: Vec::with_capacity(1800),
+        status: [0; 3],
+        iterations: 0,
+    };
+    for n in 0..9000 {
+        let t = n as f64 * 1e-3;
+        let swa = steering(t);
+        let u = Input {
+            steering_wheel_angle: swa,
+            brake_pressure: cmd,
+            drive_torque: [0.0; 4],
+        };
+        let o = outputs(&p, &x, &u);
+        let r_tar = target.step(swa, o.vx, 1e-3);
+        let b = ai.step(
+            &BaselineInput {
+                yaw_rate: o.yaw_rate,
+                yaw_rate_target: r_tar,
+                vx: o.vx,
+                ay: o.ay,
+            },
+            1e-3,
+        );
+        let faulty = [b[1], b[0], b[3], b[2]];
+        if n % 5 == 0 {
+            let inp = FilterInput {
+                measurement: Measurement {
+                    ax: o.ax,
+                    ay: o.ay,
+                    vx: o.vx,
+                    vy: o.vy,
+                    yaw_rate: o.yaw_rate,
+                    wheel_speed: o.wheel_speed,
+                },
+                steering_wheel_angle: swa,
+                yaw_rate_target: r_tar,
+                ai_pressure: faulty,
+            };
+            let t0 = Instant::now();
+            let out = f.step(t, &inp);
+            let dt = t0.elapsed().as_secs_f64() * 1e6;
+            if out.status != Status::Passive {
+                st.times_us.push(dt);
+            }
+            st.status[out.status.code() as usize] += 1;
+            st.iterations += out.iterations as u64;
+            cmd = out.pressure;
+            if out.status == Status::Fallback {
+                eprintln!("fallback at t = {t:.3} s");
+            }
+        }
+        x = dynamics::step(
+            &p,
+            &x,
+            &Input {
+                brake_pressure: cmd,
+                ..u
+            },
+            1e-3,
+        );
+    }
+    st
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i]
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .map(|a| a.parse().expect("ROUNDS is a number"))
+        .unwrap_or(3);
+    let c = Config::default();
+    println!(
+        "defaults: horizon {} x {} ms ({} Heun sub-steps), {} gradient iterations, alpha {}, QP max {} iterations",
+        c.horizon,
+        c.interval * 1e3,
+        c.substeps,
+        c.iterations,
+        c.step_size,
+        c.qp.max_iterations
+    );
+    println!(
+        "mode      round  active  median_us  p90_us  p99_us  max_us  iter  (ok/fallback/passive)"
+    );
+    for round in 0..rounds {
+        for mode in [Mode::Gradient, Mode::Qp] {
+            let st = run(mode);
+            let mut act = st.times_us.clone();
+            act.sort_by(f64::total_cmp);
+            let active = act.len();
+            println!(
+                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>5.1}  ({}/{}/{})",
+                format!("{mode:?}"),
+                round,
+                active,
+                quantile(&act, 0.5),
+                quantile(&act, 0.9),
+                quantile(&act, 0.99),
+                act[act.len() - 1],
+                st.iterations as f64 / (st.status[0] + st.status[1] + st.status[2]) as f64,
+                st.status[0],
+                st.status[1],
+                st.status[2]
+            );
+        }
+    }
+}
