@@ -113,12 +113,9 @@ pub struct Linearised {
     pub b: Vec<Bx>,
 }
 
-/// Converts `dynamics`' step Jacobian into the matrices used here (the one place that knows
-/// its storage).
+/// The state Jacobian and the brake-pressure columns of the input Jacobian of one step.
 fn jacobian_matrices(j: &dynamics::StepJacobian, pin: &[usize; 4]) -> (Ax, Bx) {
-    let a = Ax::from_fn(|r, c| j.dx[r][c]);
-    let b = Bx::from_fn(|r, c| j.du[r][pin[c]]);
-    (a, b)
+    (j.dx, Bx::from_fn(|r, c| j.du[(r, pin[c])]))
 }
 
 impl Model {
