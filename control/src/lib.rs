@@ -3,5 +3,6 @@
 //! policy inference). The maneuvers they are tested on are the `maneuver` crate's.
 
 pub mod baseline;
+pub mod fault;
 pub mod safety_filter;
 pub mod target;

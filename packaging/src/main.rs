@@ -1,8 +1,9 @@
 //! `cargo run --release -p packaging [-- --out DIR] [--only ID]...`: builds every FMU crate
 //! (the cdylib crates under fmu/) in release mode and writes `DIR/<modelIdentifier>.fmu`
 //! (default DIR = dist/) with modelDescription.xml and documentation/index.html taken from
-//! the binary itself, `binaries/linux64/<modelIdentifier>.so`, and resources/ if the crate has
-//! a resources/ folder. Archives are deterministic: fixed timestamps, sorted entries, so
+//! the binary itself, `binaries/linux64/<modelIdentifier>.so`, and resources/: the crate's
+//! resources/ folder if it has one, plus the files the binary generates
+//! (`FmuModel::generated_resources`, e.g. the safety filter's parameter file). Archives are deterministic: fixed timestamps, sorted entries, so
 //! building twice gives byte-identical files.
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -115,6 +116,27 @@ fn resource_files(dir: &Path) -> Result<Vec<(String, PathBuf)>> {
     Ok(out)
 }
 
+/// The generated resources (`yawguard_generated_resources`: JSON `[[path, contents], ...]`)
+/// as (path in archive, contents); a path must be relative and stay inside resources/.
+fn generated_resources(json: &str, package: &str) -> Result<Vec<(String, String)>> {
+    let files: Vec<(String, String)> = serde_json::from_str(json)
+        .with_context(|| format!("crate {package}: generated resources are not valid JSON"))?;
+    let mut out = Vec::new();
+    for (path, text) in files {
+        let bad = path.is_empty()
+            || path.starts_with('/')
+            || path.contains('\\')
+            || path
+                .split('/')
+                .any(|c| c.is_empty() || c == "." || c == "..");
+        if bad {
+            bail!("crate {package}: generated resource path '{path}' must be relative, inside resources/");
+        }
+        out.push((format!("resources/{path}"), text));
+    }
+    Ok(out)
+}
+
 /// Writes one archive deterministically (fixed timestamps and permissions, given order).
 fn write_fmu(path: &Path, entries: &[(String, Vec<u8>, u32)]) -> Result<()> {
     let tmp = path.with_extension("fmu.tmp");
@@ -145,6 +167,7 @@ fn package(c: &FmuCrate, target_dir: &Path, out_dir: &Path) -> Result<PathBuf> {
         .with_context(|| format!("loading {}", so.display()))?;
     let xml = call_text(&lib, b"yawguard_model_description_xml", &so)?;
     let html = call_text(&lib, b"yawguard_documentation_html", &so)?;
+    let generated = call_text(&lib, b"yawguard_generated_resources", &so)?;
     drop(lib);
     let needle = format!("modelIdentifier=\"{}\"", c.lib_name);
     if !xml.contains(&needle) {
@@ -169,6 +192,17 @@ fn package(c: &FmuCrate, target_dir: &Path, out_dir: &Path) -> Result<PathBuf> {
         let data = std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?;
         entries.push((name, data, 0o644));
     }
+    for (name, text) in generated_resources(&generated, &c.package)? {
+        if entries.iter().any(|(n, _, _)| *n == name) {
+            bail!(
+                "crate {}: {name} is both a file in its resources/ folder and a generated \
+                 resource; keep one",
+                c.package
+            );
+        }
+        entries.push((name, text.into_bytes(), 0o644));
+    }
+    entries[3..].sort_by(|a, b| a.0.cmp(&b.0));
     let path = out_dir.join(format!("{}.fmu", c.lib_name));
     write_fmu(&path, &entries)?;
     Ok(path)

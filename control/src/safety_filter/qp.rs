@@ -164,12 +164,11 @@ pub fn solve(
 
     // objective (upper triangle)
     let (mut hi, mut hj, mut hv) = (Vec::new(), Vec::new(), Vec::new());
-    let diag =
-        |c: usize, v: f64, hi: &mut Vec<usize>, hj: &mut Vec<usize>, hv: &mut Vec<f64>| {
-            hi.push(c);
-            hj.push(c);
-            hv.push(v.max(1e-9));
-        };
+    let diag = |c: usize, v: f64, hi: &mut Vec<usize>, hj: &mut Vec<usize>, hv: &mut Vec<f64>| {
+        hi.push(c);
+        hj.push(c);
+        hv.push(v.max(1e-9));
+    };
     let mut q = vec![0.0; nv];
     let sa = w.ai * inv_n / (P_REF * P_REF);
     let ss = w.smooth * inv_n / (P_REF * P_REF);

@@ -881,5 +881,18 @@ pub fn documentation_html<M: FmuModel>() -> String {
     }
 }
 
+/// The model's generated resources as a JSON array of `[path, contents]` pairs, or
+/// `error: ...`.
+pub fn generated_resources_json<M: FmuModel>() -> String {
+    match catch_unwind(M::generated_resources) {
+        Ok(files) => serde_json::to_string(&files)
+            .unwrap_or_else(|e| format!("error: generated resources: {e}")),
+        Err(p) => format!(
+            "error: panic while generating the resources: {}",
+            panic_text(p)
+        ),
+    }
+}
+
 /// Keeps a `*mut c_void` type name in scope for the macro's signatures.
 pub type Opaque = c_void;

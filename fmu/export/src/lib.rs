@@ -6,9 +6,10 @@
 //! categories, panic catching at every entry point, null/length checks, refusal of NaN and
 //! out-of-range values and of unknown value references, the NaN guard on outputs (after
 //! initialisation, and on every fmi2GetReal of an output), and FMU state get/set/serialize.
-//! Besides the fmi2* symbols, the library exports `yawguard_model_description_xml` and
-//! `yawguard_documentation_html`, from which packaging writes the FMU archive: the XML comes
-//! from the binary itself, so the two cannot disagree.
+//! Besides the fmi2* symbols, the library exports `yawguard_model_description_xml`,
+//! `yawguard_documentation_html` and `yawguard_generated_resources`
+//! ([`FmuModel::generated_resources`]), from which packaging writes the FMU archive: the XML
+//! comes from the binary itself, so the two cannot disagree.
 //!
 //! The full check of a model (its variable table and every FMI 2.0 rule, [`model::validate`])
 //! runs when packaging and in the test `export_fmu!` adds to every FMU crate; fmi2Instantiate
@@ -410,6 +411,7 @@ macro_rules! export_fmu {
 
             static XML: std::sync::OnceLock<std::ffi::CString> = std::sync::OnceLock::new();
             static HTML: std::sync::OnceLock<std::ffi::CString> = std::sync::OnceLock::new();
+            static RESOURCES: std::sync::OnceLock<std::ffi::CString> = std::sync::OnceLock::new();
 
             /// The modelDescription.xml of this binary (or `error: ...`), for packaging.
             #[no_mangle]
@@ -426,6 +428,17 @@ macro_rules! export_fmu {
                     std::ffi::CString::new(e::documentation_html::<M>()).unwrap_or_default()
                 })
                 .as_ptr()
+            }
+            /// The generated resources/ files of this binary as JSON `[[path, contents], ...]`
+            /// (or `error: ...`), for packaging.
+            #[no_mangle]
+            pub extern "C" fn yawguard_generated_resources() -> *const c_char {
+                RESOURCES
+                    .get_or_init(|| {
+                        std::ffi::CString::new(e::generated_resources_json::<M>())
+                            .unwrap_or_default()
+                    })
+                    .as_ptr()
             }
             #[allow(dead_code)]
             fn _opaque(_: *mut c_void) {}

@@ -68,6 +68,14 @@ pub trait FmuModel:
 
     /// Advances from `t` to `t + h` with the inputs set before the call.
     fn do_step(&mut self, log: &Log, t: f64, h: f64) -> Result<StepOutcome, String>;
+
+    /// Files packaging writes into the FMU's resources/ that are generated rather than kept
+    /// in the crate's resources/ folder: (path relative to resources/, contents). For data
+    /// whose one source of truth is code or a file elsewhere in the repository (e.g. a
+    /// parameter set). Default: none.
+    fn generated_resources() -> Vec<(String, String)> {
+        Vec::new()
+    }
 }
 
 /// Log categories every yawguard FMU declares.

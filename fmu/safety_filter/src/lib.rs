@@ -1,0 +1,296 @@
+//! FMU `safety_filter`: adapts [`control::safety_filter::SafetyFilter`] to FMI 2.0
+//! Co-Simulation. Inputs: the measured plant signals (vx, vy, yaw_rate, ax, ay,
+//! wheel_speed_fl.._rr), steering_wheel_angle, yaw_rate_target and the AI's proposal
+//! brake_pressure_ai_fl.._rr; outputs brake_pressure_fl.._rr and the filter's diagnostics.
+//! Every weight, limit and setting is an FMI parameter.
+//!
+//! The prediction model's parameters come from a parameter file (`dynamics::param_file`
+//! format) named by `params_file`, relative to the FMU's resources/ (default
+//! `vehicle7.toml`) or absolute: replace that file, or point the parameter elsewhere, to
+//! predict with another set without rebuilding. Packaging writes `resources/vehicle7.toml`
+//! from [`default_parameter_file`] (it is generated, not kept as a second copy).
+//!
+//! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
+//! in the master); the outputs hold until the next step.
+
+use std::path::PathBuf;
+
+use control::safety_filter::{
+    Config, Extrapolation, FilterInput, FilterOutput, InitMode, Mode, SafetyFilter, Status,
+};
+use dynamics::reference::{model::nominal_vehicle7, RefParams};
+use dynamics::{Measurement, ParameterSet};
+use fmu_export::modeldesc::DefaultExperiment;
+use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable};
+use serde::{Deserialize, Serialize};
+
+/// The name of the parameter file packaging puts into resources/.
+pub const PARAMETER_FILE: &str = "vehicle7.toml";
+
+/// The text of the default parameter file: the nominal Vehicle7 mapping of the reference
+/// vehicle (until a calibrated set replaces it).
+pub fn default_parameter_file() -> String {
+    nominal_vehicle7(&RefParams::default()).to_toml_string()
+}
+
+/// The held inputs (CONVENTIONS.md names).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+struct Inputs {
+    vx: f64,
+    vy: f64,
+    yaw_rate: f64,
+    ax: f64,
+    ay: f64,
+    wheel_speed: [f64; 4],
+    steering_wheel_angle: f64,
+    yaw_rate_target: f64,
+    ai: [f64; 4],
+}
+
+/// The FMU's model: settings (parameters), the filter once initialised, held inputs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SafetyFilterFmu {
+    cfg: Config,
+    params_file: String,
+    resources: Option<PathBuf>,
+    filter: Option<SafetyFilter>,
+    input: Inputs,
+    out: FilterOutput,
+}
+
+type V = Variable<SafetyFilterFmu>;
+
+const WHEELS: [(&str, &str); 4] = [
+    ("fl", "front left"),
+    ("fr", "front right"),
+    ("rl", "rear left"),
+    ("rr", "rear right"),
+];
+
+fn real_in(
+    name: &str,
+    vr: u32,
+    get: fn(&Inputs) -> f64,
+    set: fn(&mut Inputs, f64),
+    unit: &str,
+    text: &str,
+) -> V {
+    Variable::real(name, vr, move |m: &SafetyFilterFmu| get(&m.input))
+        .set_real(move |m, v| set(&mut m.input, v))
+        .input(0.0.into())
+        .unit(unit)
+        .describe(text)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn real_param(
+    name: &str,
+    vr: u32,
+    get: fn(&Config) -> f64,
+    set: fn(&mut Config, f64),
+    unit: &str,
+    range: (f64, f64),
+    text: &str,
+) -> V {
+    let start = get(&Config::default());
+    V::real_parameter(
+        name,
+        vr,
+        move |m| get(&m.cfg),
+        move |m, v| set(&mut m.cfg, v),
+        start,
+        unit,
+        range,
+        text,
+    )
+}
+
+fn int_param(
+    name: &str,
+    vr: u32,
+    get: fn(&Config) -> i32,
+    set: fn(&mut Config, i32),
+    range: (i32, i32),
+    text: &str,
+) -> V {
+    let start = get(&Config::default());
+    Variable::integer(name, vr, move |m: &SafetyFilterFmu| get(&m.cfg))
+        .set_integer(move |m, v| set(&mut m.cfg, v))
+        .parameter(Start::Integer(start))
+        .integer_range(range.0, range.1)
+        .describe(text)
+}
+
+impl SafetyFilterFmu {
+    fn filter_input(&self) -> FilterInput {
+        let i = &self.input;
+        FilterInput {
+            measurement: Measurement {
+                ax: i.ax,
+                ay: i.ay,
+                vx: i.vx,
+                vy: i.vy,
+                yaw_rate: i.yaw_rate,
+                wheel_speed: i.wheel_speed,
+            },
+            steering_wheel_angle: i.steering_wheel_angle,
+            yaw_rate_target: i.yaw_rate_target,
+            ai_pressure: i.ai,
+        }
+    }
+
+    fn parameter_path(&self) -> Result<PathBuf, String> {
+        let p = PathBuf::from(&self.params_file);
+        if p.is_absolute() {
+            return Ok(p);
+        }
+        match &self.resources {
+            Some(dir) => Ok(dir.join(p)),
+            None => Err(format!(
+                "parameter 'params_file' is the relative path '{}' but the FMU has no resources \
+                 directory; give an absolute path",
+                self.params_file
+            )),
+        }
+    }
+}
+
+impl FmuModel for SafetyFilterFmu {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            model_name: "safety_filter",
+            model_identifier: "safety_filter",
+            description: "Predictive safety filter: keeps the AI's brake-pressure proposal where \
+                          it is safe and corrects it where it is not, by an MPC over the four \
+                          wheel pressures on a short horizon, predicted by the Vehicle7 model \
+                          from the parameter file in resources/. Gradient mode: projected \
+                          gradient descent on a soft-penalty loss with exact adjoint gradients; \
+                          QP mode: one condensed QP with hard bounds and rate limits and \
+                          slack-softened linearised slip limits (Clarabel). Falls back to the \
+                          clipped proposal if the optimisation fails.",
+            version: env!("CARGO_PKG_VERSION"),
+            default_experiment: Some(DefaultExperiment {
+                start_time: Some(0.0),
+                stop_time: Some(9.0),
+                tolerance: None,
+                step_size: Some(0.005),
+            }),
+            type_definitions: vec![],
+        }
+    }
+
+    #[rustfmt::skip]
+    fn variables() -> Vec<V> {
+        let mut v = vec![
+            real_in("vx", 1, |i| i.vx, |i, x| i.vx = x, "m/s", "Measured longitudinal velocity of the CG, body frame"),
+            real_in("vy", 2, |i| i.vy, |i, x| i.vy = x, "m/s", "Measured lateral velocity of the CG, body frame"),
+            real_in("yaw_rate", 3, |i| i.yaw_rate, |i, x| i.yaw_rate = x, "rad/s", "Measured yaw rate, positive to the left"),
+            real_in("ax", 4, |i| i.ax, |i, x| i.ax = x, "m/s2", "Measured longitudinal acceleration (IMU)"),
+            real_in("ay", 5, |i| i.ay, |i, x| i.ay = x, "m/s2", "Measured lateral acceleration (IMU)"),
+            real_in("steering_wheel_angle", 10, |i| i.steering_wheel_angle, |i, x| i.steering_wheel_angle = x, "rad", "Driver steering-wheel angle"),
+            real_in("yaw_rate_target", 11, |i| i.yaw_rate_target, |i, x| i.yaw_rate_target = x, "rad/s", "Target yaw rate (driver FMU)"),
+        ];
+        for (w, (s, which)) in WHEELS.iter().enumerate() {
+            v.push(Variable::real(&format!("wheel_speed_{s}"), 6 + w as u32, move |m: &Self| m.input.wheel_speed[w])
+                .set_real(move |m, x| m.input.wheel_speed[w] = x).input(0.0.into()).unit("rad/s")
+                .describe(&format!("Measured wheel spin speed, {which}")));
+        }
+        for (w, (s, which)) in WHEELS.iter().enumerate() {
+            v.push(Variable::real(&format!("brake_pressure_ai_{s}"), 12 + w as u32, move |m: &Self| m.input.ai[w])
+                .set_real(move |m, x| m.input.ai[w] = x).input(0.0.into()).unit("bar")
+                .describe(&format!("The AI's proposed brake pressure, {which} wheel")));
+        }
+        for (w, (s, which)) in WHEELS.iter().enumerate() {
+            v.push(Variable::real(&format!("brake_pressure_{s}"), 20 + w as u32, move |m: &Self| m.out.pressure[w])
+                .output().unit("bar")
+                .describe(&format!("Filtered brake pressure command, {which} wheel, in [0, max_pressure]")));
+        }
+        v.extend([
+            Variable::real("intervention", 24, |m: &Self| m.out.intervention).output().unit("bar")
+                .describe("Euclidean norm of the correction |brake_pressure - brake_pressure_ai|"),
+            Variable::real("cost", 25, |m: &Self| m.out.cost).output().unit("1")
+                .describe("Loss J of the applied horizon solution (0 when passive or fallback)"),
+            Variable::integer("iterations", 26, |m: &Self| m.out.iterations as i32).output()
+                .describe("Gradient iterations (gradient mode) or interior-point iterations (QP mode) of the last invocation"),
+            Variable::real("predicted_slip_max", 27, |m: &Self| m.out.max_slip).output().unit("1")
+                .describe("Largest predicted |slip ratio| over the horizon of the applied solution"),
+            Variable::integer("status", 28, |m: &Self| m.out.status.code()).output()
+                .describe("0 ok, 1 fallback (optimisation failed: the clipped proposal is applied), 2 passive (below min_speed: the clipped proposal passes)"),
+            Variable::string("params_file", 1, |m: &Self| m.params_file.clone())
+                .set_string(|m, s| m.params_file = s).parameter(Start::String(PARAMETER_FILE.into()))
+                .describe("Prediction model parameter file (dynamics format): relative to the FMU's resources/ or absolute"),
+            int_param("mode", 40, |c| c.mode.code(), |c, x| c.mode = Mode::from_code(x).unwrap_or_default(), (0, 1), "0 gradient descent (soft penalties), 1 QP with hard bounds and rate limits (Clarabel)"),
+            int_param("horizon", 41, |c| c.horizon as i32, |c, x| c.horizon = x.max(0) as usize, (1, 50), "Horizon length N in intervals of the step size"),
+            int_param("substeps", 42, |c| c.substeps as i32, |c, x| c.substeps = x.max(0) as usize, (1, 20), "Heun steps of the prediction model per interval (2: 2.5 ms at 5 ms)"),
+            int_param("gradient_iterations", 43, |c| c.iterations as i32, |c, x| c.iterations = x.max(0) as usize, (0, 100), "Gradient-descent iterations per invocation"),
+            int_param("init_mode", 44, |c| c.init_mode.code(), |c, x| c.init_mode = InitMode::from_code(x).unwrap_or_default(), (0, 1), "0 first interval from the AI proposal, the rest from the shifted previous solution; 1 pure warm start"),
+            int_param("extrapolation", 45, |c| c.extrapolation.code(), |c, x| c.extrapolation = Extrapolation::from_code(x).unwrap_or_default(), (0, 1), "Steering and target over the horizon: 0 hold, 1 first-order from the previous sample"),
+            int_param("qp_max_iterations", 46, |c| c.qp.max_iterations as i32, |c, x| c.qp.max_iterations = x.max(0) as u32, (1, 1000), "Clarabel's iteration limit"),
+            int_param("qp_blocks", 47, |c| c.qp.blocks as i32, |c, x| c.qp.blocks = x.max(1) as usize, (1, 50), "QP move blocking: distinct pressure vectors over the horizon (interval 0, ..., the rest)"),
+            real_param("step_size", 50, |c| c.step_size, |c, x| c.step_size = x, "1", (0.0, 100.0), "Gradient step size alpha on pressures scaled by 100 bar"),
+            real_param("max_pressure", 51, |c| c.max_pressure, |c, x| c.max_pressure = x, "bar", (1.0, 400.0), "Largest pressure (hard bound in both modes)"),
+            real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it)"),
+            real_param("weight_yaw_rate", 53, |c| c.weights.yaw, |c, x| c.weights.yaw = x, "1", (0.0, 1e9), "Weight of yaw-rate tracking (error scale 0.01 rad/s)"),
+            real_param("yaw_rate_tolerance", 54, |c| c.weights.yaw_tolerance, |c, x| c.weights.yaw_tolerance = x, "rad/s", (0.0, 10.0), "Yaw-rate error left unpenalised"),
+            real_param("weight_ai", 55, |c| c.weights.ai, |c, x| c.weights.ai = x, "1", (0.0, 1e9), "Weight of closeness to the AI proposal (scale 100 bar)"),
+            real_param("weight_smooth", 56, |c| c.weights.smooth, |c, x| c.weights.smooth = x, "1", (0.0, 1e9), "Weight of pressure smoothness between intervals (scale 100 bar)"),
+            real_param("weight_slip", 57, |c| c.weights.slip, |c, x| c.weights.slip = x, "1", (0.0, 1e9), "Weight of the slip-ratio hinge (scale 0.01)"),
+            real_param("slip_limit_front", 58, |c| c.weights.slip_limit_front, |c, x| c.weights.slip_limit_front = x, "1", (0.001, 1.0), "Largest |slip ratio| of the front wheels"),
+            real_param("slip_limit_rear", 59, |c| c.weights.slip_limit_rear, |c, x| c.weights.slip_limit_rear = x, "1", (0.001, 1.0), "Largest |slip ratio| of the rear wheels"),
+            real_param("weight_ax", 60, |c| c.weights.ax, |c, x| c.weights.ax = x, "1", (0.0, 1e9), "Weight of the |ax| comfort hinge (scale 1 m/s2)"),
+            real_param("ax_limit", 61, |c| c.weights.ax_limit, |c, x| c.weights.ax_limit = x, "m/s2", (0.1, 50.0), "Largest |ax| before the comfort hinge acts"),
+            real_param("pressure_rate_limit", 62, |c| c.qp.rate_limit, |c, x| c.qp.rate_limit = x, "bar/s", (1.0, 1e7), "Largest pressure rise or fall rate (hard, QP mode)"),
+            real_param("qp_tolerance", 63, |c| c.qp.tolerance, |c, x| c.qp.tolerance = x, "1", (1e-12, 1e-1), "Clarabel's gap and feasibility tolerances"),
+        ]);
+        v
+    }
+
+    fn instantiate(ctx: &Context) -> Result<Self, String> {
+        Ok(SafetyFilterFmu {
+            cfg: Config::default(),
+            params_file: PARAMETER_FILE.into(),
+            resources: ctx.resources.clone(),
+            filter: None,
+            input: Inputs::default(),
+            out: FilterOutput {
+                status: Status::Passive,
+                ..Default::default()
+            },
+        })
+    }
+
+    fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
+        let path = self.parameter_path()?;
+        let set = ParameterSet::load(&path)
+            .map_err(|e| format!("prediction parameter file (parameter 'params_file'): {e}"))?;
+        let mut filter = SafetyFilter::new(self.cfg, &set)?;
+        filter.reset();
+        // before the first step the clipped proposal passes
+        let ai = self.input.ai.map(|p| p.clamp(0.0, self.cfg.max_pressure));
+        self.out = FilterOutput {
+            pressure: ai,
+            status: Status::Passive,
+            ..Default::default()
+        };
+        self.filter = Some(filter);
+        Ok(())
+    }
+
+    fn do_step(&mut self, _log: &Log, t: f64, h: f64) -> Result<StepOutcome, String> {
+        let inp = self.filter_input();
+        let filter = self.filter.as_mut().ok_or("doStep before initialisation")?;
+        if (filter.config.interval - h).abs() > 1e-12 * h.max(1.0) {
+            // the execution length is the step size; a new one starts a fresh horizon
+            filter.config.interval = h;
+            filter.reset();
+        }
+        self.out = filter.step(t, &inp);
+        Ok(StepOutcome::Done)
+    }
+
+    fn generated_resources() -> Vec<(String, String)> {
+        vec![(PARAMETER_FILE.to_string(), default_parameter_file())]
+    }
+}
+
+export_fmu!(SafetyFilterFmu);
