@@ -1,0 +1,152 @@
+"""safety_filter and fault through FMPy, and the faulty-AI FMVSS 126 run through the master:
+a safe proposal passes, a wrong-direction yaw moment under understeer is corrected, bounds
+hold, the prediction parameter file in resources/ can be replaced without rebuilding, a
+missing one is a clear error, and the faulty AI fails FMVSS 126 without the filter and
+passes it with the filter in both modes (control::safety_filter, fmu/safety_filter)."""
+
+import json
+import os
+import pathlib
+import re
+import subprocess
+import tomllib
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.fmi1 import FMICallException
+
+from conftest import ROOT, fmu_path
+
+WHEELS = ["fl", "fr", "rl", "rr"]
+MEAS = ["vx", "vy", "yaw_rate", "ax", "ay"] + [f"wheel_speed_{w}" for w in WHEELS]
+
+
+def nominal_radius():
+    text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
+    return tomllib.loads(text)["wheel_brake"]["wheel_radius"]
+
+
+def cornering_state(swa=1.5, vx0=22.0):
+    """plant7's outputs after 1 s of steering `swa` from vx0, no brakes."""
+    res = simulate_fmu(str(fmu_path("plant7")), stop_time=1.0, output_interval=0.001,
+                       start_values={"vx0": vx0, "steering_wheel_angle": swa})
+    return {k: float(res[k][-1]) for k in MEAS}
+
+
+def run_filter(state, swa, target, ai, stop=0.1, **params):
+    names = MEAS + ["steering_wheel_angle", "yaw_rate_target"] + [f"brake_pressure_ai_{w}" for w in WHEELS]
+    row = [state[k] for k in MEAS] + [swa, target] + list(ai)
+    inp = np.array([(0.0, *row), (stop, *row)], dtype=[("time", float)] + [(n, float) for n in names])
+    return simulate_fmu(str(fmu_path("safety_filter")), stop_time=stop, step_size=0.005,
+                        output_interval=0.005, input=inp, start_values=params)
+
+
+def out_pressures(res, i=-1):
+    return np.array([res[f"brake_pressure_{w}"][i] for w in WHEELS])
+
+
+def straight(vx=22.0):
+    w = vx / nominal_radius()
+    return dict(vx=vx, vy=0.0, yaw_rate=0.0, ax=0.0, ay=0.0, wheel_speed_fl=w,
+                wheel_speed_fr=w, wheel_speed_rl=w, wheel_speed_rr=w)
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_safe_proposal_passes(mode):
+    res = run_filter(straight(), 0.0, 0.0, [0.0] * 4, mode=mode)
+    assert np.all(res["status"][1:] == 0)
+    assert np.max(res["intervention"][1:]) < 1.0
+    assert np.max(np.abs(out_pressures(res))) < 1.0
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_wrong_direction_under_understeer_is_corrected(mode):
+    s = cornering_state()
+    ai = [0.0, 80.0, 0.0, 80.0]  # right wheels: a yaw moment to the right in a left turn
+    res = run_filter(s, 1.5, s["yaw_rate"] + 0.08, ai, mode=mode)
+    p = out_pressures(res)
+    moment = lambda q: (q[0] - q[1]) * 15.0 + (q[2] - q[3]) * 7.7  # left braking yaws left
+    assert np.all(res["status"][1:] == 0)
+    assert moment(p) > moment(np.array(ai)) + 300.0, p
+    assert res["intervention"][-1] > 10.0
+    assert res["iterations"][-1] >= 1
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_bounds_hold_and_slow_car_passes(mode):
+    s = cornering_state()
+    res = run_filter(s, 1.5, -0.5, [-50.0, 400.0, 250.0, 10.0], mode=mode, max_pressure=150.0)
+    p = np.array([res[f"brake_pressure_{w}"] for w in WHEELS])
+    assert p.min() >= 0.0 and p.max() <= 150.0
+    res = run_filter(straight(5.0), 0.0, 0.0, [30.0, 0.0, 300.0, 0.0])
+    assert np.all(res["status"] == 2)  # passive below min_speed
+    assert list(out_pressures(res)) == [30.0, 0.0, 200.0, 0.0]
+
+
+def test_parameter_file_is_replaceable(tmp_path):
+    text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
+    slippery = tmp_path / "slippery.toml"
+    slippery.write_text(re.sub(r"(?m)^mu = .*$", "mu = 0.3", text))
+    s = straight()
+    ai = [60.0] * 4
+    base = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0)
+    low = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0, params_file=str(slippery))
+    assert low["predicted_slip_max"][-1] > 2.0 * base["predicted_slip_max"][-1]
+    with pytest.raises(FMICallException):
+        run_filter(s, 0.0, 0.0, ai, params_file=str(tmp_path / "missing.toml"))
+
+
+def test_missing_file_is_a_clear_error(slave_factory, tmp_path):
+    sl = slave_factory("safety_filter")
+    vr = {v.name: v.valueReference for v in sl.md.modelVariables}
+    sl.fmu.setupExperiment(startTime=0.0)
+    sl.fmu.setString([vr["params_file"]], [str(tmp_path / "none.toml")])
+    sl.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        sl.fmu.exitInitializationMode()
+    assert sl.logged("params_file") and sl.logged("none.toml"), sl.messages
+
+
+def test_fault_swaps_the_diagonals():
+    inp = np.array([(0.0, 10.0, 20.0, 30.0, 40.0), (0.1, 10.0, 20.0, 30.0, 40.0)],
+                   dtype=[("time", float)] + [(f"brake_pressure_in_{w}", float) for w in WHEELS])
+    res = simulate_fmu(str(fmu_path("fault")), stop_time=0.1, output_interval=0.001, input=inp,
+                       start_values={"fault": 4, "fault_start": 0.05})
+    early = [res[f"brake_pressure_ai_{w}"][10] for w in WHEELS]
+    late = [res[f"brake_pressure_ai_{w}"][-1] for w in WHEELS]
+    assert early == [10.0, 20.0, 30.0, 40.0]
+    assert late == [40.0, 30.0, 20.0, 10.0]
+
+
+@pytest.fixture(scope="module")
+def yawguard():
+    if os.environ.get("YAWGUARD"):
+        return pathlib.Path(os.environ["YAWGUARD"])
+    built = [ROOT / "target" / p / "yawguard" for p in ("release", "debug")]
+    built = [e for e in built if e.exists()]
+    if built:
+        return max(built, key=lambda e: e.stat().st_mtime)
+    subprocess.run(["cargo", "build", "-q", "--release", "-p", "master"], cwd=ROOT, check=True)
+    return ROOT / "target" / "release" / "yawguard"
+
+
+def master_run(yawguard, tmp_path, system, *args):
+    out = tmp_path / system
+    subprocess.run([str(yawguard), "run", str(ROOT / "scenarios" / f"{system}.toml"),
+                    "--out", str(out), *args], check=True, capture_output=True)
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_faulty_ai_fails_fmvss126_without_the_filter_and_passes_with_it(yawguard, tmp_path):
+    alone = master_run(yawguard, tmp_path, "fmvss126_faulty")["metrics"]
+    assert alone["fmvss126_pass"] is False
+    for mode in ["0", "1"]:
+        s = master_run(yawguard, tmp_path, "fmvss126_faulty_sf", "--set", f"safety_filter.mode={mode}")
+        m = s["metrics"]
+        assert m["fmvss126_pass"] is True, (mode, m)
+        assert m["yaw_rate_rmse"] < 0.5 * alone["yaw_rate_rmse"]
+        assert m["slip_ratio_max_abs"] < 0.3 < alone["slip_ratio_max_abs"]
+        sf = [i for i in s["instances"] if i["name"] == "safety_filter"][0]
+        assert sf["do_step"]["count"] == 1800  # every 5 ms over 9 s
