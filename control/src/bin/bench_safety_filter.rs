@@ -8,7 +8,9 @@
 //! and right wheels swapped (a wrong-direction yaw moment); the filter runs every 5 ms and
 //! its output brakes the plant. Every active invocation (not passive below `min_speed`) is
 //! timed (wall clock, `Instant`); per mode and round the median, p90, p99 and max are
-//! printed, the mean iterations, and the invocations per status.
+//! printed, the mean CPU time of an invocation (the thread's schedstat, robust against other
+//! processes on the core; it includes two reads of that file), the mean iterations, and the
+//! invocations per status.
 //! Rounds alternate the modes, so both see the same machine load.
 
 use std::time::Instant;
@@ -37,9 +39,19 @@ fn steering(t: f64) -> f64 {
     }
 }
 
+/// CPU time of this thread \[s\] from /proc/thread-self/schedstat (Linux): what the
+/// invocations cost when other processes take turns on the core; `None` elsewhere.
+fn thread_cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
 struct Stats {
     /// Wall time of each active (not passive) invocation.
     times_us: Vec<f64>,
+    /// CPU time of the active invocations, summed \[s\].
+    cpu: f64,
     status: [usize; 3],
     iterations: u64,
 }
@@ -63,6 +75,7 @@ fn run(mode: Mode) -> Stats {
         times_us: Vec::with_capacity(1800),
         status: [0; 3],
         iterations: 0,
+        cpu: 0.0,
     };
     for n in 0..9000 {
         let t = n as f64 * 1e-3;
@@ -98,11 +111,17 @@ fn run(mode: Mode) -> Stats {
                 yaw_rate_target: r_tar,
                 ai_pressure: faulty,
             };
+            let c0 = thread_cpu_time();
             let t0 = Instant::now();
             let out = f.step(t, &inp);
             let dt = t0.elapsed().as_secs_f64() * 1e6;
+            let cpu = match (c0, thread_cpu_time()) {
+                (Some(a), Some(b)) => b - a,
+                _ => dt * 1e-6,
+            };
             if out.status != Status::Passive {
                 st.times_us.push(dt);
+                st.cpu += cpu;
             }
             st.status[out.status.code() as usize] += 1;
             st.iterations += out.iterations as u64;
@@ -145,7 +164,7 @@ fn main() {
         c.qp.max_iterations
     );
     println!(
-        "mode      round  active  median_us  p90_us  p99_us  max_us  iter  (ok/fallback/passive)"
+        "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)"
     );
     for round in 0..rounds {
         for mode in [Mode::Gradient, Mode::Qp] {
@@ -154,7 +173,7 @@ fn main() {
             act.sort_by(f64::total_cmp);
             let active = act.len();
             println!(
-                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>5.1}  ({}/{}/{})",
+                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>11.1}  {:>4.1}  ({}/{}/{})",
                 format!("{mode:?}"),
                 round,
                 active,
@@ -162,6 +181,7 @@ fn main() {
                 quantile(&act, 0.9),
                 quantile(&act, 0.99),
                 act[act.len() - 1],
+                st.cpu / active.max(1) as f64 * 1e6,
                 st.iterations as f64 / (st.status[0] + st.status[1] + st.status[2]) as f64,
                 st.status[0],
                 st.status[1],

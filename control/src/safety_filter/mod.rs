@@ -254,6 +254,9 @@ pub struct SafetyFilter {
     target_history: History,
     /// The last output.
     pub output: FilterOutput,
+    /// The QP solver kept between invocations (not state: rebuilt when empty).
+    #[serde(skip)]
+    qp_cache: qp::QpCache,
 }
 
 fn clip(p: [f64; 4], p_max: f64) -> [f64; 4] {
@@ -289,6 +292,7 @@ impl SafetyFilter {
                 status: Status::Passive,
                 ..Default::default()
             },
+            qp_cache: qp::QpCache::default(),
         })
     }
 
@@ -392,8 +396,9 @@ impl SafetyFilter {
                 c.iterations as u32
             }
             Mode::Qp => {
+                let cache = &mut self.qp_cache;
                 let solved = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    qp::solve(
+                    qp::solve_cached(
                         &model,
                         &prep,
                         &c.weights,
@@ -402,8 +407,13 @@ impl SafetyFilter {
                         &p,
                         c.max_pressure,
                         &c.qp,
+                        cache,
                     )
                 }));
+                if solved.is_err() {
+                    // a solver that panicked is not reused
+                    self.qp_cache = qp::QpCache::default();
+                }
                 match solved {
                     Ok(Some(sol)) => {
                         p = sol.p;

@@ -54,7 +54,7 @@ impl Default for QpSettings {
         QpSettings {
             rate_limit: 2000.0,
             max_iterations: 30,
-            tolerance: 1e-5,
+            tolerance: 1e-4,
             blocks: 2,
         }
     }
@@ -87,12 +87,12 @@ struct Rows {
 impl Rows {
     fn push(&mut self, entries: &[(usize, f64)], rhs: f64) {
         let r = self.b.len();
+        // zeros are kept: the sparsity pattern depends only on the problem's size, so a
+        // cached solver can take the next invocation's values
         for &(c, val) in entries {
-            if val != 0.0 {
-                self.i.push(r);
-                self.j.push(c);
-                self.v.push(val);
-            }
+            self.i.push(r);
+            self.j.push(c);
+            self.v.push(val);
         }
         self.b.push(rhs);
     }
@@ -115,6 +115,47 @@ pub fn block_of(k: usize, blocks: usize) -> usize {
     k.min(blocks - 1)
 }
 
+/// A Clarabel solver kept between invocations: when the next QP has the same sparsity
+/// pattern (the same horizon and blocks), its data are updated in place instead of building
+/// a new solver (saves the setup: symbolic factorisation, ordering, equilibration). Not part
+/// of the filter's state: cloning or deserialising gives an empty cache.
+#[derive(Default)]
+pub struct QpCache {
+    solver: Option<CachedSolver>,
+}
+
+struct CachedSolver {
+    pattern: (Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>),
+    settings_key: (u32, u64),
+    solver: DefaultSolver<f64>,
+}
+
+impl Clone for QpCache {
+    fn clone(&self) -> Self {
+        QpCache::default()
+    }
+}
+
+impl std::fmt::Debug for QpCache {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "QpCache({})",
+            if self.solver.is_some() {
+                "solver"
+            } else {
+                "empty"
+            }
+        )
+    }
+}
+
+impl PartialEq for QpCache {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
 /// Solves the QP around the roll-out of `pbar`. `None` if Clarabel does not report a
 /// solution (or its answer is not finite).
 #[allow(clippy::too_many_arguments)]
@@ -127,6 +168,22 @@ pub fn solve(
     pbar: &[[f64; 4]],
     p_max: f64,
     qs: &QpSettings,
+) -> Option<QpSolution> {
+    solve_cached(m, prep, w, h, x0, pbar, p_max, qs, &mut QpCache::default())
+}
+
+/// [`solve`] with a solver kept in `cache` between calls.
+#[allow(clippy::too_many_arguments)]
+pub fn solve_cached(
+    m: &Model,
+    prep: &Prepared,
+    w: &Weights,
+    h: &Horizon,
+    x0: &State<f64>,
+    pbar: &[[f64; 4]],
+    p_max: f64,
+    qs: &QpSettings,
+    cache: &mut QpCache,
 ) -> Option<QpSolution> {
     let n = pbar.len();
     let nb = qs.blocks.clamp(1, n);
@@ -296,18 +353,49 @@ pub fn solve(
     let hm = CscMatrix::new_from_triplets(nv, nv, hi, hj, hv);
     let am = CscMatrix::new_from_triplets(nrows, nv, rows.i, rows.j, rows.v);
     let cones = [SupportedConeT::NonnegativeConeT(nrows)];
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(qs.max_iterations)
-        .tol_gap_abs(qs.tolerance)
-        .tol_gap_rel(qs.tolerance)
-        .tol_feas(qs.tolerance)
-        .tol_ktratio(qs.tolerance.sqrt().min(1e-3))
-        .build()
-        .ok()?;
-    let mut solver = DefaultSolver::new(&hm, &q, &am, &rows.b, &cones, settings).ok()?;
-    solver.solve();
-    let sol = &solver.solution;
+    let pattern = (
+        hm.colptr.clone(),
+        hm.rowval.clone(),
+        am.colptr.clone(),
+        am.rowval.clone(),
+    );
+    let settings_key = (qs.max_iterations, qs.tolerance.to_bits());
+    let reuse =
+        matches!(&cache.solver, Some(c) if c.pattern == pattern && c.settings_key == settings_key);
+    if reuse {
+        let c = cache.solver.as_mut()?;
+        let updated = c.solver.update_P(&hm.nzval).is_ok()
+            && c.solver.update_A(&am.nzval).is_ok()
+            && c.solver.update_q(&q).is_ok()
+            && c.solver.update_b(&rows.b).is_ok();
+        if !updated {
+            cache.solver = None;
+            return None;
+        }
+    } else {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(qs.max_iterations)
+            .tol_gap_abs(qs.tolerance)
+            .tol_gap_rel(qs.tolerance)
+            .tol_feas(qs.tolerance)
+            .tol_ktratio(qs.tolerance.sqrt().min(1e-3))
+            // data updates need presolve off; iterative refinement took a third of the solve
+            // time (bench_safety_filter) with the same iterations and answers within tolerance
+            .presolve_enable(false)
+            .iterative_refinement_enable(false)
+            .build()
+            .ok()?;
+        let solver = DefaultSolver::new(&hm, &q, &am, &rows.b, &cones, settings).ok()?;
+        cache.solver = Some(CachedSolver {
+            pattern,
+            settings_key,
+            solver,
+        });
+    }
+    let cached = cache.solver.as_mut()?;
+    cached.solver.solve();
+    let sol = &cached.solver.solution;
     if !matches!(
         sol.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved

@@ -289,3 +289,28 @@ fn bad_settings_are_refused() {
     let e = SafetyFilter::new(c, &s).unwrap_err();
     assert!(e.contains("slip_limit_rear"), "{e}");
 }
+
+/// A solver kept between invocations (data updated in place) gives the same answers as a
+/// fresh one for every invocation of a closed loop.
+#[test]
+fn qp_cache_gives_the_fresh_solvers_answers() {
+    let mut cached = filter(Mode::Qp);
+    let p = cached.params();
+    let swa = 1.5;
+    let mut x = cornering(&p, 22.0, swa);
+    let target = x.yaw_rate + 0.08;
+    let ai = [0.0, 80.0, 0.0, 80.0];
+    for i in 0..40 {
+        let inp = input_at(&p, &x, swa, target, ai);
+        let mut fresh = cached.clone(); // a clone starts with an empty cache
+        let a = cached.step(0.005 * i as f64, &inp);
+        let b = fresh.step(0.005 * i as f64, &inp);
+        assert_eq!(a.status, Status::Ok);
+        for (u, v) in a.pressure.iter().zip(&b.pressure) {
+            assert!((u - v).abs() < 0.05, "invocation {i}: {a:?} vs {b:?}");
+        }
+        for _ in 0..5 {
+            x = dynamics::step(&p, &x, &predict::input(swa, a.pressure), 1e-3);
+        }
+    }
+}
