@@ -5,6 +5,7 @@
 # the reference vehicle's nominal data (the dynamics example nominal_handling prints the
 # driver's flags and writes the baseline's vehicle_file).
 # Runs go to runs/results/<plant>/<open|baseline>/<scenario>/; prints the Markdown rows.
+# Section 3 (the safety filter): scripts/results_filter.sh, run at the end.
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cargo run --release --quiet -p packaging
 cargo build --release --quiet -p master
@@ -48,3 +49,5 @@ for plant in ["plant7", "reference"]:
                   f"{f(m['lateral_displacement_max_abs'], 1)} | {fm} | {cones} | "
                   f"{f(m['speed_final'], 1)} |")
 PY
+# section 3: the safety filter (its own script; FMUs and master are built above)
+bash "$(dirname "${BASH_SOURCE[0]}")/results_filter.sh" --no-build

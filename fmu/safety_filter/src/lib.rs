@@ -294,3 +294,20 @@ impl FmuModel for SafetyFilterFmu {
 }
 
 export_fmu!(SafetyFilterFmu);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The generated resources/vehicle7.toml reads back as the nominal set it was written
+    /// from, and a filter built from it is valid with the default settings.
+    #[test]
+    fn generated_parameter_file_is_the_nominal_set() {
+        let files = SafetyFilterFmu::generated_resources();
+        assert_eq!(files.len(), 1);
+        assert_eq!(files[0].0, PARAMETER_FILE);
+        let set = ParameterSet::from_toml_str(&files[0].1, PARAMETER_FILE).unwrap();
+        assert_eq!(set, nominal_vehicle7(&RefParams::default()));
+        SafetyFilter::new(Config::default(), &set).unwrap();
+    }
+}
