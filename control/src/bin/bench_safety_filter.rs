@@ -16,6 +16,7 @@
 use std::time::Instant;
 
 use control::baseline::{Baseline, BaselineInput, BaselineParams};
+use control::fault::Fault;
 use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status};
 use control::target::{TargetParams, TargetYawRate};
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
@@ -96,7 +97,7 @@ fn run(mode: Mode) -> Stats {
             },
             1e-3,
         );
-        let faulty = [b[1], b[0], b[3], b[2]];
+        let faulty = Fault::SwapLeftRight.apply(b);
         if n % 5 == 0 {
             let inp = FilterInput {
                 measurement: Measurement {

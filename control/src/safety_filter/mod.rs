@@ -221,7 +221,8 @@ pub struct FilterInput {
 pub struct FilterOutput {
     /// brake_pressure_fl..rr \[bar\].
     pub pressure: [f64; 4],
-    /// Euclidean norm of the correction, |pressure - ai| \[bar\].
+    /// Euclidean norm of the correction, |pressure - ai| with the proposal clipped to the
+    /// bounds \[bar\].
     pub intervention: f64,
     /// J of the applied horizon solution.
     pub cost: f64,

@@ -314,3 +314,24 @@ fn qp_cache_gives_the_fresh_solvers_answers() {
         }
     }
 }
+
+/// When the QP solver does not finish (here: an iteration limit of 1), the output is the AI
+/// proposal clipped to the bounds and the status says fallback; the next invocation starts
+/// afresh.
+#[test]
+fn qp_failure_falls_back_to_the_clipped_proposal() {
+    let mut f = filter(Mode::Qp);
+    f.config.qp.max_iterations = 1;
+    f.config.max_pressure = 100.0;
+    let p = f.params();
+    let x = cornering(&p, 22.0, 1.5);
+    let ai = [0.0, 180.0, -5.0, 80.0];
+    let out = f.step(0.0, &input_at(&p, &x, 1.5, x.yaw_rate + 0.08, ai));
+    assert_eq!(out.status, Status::Fallback);
+    assert_eq!(out.pressure, [0.0, 100.0, 0.0, 80.0]);
+    assert_eq!(out.intervention, 0.0);
+    assert!(f.solution().is_empty());
+    f.config.qp.max_iterations = 30;
+    let out = f.step(0.005, &input_at(&p, &x, 1.5, x.yaw_rate + 0.08, ai));
+    assert_eq!(out.status, Status::Ok);
+}

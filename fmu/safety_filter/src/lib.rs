@@ -207,7 +207,7 @@ impl FmuModel for SafetyFilterFmu {
         }
         v.extend([
             Variable::real("intervention", 24, |m: &Self| m.out.intervention).output().unit("bar")
-                .describe("Euclidean norm of the correction |brake_pressure - brake_pressure_ai|"),
+                .describe("Euclidean norm of the correction |brake_pressure - brake_pressure_ai| (the proposal clipped to [0, max_pressure])"),
             Variable::real("cost", 25, |m: &Self| m.out.cost).output().unit("1")
                 .describe("Loss J of the applied horizon solution (0 when passive or fallback)"),
             Variable::integer("iterations", 26, |m: &Self| m.out.iterations as i32).output()
