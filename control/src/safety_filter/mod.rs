@@ -352,7 +352,9 @@ impl SafetyFilter {
             previous: self.applied,
             interval: dt,
         };
-        let u = predict::input(inp.steering_wheel_angle, ai);
+        // InitState with the pressures acting now (those applied last): what a model with
+        // brake-hydraulics states would start its pressure states from
+        let u = predict::input(inp.steering_wheel_angle, self.applied);
         let (x0, _) = init_state(&self.params(), &u, &inp.measurement);
         (h, x0)
     }
