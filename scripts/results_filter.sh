@@ -11,10 +11,12 @@ if [ "${1:-}" != "--no-build" ]; then
     cargo build --release --quiet -p master
 fi
 yawguard="${CARGO_TARGET_DIR:-target}/release/yawguard"
-drv=$(cargo run -q --release -p dynamics --example nominal_handling -- driver)
-base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline)
 out=runs/results_filter
 rm -rf "$out"
+mkdir -p "$out"
+drv=$(cargo run -q --release -p dynamics --example nominal_handling -- driver)
+base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline \
+    "$out/reference_nominal_vehicle7.toml")
 for plant in plant7 reference; do
     fmu=()
     extra=""

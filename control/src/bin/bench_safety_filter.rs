@@ -4,8 +4,8 @@
 //!
 //! A closed loop on Vehicle7 (the nominal reference-vehicle parameters, as the FMU's default
 //! parameter file): a 100 deg sine with dwell at 80 km/h (0.7 Hz, 500 ms dwell, from 1 s),
-//! the target yaw rate of `control::target`, and as the AI the baseline ESC with its left
-//! and right wheels swapped (a wrong-direction yaw moment); the filter runs every 5 ms and
+//! the target yaw rate of `control::target`, and as the AI the baseline ESC (with the same
+//! car's brake data) with its left and right wheels swapped (a wrong-direction yaw moment); the filter runs every 5 ms and
 //! its output brakes the plant. Every active invocation (not passive below `min_speed`) is
 //! timed (wall clock, `Instant`); per mode and round the median, p90, p99 and max are
 //! printed, the mean CPU time of an invocation (the thread's schedstat, robust against other
@@ -15,7 +15,7 @@
 
 use std::time::Instant;
 
-use control::baseline::{Baseline, BaselineInput, BaselineParams};
+use control::baseline::{Baseline, BaselineInput, BaselineParams, BrakeModel};
 use control::fault::Fault;
 use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status};
 use control::target::{TargetParams, TargetYawRate};
@@ -68,7 +68,7 @@ fn run(mode: Mode) -> Stats {
         &set,
     )
     .expect("default settings are valid");
-    let mut ai = Baseline::new(BaselineParams::default());
+    let mut ai = Baseline::new(BaselineParams::default(), BrakeModel::from_params(&p));
     let mut target = TargetYawRate::new(TargetParams::for_vehicle(&p));
     let mut x = State::straight(&p, 80.0 / 3.6);
     let mut cmd = [0.0; 4];
