@@ -4,6 +4,8 @@
 //! ```text
 //! yawguard-learn train --config train.toml --out OUT [--resume] [--no-progress]
 //! yawguard-learn bench-env [--envs N] [--seconds S] [--plant vehicle7|reference] [--threads N]
+//! yawguard-learn flags [--params FILE] [--plant INST] [--driver INST] [--baseline INST]
+//! yawguard-learn policy-act --policy policy.json --input obs.csv
 //! ```
 
 use anyhow::Result;
@@ -44,6 +46,34 @@ enum Cmd {
         /// Override the thread count of the configuration (0: all cores).
         #[arg(long)]
         threads: Option<usize>,
+    },
+    /// Print the `yawguard run --set` flags that give a system the training vehicle: every
+    /// Vehicle7 parameter for the plant7 instance, the vehicle's linear handling for the
+    /// driver's target yaw rate, and its constants for the baseline.
+    Flags {
+        /// Vehicle7 parameter file; without it, the nominal mapping of the reference vehicle
+        /// (the training default).
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// plant7 instance name ("" to leave out).
+        #[arg(long, default_value = "plant")]
+        plant: String,
+        /// driver instance name ("" to leave out).
+        #[arg(long, default_value = "driver")]
+        driver: String,
+        /// baseline instance name ("" to leave out).
+        #[arg(long, default_value = "")]
+        baseline: String,
+    },
+    /// Evaluate an exported policy on observations (CSV with a column per observation
+    /// name); prints CSV with the four pressures per row.
+    PolicyAct {
+        /// policy.json.
+        #[arg(long)]
+        policy: PathBuf,
+        /// Observations.
+        #[arg(long)]
+        input: PathBuf,
     },
     /// Measure the vector environment's throughput (plant steps per second).
     BenchEnv {
@@ -124,6 +154,30 @@ fn run() -> Result<()> {
                 s.plant_steps_per_s / 1e6,
                 s.policy.display(),
                 if s.finished { "" } else { " (stopped early; --resume continues)" }
+            );
+            Ok(())
+        }
+        Cmd::Flags {
+            params,
+            plant,
+            driver,
+            baseline,
+        } => {
+            let v = learn::rl::env::Vehicle::load(params.as_deref())?;
+            println!(
+                "{}",
+                learn::rl::flags(&v, &plant, &driver, &baseline).join(" ")
+            );
+            Ok(())
+        }
+        Cmd::PolicyAct { policy, input } => {
+            let p = control::policy::Policy::load(&policy)?;
+            let text = std::fs::read_to_string(&input)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
+            print!(
+                "{}",
+                learn::rl::act_csv(&p, &text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?
             );
             Ok(())
         }

@@ -147,7 +147,7 @@ impl Default for RewardConfig {
     fn default() -> Self {
         RewardConfig {
             tracking: 1.0,
-            tracking_scale: 0.05,
+            tracking_scale: 0.1,
             direction: 0.5,
             slip: 2.0,
             slip_outer_front: 0.8,
@@ -304,6 +304,10 @@ pub struct PpoConfig {
     pub num_envs: usize,
     /// Hidden layer sizes of the policy and the value network.
     pub hidden: Vec<usize>,
+    /// Activation of the hidden layers ("relu" or "tanh"). ReLU by default: glibc's tanh
+    /// was a quarter of the training time (roll-out inference and update alike), and the
+    /// piecewise-linear policy it gives is no handicap for a brake controller.
+    pub activation: control::policy::Activation,
     /// Discount (paper: 0.99).
     pub gamma: f64,
     /// GAE lambda.
@@ -348,6 +352,7 @@ impl Default for PpoConfig {
         PpoConfig {
             num_envs: 32,
             hidden: vec![64, 64],
+            activation: control::policy::Activation::Relu,
             gamma: 0.99,
             lambda: 0.95,
             clip: 0.2,
@@ -423,15 +428,15 @@ pub fn default_stages() -> Vec<StageConfig> {
         StageConfig {
             name: "1_fmvss126".into(),
             scenarios: vec![swd(1.0)],
-            min_iterations: 20,
-            max_iterations: 160,
+            min_iterations: 30,
+            max_iterations: 70,
             promote_rmse_deg_s: 1.5,
         },
         StageConfig {
             name: "2_jturn".into(),
             scenarios: vec![jturn(0.7), swd(0.3)],
             min_iterations: 10,
-            max_iterations: 80,
+            max_iterations: 40,
             promote_rmse_deg_s: 1.5,
         },
         StageConfig {
@@ -456,7 +461,7 @@ pub fn default_stages() -> Vec<StageConfig> {
                 jturn(0.15),
             ],
             min_iterations: 10,
-            max_iterations: 80,
+            max_iterations: 40,
             promote_rmse_deg_s: 1.0,
         },
     ]

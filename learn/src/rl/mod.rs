@@ -43,3 +43,90 @@ pub mod plot;
 pub mod ppo;
 pub mod reward;
 pub mod train;
+
+use control::policy::{Policy, ACTION, OBSERVATION, OBS_DIM};
+
+/// The `yawguard run --set` flags that give a system the vehicle `v`: every Vehicle7
+/// parameter on the plant7 instance `plant`, the linear handling (`control::target`) on the
+/// driver instance `driver`, the vehicle constants on the baseline instance `baseline`
+/// (an empty name leaves that instance out).
+pub fn flags(v: &env::Vehicle, plant: &str, driver: &str, baseline: &str) -> Vec<String> {
+    let p = v.set.params();
+    let mut out = Vec::new();
+    if !plant.is_empty() {
+        for (i, info) in dynamics::PARAM_INFO.iter().enumerate() {
+            out.push(format!("--set {plant}.{}={}", info.name, p.v[i]));
+        }
+    }
+    if !driver.is_empty() {
+        let t = control::target::TargetParams::for_vehicle(p);
+        out.push(format!(
+            "--set {driver}.steering_ratio={}",
+            t.steering_ratio
+        ));
+        out.push(format!("--set {driver}.wheelbase={}", t.wheelbase));
+        out.push(format!(
+            "--set {driver}.understeer_gradient={}",
+            t.understeer_gradient
+        ));
+    }
+    if !baseline.is_empty() {
+        for n in [
+            "yaw_inertia",
+            "track_front",
+            "track_rear",
+            "wheel_radius",
+            "brake_gain_front",
+            "brake_gain_rear",
+        ] {
+            if let Some(i) = dynamics::index_of(n) {
+                out.push(format!("--set {baseline}.{n}={}", p.v[i]));
+            }
+        }
+    }
+    out
+}
+
+/// The policy's pressures for each row of a CSV of observations (a header with every
+/// observation name, any order, other columns ignored); CSV with the action names.
+pub fn act_csv(policy: &Policy, text: &str) -> Result<String, String> {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or("empty file")?
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let cols: Vec<usize> = OBSERVATION
+        .iter()
+        .map(|o| {
+            header
+                .iter()
+                .position(|h| *h == o.name)
+                .ok_or_else(|| format!("no column '{}'", o.name))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut out = ACTION.iter().map(|a| a.name).collect::<Vec<_>>().join(",") + "\n";
+    let mut s = policy.scratch();
+    for (n, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let mut o = [0.0; OBS_DIM];
+        for (j, &c) in cols.iter().enumerate() {
+            o[j] = cells
+                .get(c)
+                .and_then(|x| x.parse::<f64>().ok())
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    format!(
+                        "line {}: column '{}' is not a finite number",
+                        n + 2,
+                        OBSERVATION[j].name
+                    )
+                })?;
+        }
+        let p = policy.act_with(&o, &mut s);
+        out += &p.map(|x| format!("{x:?}")).join(",");
+        out.push('\n');
+    }
+    Ok(out)
+}

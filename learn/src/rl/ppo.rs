@@ -77,22 +77,33 @@ impl RunningStats {
         }
     }
 
-    /// Merges a batch of samples.
+    /// Merges a batch of observations (one entry per column).
     pub fn update(&mut self, batch: &[[f64; OBS_DIM]]) {
-        if batch.is_empty() {
+        for j in 0..self.mean.len() {
+            let col: Vec<f64> = batch.iter().map(|o| o[j]).collect();
+            self.merge(j, &col);
+        }
+        self.count += batch.len() as f64;
+    }
+
+    /// Merges a batch of scalars (a one-entry statistic).
+    pub fn update_values(&mut self, v: &[f64]) {
+        self.merge(0, v);
+        self.count += v.len() as f64;
+    }
+
+    /// Merges the moments of `col` into entry `j` (the count is advanced by the caller).
+    fn merge(&mut self, j: usize, col: &[f64]) {
+        if col.is_empty() {
             return;
         }
-        let n = batch.len() as f64;
-        for j in 0..self.mean.len() {
-            let m = batch.iter().map(|o| o[j]).sum::<f64>() / n;
-            let v = batch.iter().map(|o| (o[j] - m) * (o[j] - m)).sum::<f64>() / n;
-            let total = self.count + n;
-            let d = m - self.mean[j];
-            self.mean[j] += d * n / total;
-            self.var[j] =
-                (self.var[j] * self.count + v * n + d * d * self.count * n / total) / total;
-        }
-        self.count += n;
+        let n = col.len() as f64;
+        let m = col.iter().sum::<f64>() / n;
+        let v = col.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+        let total = self.count + n;
+        let d = m - self.mean[j];
+        self.mean[j] += d * n / total;
+        self.var[j] = (self.var[j] * self.count + v * n + d * d * self.count * n / total) / total;
     }
 
     /// The standard deviations the policy divides by (at least 1e-3 of the unit).
@@ -106,6 +117,8 @@ impl RunningStats {
 pub struct PpoSettings {
     /// Hidden layer sizes.
     pub hidden: Vec<usize>,
+    /// Activation of the hidden layers.
+    pub activation: Activation,
     /// Discount.
     pub gamma: f64,
     /// GAE lambda.
@@ -143,6 +156,7 @@ impl PpoSettings {
     pub fn from_config(c: &super::config::PpoConfig, p_max: f64) -> Self {
         PpoSettings {
             hidden: c.hidden.clone(),
+            activation: c.activation,
             gamma: c.gamma,
             lambda: c.lambda,
             clip: c.clip,
@@ -177,11 +191,13 @@ struct Layer {
 #[derive(Debug, Clone)]
 struct Net {
     layers: Vec<Layer>,
+    activation: Activation,
 }
 
 impl Net {
     fn new(
         sizes: &[usize],
+        activation: Activation,
         out_gain: f64,
         out_bias: f64,
         rng: &mut ChaCha8Rng,
@@ -191,8 +207,8 @@ impl Net {
         for i in 0..sizes.len() - 1 {
             let (n_in, n_out) = (sizes[i], sizes[i + 1]);
             let last = i + 2 == sizes.len();
-            // uniform with the variance of an orthogonal init of gain sqrt(2) (hidden) or
-            // out_gain (output)
+            // uniform with variance gain^2 / n_in: He scaling (sqrt 2) for hidden layers,
+            // out_gain for the output (small for the policy: actions start near the bias)
             let gain = if last { out_gain } else { 2f64.sqrt() };
             let a = gain * (3.0 / n_in as f64).sqrt();
             let w: Vec<f64> = (0..n_in * n_out)
@@ -204,7 +220,7 @@ impl Net {
                 b: Var::from_vec(b, n_out, &dev).map_err(ce)?,
             });
         }
-        Ok(Net { layers })
+        Ok(Net { layers, activation })
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
@@ -215,7 +231,10 @@ impl Net {
                 .matmul(&l.w.as_tensor().t()?)?
                 .broadcast_add(l.b.as_tensor())?;
             if i + 1 < n {
-                h = h.tanh()?;
+                h = match self.activation {
+                    Activation::Tanh => h.tanh()?,
+                    Activation::Relu => h.relu()?,
+                };
             }
         }
         Ok(h)
@@ -246,7 +265,7 @@ impl Net {
         }
         Ok(Mlp {
             layers,
-            activation: Activation::Tanh,
+            activation: self.activation,
         })
     }
 }
@@ -273,6 +292,10 @@ pub struct Learner {
     pub lr: f64,
     /// Observation statistics.
     pub obs_stats: RunningStats,
+    /// Statistics of the returns: the value network predicts normalised returns
+    /// ((G - mean) / std, "value normalisation"), so the value loss and its gradient do not
+    /// scale with the reward and do not crowd the policy's out of the global norm clip.
+    pub ret_stats: RunningStats,
 }
 
 /// One roll-out: N environments, one whole episode each, flattened env-major.
@@ -327,8 +350,9 @@ impl Learner {
         psizes.push(ACT_DIM);
         let mut vsizes = sizes;
         vsizes.push(1);
-        let policy = Net::new(&psizes, 0.01, settings.init_action_bias, &mut rng)?;
-        let value = Net::new(&vsizes, 1.0, 0.0, &mut rng)?;
+        let act = settings.activation;
+        let policy = Net::new(&psizes, act, 0.01, settings.init_action_bias, &mut rng)?;
+        let value = Net::new(&vsizes, act, 1.0, 0.0, &mut rng)?;
         let log_std = Var::from_vec(vec![settings.init_log_std; ACT_DIM], ACT_DIM, &Device::Cpu)
             .map_err(ce)?;
         let mut l = Learner {
@@ -340,6 +364,7 @@ impl Learner {
             adam_steps: 0,
             lr,
             obs_stats: RunningStats::new(OBS_DIM),
+            ret_stats: RunningStats::new(1),
         };
         l.moments = l
             .vars()
@@ -382,8 +407,18 @@ impl Learner {
         .map_err(|e| anyhow::anyhow!("{e}"))
     }
 
-    /// Values of normalised observations (rows of OBS_DIM).
+    /// Values (in return units) of normalised observations (rows of OBS_DIM).
     pub fn values(&self, obs: &[f64]) -> anyhow::Result<Vec<f64>> {
+        let (m, sd) = (self.ret_stats.mean[0], self.ret_stats.std()[0]);
+        Ok(self
+            .raw_values(obs)?
+            .into_iter()
+            .map(|v| v * sd + m)
+            .collect())
+    }
+
+    /// The value network's normalised outputs.
+    fn raw_values(&self, obs: &[f64]) -> anyhow::Result<Vec<f64>> {
         let n = obs.len() / OBS_DIM;
         let mut out = Vec::with_capacity(n);
         for chunk in obs.chunks(OBS_DIM * 16384) {
@@ -527,6 +562,9 @@ impl Learner {
     /// `seed`), KL-adapted learning rate.
     pub fn update(&mut self, b: &Batch, seed: u64) -> anyhow::Result<UpdateStats> {
         let (adv, ret) = self.advantages(b)?;
+        self.ret_stats.update_values(&ret);
+        let (rm, rsd) = (self.ret_stats.mean[0], self.ret_stats.std()[0]);
+        let ret: Vec<f64> = ret.iter().map(|g| (g - rm) / rsd).collect();
         let n = adv.len();
         let dev = Device::Cpu;
         let s = self.settings.clone();

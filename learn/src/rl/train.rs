@@ -76,8 +76,12 @@ pub struct CurveRow {
     pub mean_return: f64,
     /// Mean training-episode yaw-rate RMSE [deg/s] (stochastic policy, noise).
     pub train_rmse: f64,
-    /// Deterministic evaluation RMSE [deg/s] (NaN when not evaluated).
-    pub eval_rmse: f64,
+    /// Deterministic evaluation RMSE [deg/s] (None when not evaluated).
+    pub eval_rmse: Option<f64>,
+    /// Wall time of the roll-out \[s\].
+    pub rollout_s: f64,
+    /// Wall time of the PPO update \[s\].
+    pub update_s: f64,
     /// Update statistics.
     pub update: UpdateStats,
 }
@@ -118,6 +122,8 @@ pub struct TrainState {
     pub adam_steps: u64,
     /// Observation statistics.
     pub obs_stats: Option<RunningStats>,
+    /// Return statistics (value normalisation).
+    pub ret_stats: Option<RunningStats>,
     /// Curves per stage.
     pub curves: Vec<Vec<CurveRow>>,
     /// Finished stages.
@@ -210,6 +216,9 @@ fn load_checkpoint(dir: &Path, learner: &mut Learner) -> Result<TrainState> {
     if let Some(s) = &state.obs_stats {
         learner.obs_stats = s.clone();
     }
+    if let Some(s) = &state.ret_stats {
+        learner.ret_stats = s.clone();
+    }
     Ok(state)
 }
 
@@ -218,7 +227,7 @@ fn write_curve(dir: &Path, name: &str, rows: &[CurveRow]) -> Result<()> {
     let mut text = String::from(
         "iteration,global_iteration,plant_steps,wall_s,steps_per_s,mean_return,\
          train_rmse_deg_s,eval_rmse_deg_s,learning_rate,kl,entropy,policy_loss,value_loss,\
-         clip_fraction\n",
+         clip_fraction,rollout_s,update_s\n",
     );
     let f = |v: f64| {
         if v.is_finite() {
@@ -230,7 +239,7 @@ fn write_curve(dir: &Path, name: &str, rows: &[CurveRow]) -> Result<()> {
     for r in rows {
         let u = &r.update;
         text += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             r.iteration,
             r.global_iteration,
             r.plant_steps,
@@ -238,13 +247,15 @@ fn write_curve(dir: &Path, name: &str, rows: &[CurveRow]) -> Result<()> {
             f(r.steps_per_s),
             f(r.mean_return),
             f(r.train_rmse),
-            f(r.eval_rmse),
+            r.eval_rmse.map_or(String::new(), f),
             f(u.lr),
             f(u.kl),
             f(u.entropy),
             f(u.policy_loss),
             f(u.value_loss),
-            f(u.clip_frac)
+            f(u.clip_frac),
+            f(r.rollout_s),
+            f(r.update_s)
         );
     }
     let path = dir.join(format!("{name}.csv"));
@@ -385,7 +396,9 @@ fn train_in_pool(cfg: &TrainConfig, out: &Path, opts: &TrainOptions) -> Result<T
             let t0 = Instant::now();
             let seed = mix_seed(cfg.seed, state.global_iteration as u64, 0x7011);
             let batch = learner.rollout(&mut envs, seed, false)?;
+            let rollout_s = t0.elapsed().as_secs_f64();
             let upd = learner.update(&batch, seed)?;
+            let update_s = t0.elapsed().as_secs_f64() - rollout_s;
             learner.update_stats(&batch);
             state.stage_iteration += 1;
             state.global_iteration += 1;
@@ -395,14 +408,14 @@ fn train_in_pool(cfg: &TrainConfig, out: &Path, opts: &TrainOptions) -> Result<T
             let n_ep = batch.episodes.len().max(1) as f64;
             let mean_return = batch.episodes.iter().map(|e| e.0).sum::<f64>() / n_ep;
             let train_rmse = batch.episodes.iter().map(|e| e.1).sum::<f64>() / n_ep;
-            let mut eval_rmse = f64::NAN;
+            let mut eval_rmse = None;
             let last = state.stage_iteration == stage.max_iterations;
             if state.stage_iteration % cfg.ppo.eval_every == 0 || last {
                 let ev = evaluate(&learner, &setup, cfg.ppo.eval_episodes, eval_seed)?;
-                eval_rmse = ev.0;
+                eval_rmse = Some(ev.0);
+                let rmse = ev.0;
                 state.last_eval = Some(ev);
-                if state.stage_iteration >= stage.min_iterations
-                    && eval_rmse <= stage.promote_rmse_deg_s
+                if state.stage_iteration >= stage.min_iterations && rmse <= stage.promote_rmse_deg_s
                 {
                     promoted = true;
                 }
@@ -413,6 +426,7 @@ fn train_in_pool(cfg: &TrainConfig, out: &Path, opts: &TrainOptions) -> Result<T
             state.lr = learner.lr;
             state.adam_steps = learner.adam_steps;
             state.obs_stats = Some(learner.obs_stats.clone());
+            state.ret_stats = Some(learner.ret_stats.clone());
             state.curves[state.stage].push(CurveRow {
                 iteration: state.stage_iteration,
                 global_iteration: state.global_iteration,
@@ -422,6 +436,8 @@ fn train_in_pool(cfg: &TrainConfig, out: &Path, opts: &TrainOptions) -> Result<T
                 mean_return,
                 train_rmse,
                 eval_rmse,
+                rollout_s,
+                update_s,
                 update: upd,
             });
             bar.inc(1);
