@@ -60,7 +60,7 @@ def fmu_actions(slave_factory, obs, start=None):
     s = slave_factory("policy")
     s.fmu.setupExperiment(startTime=0.0)
     for name, value in (start or {}).items():
-        s.fmu.setString([s.vr[name]], [value.encode()])
+        s.fmu.setString([s.vr[name]], [value])
     s.fmu.enterInitializationMode()
     s.fmu.exitInitializationMode()
     n = len(obs["vx"])
@@ -105,7 +105,7 @@ def test_broken_policy_file_is_refused(slave_factory, tmp_path):
     bad.write_text('{"format": "yawguard-policy", "version": 1}')
     s = slave_factory("policy")
     s.fmu.setupExperiment(startTime=0.0)
-    s.fmu.setString([s.vr["policy_file"]], [str(bad).encode()])
+    s.fmu.setString([s.vr["policy_file"]], [str(bad)])
     s.fmu.enterInitializationMode()
     with pytest.raises(Exception):
         s.fmu.exitInitializationMode()
