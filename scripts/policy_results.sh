@@ -14,11 +14,13 @@ params=()
 if [ -n "${PARAMS:-}" ]; then params=(--params "$PARAMS"); fi
 plant=$("$bin/yawguard-learn" flags "${params[@]}" --driver "")
 drv=$("$bin/yawguard-learn" flags "${params[@]}" --plant "")
-base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline)
-pol=()
-if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 out=runs/policy_results
 rm -rf "$out"
+mkdir -p "$out"
+base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline \
+    --vehicle-file "$out/vehicle.toml")
+pol=()
+if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 for m in fmvss126 jturn dlc free; do
     for p in plant7 reference; do
         fmu=()

@@ -4,7 +4,7 @@
 //! ```text
 //! yawguard-learn train --config train.toml --out OUT [--resume] [--no-progress]
 //! yawguard-learn bench-env [--envs N] [--seconds S] [--plant vehicle7|reference] [--threads N]
-//! yawguard-learn flags [--params FILE] [--plant INST] [--driver INST] [--baseline INST]
+//! yawguard-learn flags [--params FILE] [--plant INST] [--driver INST] [--baseline INST --vehicle-file F]
 //! yawguard-learn policy-act --policy policy.json --input obs.csv
 //! ```
 
@@ -61,9 +61,12 @@ enum Cmd {
         /// driver instance name ("" to leave out).
         #[arg(long, default_value = "driver")]
         driver: String,
-        /// baseline instance name ("" to leave out).
+        /// baseline instance name ("" to leave out; needs --vehicle-file).
         #[arg(long, default_value = "")]
         baseline: String,
+        /// Where to write the vehicle's parameter file for the baseline's `vehicle_file`.
+        #[arg(long)]
+        vehicle_file: Option<PathBuf>,
     },
     /// Evaluate an exported policy on observations (CSV with a column per observation
     /// name); prints CSV with the four pressures per row.
@@ -162,11 +165,20 @@ fn run() -> Result<()> {
             plant,
             driver,
             baseline,
+            vehicle_file,
         } => {
             let v = learn::rl::env::Vehicle::load(params.as_deref())?;
+            let file = match (&vehicle_file, baseline.is_empty()) {
+                (Some(f), _) => {
+                    v.set.save(f).map_err(|e| anyhow::anyhow!("{e}"))?;
+                    std::path::absolute(f)?
+                }
+                (None, true) => PathBuf::new(),
+                (None, false) => anyhow::bail!("--baseline needs --vehicle-file FILE"),
+            };
             println!(
                 "{}",
-                learn::rl::flags(&v, &plant, &driver, &baseline).join(" ")
+                learn::rl::flags(&v, &plant, &driver, &baseline, &file).join(" ")
             );
             Ok(())
         }

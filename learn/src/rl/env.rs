@@ -12,15 +12,15 @@
 
 use super::config::{EnvConfig, NoiseConfig, PlantKind, RewardConfig, ScenarioSpec};
 use super::reward::{huber, reward, RewardTerms};
+use control::policy::{Observation, ACT_DIM, OBS_DIM};
+use control::target::{TargetParams, TargetYawRate};
+use dynamics::reference::{RefParams, ReferenceVehicle};
+use dynamics::{Input, Measurement, ParameterSet, Params, State, P};
 use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
 use maneuver::fmvss126::SineWithDwell;
 use maneuver::free::{HumanParams, HumanSteering};
 use maneuver::jturn::RampHold;
 use maneuver::{Direction, Maneuver, Pose};
-use control::policy::{Observation, ACT_DIM, OBS_DIM};
-use control::target::{TargetParams, TargetYawRate};
-use dynamics::reference::{RefParams, ReferenceVehicle};
-use dynamics::{Input, Measurement, ParameterSet, Params, State, P};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;

@@ -48,9 +48,16 @@ use control::policy::{Policy, ACTION, OBSERVATION, OBS_DIM};
 
 /// The `yawguard run --set` flags that give a system the vehicle `v`: every Vehicle7
 /// parameter on the plant7 instance `plant`, the linear handling (`control::target`) on the
-/// driver instance `driver`, the vehicle constants on the baseline instance `baseline`
-/// (an empty name leaves that instance out).
-pub fn flags(v: &env::Vehicle, plant: &str, driver: &str, baseline: &str) -> Vec<String> {
+/// driver instance `driver`, and on the baseline instance `baseline` the parameter file
+/// `vehicle_file` (which the caller writes with the set); an empty name leaves that
+/// instance out.
+pub fn flags(
+    v: &env::Vehicle,
+    plant: &str,
+    driver: &str,
+    baseline: &str,
+    vehicle_file: &std::path::Path,
+) -> Vec<String> {
     let p = v.set.params();
     let mut out = Vec::new();
     if !plant.is_empty() {
@@ -71,18 +78,10 @@ pub fn flags(v: &env::Vehicle, plant: &str, driver: &str, baseline: &str) -> Vec
         ));
     }
     if !baseline.is_empty() {
-        for n in [
-            "yaw_inertia",
-            "track_front",
-            "track_rear",
-            "wheel_radius",
-            "brake_gain_front",
-            "brake_gain_rear",
-        ] {
-            if let Some(i) = dynamics::index_of(n) {
-                out.push(format!("--set {baseline}.{n}={}", p.v[i]));
-            }
-        }
+        out.push(format!(
+            "--set {baseline}.vehicle_file={}",
+            vehicle_file.display()
+        ));
     }
     out
 }
