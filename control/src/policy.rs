@@ -515,7 +515,7 @@ impl Policy {
                 ));
             }
         }
-        if !(self.obs_clip > 0.0) {
+        if self.obs_clip.is_nan() || self.obs_clip <= 0.0 {
             return Err(invalid(
                 ctx,
                 format!("observation_clip {} must be > 0", self.obs_clip),
@@ -533,7 +533,7 @@ impl Policy {
                 ));
             }
         }
-        if !(self.decision_period > 0.0) {
+        if self.decision_period.is_nan() || self.decision_period <= 0.0 {
             return Err(invalid(
                 ctx,
                 format!("decision_period {} must be > 0", self.decision_period),

@@ -489,13 +489,17 @@ impl TrainConfig {
     pub fn check(&self) -> anyhow::Result<()> {
         use anyhow::bail;
         let e = &self.env;
-        if !(e.step > 0.0) || !(e.episode_time >= e.step) {
+        if !positive(e.step)
+            || e.episode_time
+                .partial_cmp(&e.step)
+                .is_none_or(|o| o.is_lt())
+        {
             bail!("env.step must be > 0 and env.episode_time >= env.step");
         }
         if e.decision_steps == 0 {
             bail!("env.decision_steps must be at least 1");
         }
-        if !(e.p_max > 0.0 && e.p_max <= 400.0) {
+        if !(positive(e.p_max) && e.p_max <= 400.0) {
             bail!("env.p_max = {} bar: expected 0 < p_max <= 400", e.p_max);
         }
         let p = &self.ppo;
@@ -508,7 +512,7 @@ impl TrainConfig {
         if !(0.0..=1.0).contains(&p.gamma) || !(0.0..=1.0).contains(&p.lambda) {
             bail!("ppo.gamma and ppo.lambda must lie in [0, 1]");
         }
-        if !(p.learning_rate > 0.0) || !(p.lr_min > 0.0) || p.lr_max < p.lr_min {
+        if !positive(p.learning_rate) || !positive(p.lr_min) || p.lr_max < p.lr_min {
             bail!("ppo.learning_rate, ppo.lr_min > 0 and ppo.lr_max >= ppo.lr_min needed");
         }
         if p.eval_every == 0 || p.checkpoint_every == 0 || p.eval_episodes == 0 {
@@ -528,7 +532,7 @@ impl TrainConfig {
                 );
             }
             for sc in &s.scenarios {
-                if !(sc.weight() > 0.0) {
+                if !positive(sc.weight()) {
                     bail!("stages[{i}] ('{}'): scenario weights must be > 0", s.name);
                 }
                 check_scenario(sc)
@@ -537,6 +541,11 @@ impl TrainConfig {
         }
         Ok(())
     }
+}
+
+/// x > 0 (false for NaN).
+fn positive(x: f64) -> bool {
+    x > 0.0
 }
 
 fn check_scenario(s: &ScenarioSpec) -> Result<(), String> {
