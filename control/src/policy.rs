@@ -521,14 +521,13 @@ impl Policy {
                 format!("observation_clip {} must be > 0", self.obs_clip),
             ));
         }
-        for i in 0..ACT_DIM {
-            let (lo, hi) = (self.low[i], self.high[i]);
+        for (a, (&lo, &hi)) in ACTION.iter().zip(self.low.iter().zip(&self.high)) {
             if !lo.is_finite() || !hi.is_finite() || lo < 0.0 || hi < lo {
                 return Err(invalid(
                     ctx,
                     format!(
                         "action '{}': range [{lo}, {hi}] bar (0 <= low <= high needed)",
-                        ACTION[i].name
+                        a.name
                     ),
                 ));
             }

@@ -117,8 +117,8 @@ impl Plant {
                 }
             }
             PlantKind::Reference => Plant::Ref {
-                base: vehicle.reference.clone(),
-                v: Box::new(ReferenceVehicle::new(vehicle.reference.clone())),
+                base: vehicle.reference,
+                v: Box::new(ReferenceVehicle::new(vehicle.reference)),
             },
         }
     }
@@ -143,7 +143,7 @@ impl Plant {
                 *x = dynamics::init_state(p, u, &m).0;
             }
             Plant::Ref { base, v } => {
-                let mut rp = base.clone();
+                let mut rp = *base;
                 let _ = rp.set_by_name("mu", mu);
                 v.set_params(rp);
                 v.reset_straight(vx0, 0.0);

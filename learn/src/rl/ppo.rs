@@ -20,6 +20,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 
+/// Tensors by name: (shape, values), for checkpoints.
+pub type NamedTensors = BTreeMap<String, (Vec<usize>, Vec<f64>)>;
+
 /// ln(2 pi).
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
@@ -538,11 +541,11 @@ impl Learner {
         let (g, l) = (self.settings.gamma, self.settings.lambda);
         let t_len = b.horizon;
         let mut adv = vec![0.0; v.len()];
-        for e in 0..b.n_envs {
+        for (e, v_final) in vf.iter().enumerate().take(b.n_envs) {
             let mut last = 0.0;
             for t in (0..t_len).rev() {
                 let k = e * t_len + t;
-                let next_v = if t + 1 < t_len { v[k + 1] } else { vf[e] };
+                let next_v = if t + 1 < t_len { v[k + 1] } else { *v_final };
                 let delta = b.rew[k] + g * next_v - v[k];
                 last = delta + g * l * last;
                 adv[k] = last;
@@ -732,7 +735,7 @@ impl Learner {
     }
 
     /// Every tensor of the learner (weights, log std, Adam moments) by name, for checkpoints.
-    pub fn tensors(&self) -> anyhow::Result<BTreeMap<String, (Vec<usize>, Vec<f64>)>> {
+    pub fn tensors(&self) -> anyhow::Result<NamedTensors> {
         let mut out = BTreeMap::new();
         let names = self.var_names();
         for ((name, v), mo) in names.iter().zip(self.vars()).zip(&self.moments) {
@@ -745,10 +748,7 @@ impl Learner {
     }
 
     /// Restores the tensors written by [`Learner::tensors`] (names and shapes must match).
-    pub fn load_tensors(
-        &mut self,
-        t: &BTreeMap<String, (Vec<usize>, Vec<f64>)>,
-    ) -> anyhow::Result<()> {
+    pub fn load_tensors(&mut self, t: &NamedTensors) -> anyhow::Result<()> {
         let names = self.var_names();
         let vars = self.vars();
         for (i, (name, v)) in names.iter().zip(vars).enumerate() {
