@@ -6,16 +6,12 @@
 //! (`*.yaw_rate`, `*.yaw_rate_target`, `*.steering_wheel_angle`, `*.vx`, and
 //! `*.brake_pressure_actual_*`, else `*.brake_pressure_*`); a plot whose columns are
 //! missing is skipped with a note in report.md. Text is drawn with DejaVu Sans, bundled by
-//! the `dejavu` crate, so no system font is needed; PNGs are encoded by the `png` crate.
+//! the `dejavu` crate, so no system font is needed (the shared `plot` crate draws them).
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
 use anyhow::{anyhow, bail, Context, Result};
-use plotters::prelude::*;
-
-/// Plot size in pixels.
-const SIZE: (u32, u32) = (900, 420);
+use plot::{line_plot, Series, COLORS};
 
 /// A result.csv in columns.
 pub struct Table {
@@ -62,111 +58,6 @@ impl Table {
     }
 }
 
-fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // Registered under the family name plotters' default text style asks for.
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
-
-/// One line of a plot: label, values, colour.
-type Series<'a> = (String, &'a [f64], RGBColor);
-
-/// Draws `series` against `time` (scaled by `scale`) into a PNG file.
-fn line_plot(
-    path: &Path,
-    title: &str,
-    y_label: &str,
-    time: &[f64],
-    series: &[Series],
-    scale: f64,
-) -> Result<()> {
-    register_font();
-    let (w, h) = SIZE;
-    let mut buf = vec![255u8; (w * h * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-        let t0 = time.first().copied().unwrap_or(0.0);
-        let t1 = time.last().copied().unwrap_or(1.0).max(t0 + 1e-9);
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v, _) in series {
-            for &x in v.iter() {
-                if x.is_finite() {
-                    lo = lo.min(x * scale);
-                    hi = hi.max(x * scale);
-                }
-            }
-        }
-        if !lo.is_finite() {
-            (lo, hi) = (-1.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.05).max(1e-6);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
-            .map_err(|e| anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc("time [s]")
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
-        for (label, v, color) in series {
-            let c = *color;
-            chart
-                .draw_series(LineSeries::new(
-                    time.iter().zip(v.iter()).map(|(&t, &x)| (t, x * scale)),
-                    c.stroke_width(2),
-                ))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
-        root.present().map_err(|e| anyhow!("{e}"))?;
-    }
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc
-        .write_header()
-        .with_context(|| format!("writing {}", path.display()))?;
-    writer
-        .write_image_data(&buf)
-        .with_context(|| format!("writing {}", path.display()))?;
-    writer
-        .finish()
-        .with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
-}
-
-const COLORS: [RGBColor; 4] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(255, 127, 14),
-];
-
 /// Writes the plots and report.md into `dir`; returns the files written.
 pub fn report(dir: &Path) -> Result<Vec<PathBuf>> {
     let table = Table::read(&dir.join("result.csv"))?;
@@ -193,7 +84,11 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>> {
             .iter()
             .filter_map(|v| table.find(v))
             .enumerate()
-            .map(|(k, (name, col))| (name.to_string(), col, COLORS[k % COLORS.len()]))
+            .map(|(k, (name, col))| Series {
+                label: name.to_string(),
+                values: col,
+                color: COLORS[k % COLORS.len()],
+            })
             .collect();
         if series.is_empty() {
             notes.push(format!(

@@ -1,0 +1,24 @@
+//! learn: fitting Vehicle7 to reference traces (and later RL), FMI-free.
+//!
+//! Calibration (`yawguard calibrate`, the binary `yawguard-learn calibrate`): the paper's
+//! pipeline of fitting the differentiable 7-DOF model to high-fidelity traces by gradients
+//! through roll-outs.
+//!
+//! - [`data`]: trace sets as `yawguard traces` writes them, or foreign ones through a
+//!   column mapping (name, gain, offset per signal);
+//! - [`config`]: the calibration config (windows, loss weights, optimiser, freezing, stages);
+//! - [`start`]: the start guess, the reference vehicle's configuration mapped onto Vehicle7;
+//! - [`rollout`]: windows, InitState, the loss and its exact gradient (forward sensitivities
+//!   carried by dual numbers), validation roll-outs;
+//! - [`calibrate`]: Adam in the bounds, schedule, early stopping, stages, parallel and
+//!   deterministic;
+//! - [`output`]: validation, params.toml, report.json and the plots.
+
+#![warn(missing_docs)]
+
+pub mod calibrate;
+pub mod config;
+pub mod data;
+pub mod output;
+pub mod rollout;
+pub mod start;

@@ -1,0 +1,282 @@
+//! Roll-outs of Vehicle7 along a trace: the windows calibration fits on, the loss over a
+//! window and its exact gradient, and the whole-trace validation roll-out.
+//!
+//! # Gradients: forward-mode sensitivities, carried by dual numbers
+//!
+//! The loss of a window is a function of the free parameters through the whole roll-out
+//! x_{j+1} = F(x_j, u_j, p). Its exact gradient needs the sensitivities S_j = dx_j/dp
+//! (forward: S_{j+1} = A_j S_j + B_j, A_j = dF/dx, B_j = dF/dp) or the adjoint
+//! (backward: lambda_j = A_j^T lambda_{j+1} + dl_j/dx_j, grad += B_j^T lambda_{j+1}).
+//! Both need A_j and B_j (or their products) at every step; with forward-mode AD
+//! (num-dual, the only AD in the workspace) B_j^T lambda costs as much as B_j itself, so the
+//! adjoint saves nothing on the model evaluations and adds the storage of every A_j, B_j of
+//! the window plus a second pass. The forward recursion, in turn, need not form A_j and B_j
+//! at all: running the roll-out itself with `DualSVec64<N>` numbers, the parameters seeded
+//! with one direction each and the state carrying its derivative parts, makes every step
+//! compute A_j S_j + B_j directly, and the loss (a dual number too) comes out with its
+//! gradient. Measured by `cargo run --release -p learn --bin bench_grad` (BENCHMARKS.md,
+//! "Calibration gradients"): per step of a 200-step window with 47 free parameters,
+//!
+//! | method | us / step |
+//! |---|---|
+//! | duals through the roll-out, chunks of 16 directions | see BENCHMARKS.md |
+//! | per-step `step_jacobian` + `step_param_jacobian` + S = A S + B | see BENCHMARKS.md |
+//!
+//! so the roll-out carries the duals, in chunks of [`CHUNK`] directions (one pass per chunk;
+//! the value part, identical in every pass, is taken from the first).
+//!
+//! # Windows and InitState
+//!
+//! A window (trace, start k0, length L) starts from `dynamics::init_state` at the measured
+//! signals of sample k0 (body velocities, yaw rate, accelerations for the load-transfer
+//! filters, wheel speeds, or free-rolling ones where the trace has none) and predicts samples
+//! k0+1 ..= k0+L with the inputs of rows k0 .. k0+L-1. Accelerations are predicted as the
+//! plant outputs them at t_k: from the state at t_k and the input held over the step that
+//! ended there. Windows never cross a trace boundary ([`windows`]).
+
+use dynamics::{
+    derivative, free_rolling_wheel_speeds, init_state, step, Input, Measurement, Params,
+    Scalar, State,
+};
+use num_dual::{Derivative, DualSVec64};
+
+use crate::data::{Trace, NOBS};
+
+/// Dual directions per gradient pass.
+pub const CHUNK: usize = 8;
+
+/// Largest model step \[s\]: traces sampled more coarsely are stepped in equal sub-steps.
+pub const MAX_STEP: f64 = 1e-3;
+
+/// One window: `len` predicted samples after sample `start` of trace `trace`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Window {
+    /// Index of the trace in its set.
+    pub trace: usize,
+    /// First sample (the initial condition).
+    pub start: usize,
+    /// Number of predicted samples.
+    pub len: usize,
+}
+
+/// All windows of length `len` and stride `stride` over `traces`, in trace and time order;
+/// each lies inside its trace (start + len < trace length).
+pub fn windows(traces: &[Trace], len: usize, stride: usize) -> Vec<Window> {
+    let mut out = Vec::new();
+    if len == 0 || stride == 0 {
+        return out;
+    }
+    for (i, t) in traces.iter().enumerate() {
+        let mut s = 0;
+        while s + len < t.len() {
+            out.push(Window {
+                trace: i,
+                start: s,
+                len,
+            });
+            s += stride;
+        }
+    }
+    out
+}
+
+/// What the loss compares: weight per observable (0 leaves it out) and its spread.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LossSpec {
+    /// Weight of each observable ([`crate::data::OBSERVABLES`] order).
+    pub weights: [f64; NOBS],
+    /// Normalisation of each observable (its standard deviation in the training set).
+    pub spread: [f64; NOBS],
+}
+
+impl LossSpec {
+    fn factors(&self) -> [f64; NOBS] {
+        std::array::from_fn(|s| self.weights[s] / (self.spread[s] * self.spread[s]))
+    }
+}
+
+/// Number of model sub-steps per sample and their length.
+pub fn substeps(dt: f64) -> (usize, f64) {
+    let n = (dt / MAX_STEP - 1e-9).ceil().max(1.0) as usize;
+    (n, dt / n as f64)
+}
+
+/// The measurement of sample `k` as InitState takes it.
+fn measurement(t: &Trace, k: usize) -> Measurement<f64> {
+    let o = &t.obs[k];
+    Measurement {
+        ax: o[4],
+        ay: o[5],
+        vx: o[1],
+        vy: o[2],
+        yaw_rate: o[0],
+        wheel_speed: [o[6], o[7], o[8], o[9]],
+    }
+}
+
+/// The model state at sample `k` of `t` (InitState from the measured signals).
+pub fn initial_state<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> State<T> {
+    let m = measurement(t, k);
+    // the input held over the step that ended at t_k
+    let u = cast_input::<T>(&t.inputs[k.saturating_sub(1)]);
+    let c = T::c;
+    let wheel_speed = if t.has_wheel_speeds {
+        m.wheel_speed.map(c)
+    } else {
+        free_rolling_wheel_speeds(p, &u, c(m.vx), c(m.vy), c(m.yaw_rate))
+    };
+    let md = Measurement {
+        ax: c(m.ax),
+        ay: c(m.ay),
+        vx: c(m.vx),
+        vy: c(m.vy),
+        yaw_rate: c(m.yaw_rate),
+        wheel_speed,
+    };
+    init_state(p, &u, &md).0
+}
+
+fn cast_input<T: Scalar>(u: &Input<f64>) -> Input<T> {
+    Input::from_array(&u.to_array().map(T::c))
+}
+
+/// The predicted observables at the state `x` reached with input `u` held.
+#[inline]
+fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; NOBS] {
+    let d = derivative(p, x, u);
+    let ax = d[0] - x.vy * x.yaw_rate;
+    let ay = d[1] + x.vx * x.yaw_rate;
+    let w = x.wheel_speed;
+    [
+        x.yaw_rate,
+        x.vx,
+        x.vy,
+        x.vy.atan2(x.vx),
+        ax,
+        ay,
+        w[0],
+        w[1],
+        w[2],
+        w[3],
+    ]
+}
+
+/// The loss of one window (weighted mean of squared normalised errors over its samples),
+/// generic over the scalar: with dual parameters it carries the exact gradient.
+/// `None` when the roll-out leaves the finite numbers.
+pub fn window_loss<T: Scalar>(
+    p: &Params<T>,
+    t: &Trace,
+    w: &Window,
+    spec: &LossSpec,
+) -> Option<T> {
+    let (n_sub, h) = substeps(t.dt);
+    let f = spec.factors();
+    let mut x = initial_state(p, t, w.start);
+    let mut acc = T::c(0.0);
+    let mut norm = 0.0;
+    for j in 0..w.len {
+        let k = w.start + j;
+        let u = cast_input::<T>(&t.inputs[k]);
+        for _ in 0..n_sub {
+            x = step(p, &x, &u, h);
+        }
+        if !x.vx.re().is_finite() {
+            return None;
+        }
+        let y = predict(p, &x, &u);
+        let m = &t.obs[k + 1];
+        for s in 0..NOBS {
+            if f[s] != 0.0 && m[s].is_finite() {
+                let e = y[s] - m[s];
+                acc += e * e * f[s];
+                norm += spec.weights[s];
+            }
+        }
+    }
+    if norm == 0.0 || !acc.re().is_finite() {
+        return None;
+    }
+    Some(acc * (1.0 / norm))
+}
+
+fn eps<const N: usize>(d: &DualSVec64<N>) -> [f64; N] {
+    match &d.eps {
+        Derivative(Some(v)) => std::array::from_fn(|i| v[i]),
+        Derivative(None) => [0.0; N],
+    }
+}
+
+/// Loss of one window and its exact gradient with respect to the parameters `free`
+/// (indices into the parameter table, gradient in the same order). `None` when the
+/// roll-out diverges.
+pub fn window_gradient(
+    p: &Params<f64>,
+    free: &[usize],
+    t: &Trace,
+    w: &Window,
+    spec: &LossSpec,
+) -> Option<(f64, Vec<f64>)> {
+    window_gradient_chunked::<CHUNK>(p, free, t, w, spec)
+}
+
+/// [`window_gradient`] with `N` dual directions per pass (for the benchmark).
+pub fn window_gradient_chunked<const N: usize>(
+    p: &Params<f64>,
+    free: &[usize],
+    t: &Trace,
+    w: &Window,
+    spec: &LossSpec,
+) -> Option<(f64, Vec<f64>)> {
+    type D<const M: usize> = DualSVec64<M>;
+    let mut grad = Vec::with_capacity(free.len());
+    let mut loss = None;
+    if free.is_empty() {
+        return window_loss(p, t, w, spec).map(|l| (l, grad));
+    }
+    for chunk in free.chunks(N) {
+        let mut pd: Params<D<N>> = p.cast();
+        for (k, &i) in chunk.iter().enumerate() {
+            pd.v[i] = D::<N>::from_re(p.v[i]).derivative(k);
+        }
+        let l = window_loss(&pd, t, w, spec)?;
+        loss.get_or_insert(l.re);
+        let e = eps(&l);
+        grad.extend_from_slice(&e[..chunk.len()]);
+    }
+    loss.map(|l| (l, grad))
+}
+
+/// Observables predicted over a whole trace from its first sample alone (validation: no
+/// windows, no resets). Rows after a divergence are NaN.
+pub fn rollout(p: &Params<f64>, t: &Trace) -> Vec<[f64; NOBS]> {
+    let (n_sub, h) = substeps(t.dt);
+    let mut out = Vec::with_capacity(t.len());
+    let mut x = initial_state(p, t, 0);
+    out.push(predict(p, &x, &t.inputs[0]));
+    for k in 0..t.len() - 1 {
+        let u = t.inputs[k];
+        for _ in 0..n_sub {
+            x = step(p, &x, &u, h);
+        }
+        out.push(if x.vx.is_finite() {
+            predict(p, &x, &u)
+        } else {
+            [f64::NAN; NOBS]
+        });
+    }
+    out
+}
+
+/// Root-mean-square error of each observable of `pred` against the trace (NaN where the
+/// roll-out diverged or the trace lacks the signal).
+pub fn rmse(pred: &[[f64; NOBS]], t: &Trace) -> [f64; NOBS] {
+    std::array::from_fn(|s| {
+        let (mut n, mut sq) = (0.0, 0.0);
+        for (y, m) in pred.iter().zip(&t.obs) {
+            n += 1.0;
+            sq += (y[s] - m[s]).powi(2);
+        }
+        (sq / n).sqrt()
+    })
+}
