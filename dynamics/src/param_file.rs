@@ -162,6 +162,31 @@ impl ParameterSet {
         })
     }
 
+    /// The parameters a file sets explicitly, with their values, in table order: what a
+    /// master sets on a plant instance (`yawguard run --params plant=FILE`). The file is
+    /// checked as by [`ParameterSet::load`].
+    pub fn load_entries(path: impl AsRef<Path>) -> Result<Vec<(&'static str, f64)>, ParamError> {
+        let path = path.as_ref();
+        let set = ParameterSet::load(path)?;
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let table: toml::Table =
+            toml::from_str(&text).map_err(|e| format_err(&path.display().to_string(), e))?;
+        Ok(PARAM_INFO
+            .iter()
+            .enumerate()
+            .filter(|(_, info)| {
+                table
+                    .get(info.group.as_str())
+                    .and_then(|g| g.as_table())
+                    .is_some_and(|g| g.contains_key(info.name))
+            })
+            .map(|(i, info)| (info.name, set.params().v[i]))
+            .collect())
+    }
+
     /// Unfreeze every parameter.
     pub fn unfreeze_all(&mut self) {
         for g in Group::ALL {
@@ -195,6 +220,21 @@ mod tests {
         assert_eq!(ParameterSet::load(&path).unwrap(), s);
         let e = ParameterSet::load(dir.path().join("missing.toml")).unwrap_err();
         assert!(e.to_string().contains("missing.toml"), "{e}");
+    }
+
+    #[test]
+    fn entries_are_the_names_in_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.toml");
+        std::fs::write(
+            &path,
+            "format_version = 1\nvehicle = \"x\"\n[tyre]\npky1 = -20\n[chassis]\nmass = 1500\n",
+        )
+        .unwrap();
+        let e = ParameterSet::load_entries(&path).unwrap();
+        assert_eq!(e, vec![("mass", 1500.0), ("pky1", -20.0)]);
+        std::fs::write(&path, "format_version = 1\nvehicle = \"x\"\n[chassis]\nmass = 1\n").unwrap();
+        assert!(ParameterSet::load_entries(&path).is_err());
     }
 
     #[test]

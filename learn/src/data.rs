@@ -414,6 +414,7 @@ mod tests {
             time = { name = "t_ms", gain = 0.001 }
             steering_wheel_angle = { name = "SWA_deg", gain = 0.017453292519943295 }
             vx = { name = "Vx_kmh", gain = 0.2777777777777778 }
+            vy = { name = "Vy" }
             yaw_rate = { name = "AVz_deg_s", gain = 0.017453292519943295 }
             ax = { name = "Ax_g", gain = 9.80665 }
             ay = { name = "Ay_g", gain = 9.80665, offset = 0.5 }

@@ -15,7 +15,10 @@ use master::system::{self, FmuOverride, LoadOptions, Override};
 #[command(
     name = "yawguard",
     version,
-    about = "Co-simulation master for FMI 2.0 Co-Simulation FMUs"
+    about = "Co-simulation master for FMI 2.0 Co-Simulation FMUs",
+    after_help = "Learning commands, run by yawguard-learn next to this executable:\n  \
+                  calibrate  Fit Vehicle7's parameters to a trace set (yawguard calibrate --help)\n  \
+                  train      Reinforcement learning"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -37,6 +40,10 @@ enum Command {
         /// Load another FMU for an instance, e.g. plant=dist/reference.fmu (repeatable).
         #[arg(long = "fmu", value_name = "INST=PATH")]
         fmus: Vec<FmuOverride>,
+        /// Set every parameter of a parameter file (dynamics format, e.g. a calibration's
+        /// params.toml) on an instance: plant=FILE.toml (repeatable; --set wins).
+        #[arg(long = "params", value_name = "INST=FILE")]
+        params: Vec<FmuOverride>,
         /// Override the stop time (s).
         #[arg(long)]
         stop: Option<f64>,
@@ -143,7 +150,56 @@ enum Command {
     },
 }
 
+/// Subcommands run by the `yawguard-learn` executable (DECISIONS.md 2).
+const LEARN_COMMANDS: [&str; 2] = ["calibrate", "train"];
+
+/// Runs `yawguard-learn ARGS...` from the directory of this executable (the way git and
+/// cargo run their external subcommands).
+fn forward_to_learn(args: &[std::ffi::OsString]) -> ExitCode {
+    let exe = std::env::current_exe().ok();
+    let learn = exe
+        .as_deref()
+        .and_then(|e| e.parent())
+        .map(|d| d.join(format!("yawguard-learn{}", std::env::consts::EXE_SUFFIX)));
+    let Some(learn) = learn.filter(|p| p.is_file()) else {
+        eprintln!(
+            "error: `yawguard {}` is run by yawguard-learn, which is not next to this executable; \
+             build it with `cargo build --release -p learn`",
+            args[0].to_string_lossy()
+        );
+        return ExitCode::from(2);
+    };
+    match std::process::Command::new(&learn).args(args).status() {
+        Ok(s) => ExitCode::from(s.code().map_or(1, |c| c.clamp(0, 255) as u8)),
+        Err(e) => {
+            eprintln!("error: {}: {e}", learn.display());
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The `--set` overrides that set each parameter of the files of `--params inst=FILE`.
+fn params_overrides(params: &[FmuOverride]) -> Result<Vec<Override>, String> {
+    let mut out = Vec::new();
+    for p in params {
+        let entries = dynamics::ParameterSet::load_entries(&p.path)
+            .map_err(|e| format!("--params {}={}: {e}", p.instance, p.path.display()))?;
+        out.extend(entries.into_iter().map(|(name, v)| Override {
+            target: format!("{}.{name}", p.instance),
+            value: format!("{v:?}"),
+        }));
+    }
+    Ok(out)
+}
+
 fn main() -> ExitCode {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    if args
+        .first()
+        .is_some_and(|a| LEARN_COMMANDS.iter().any(|c| a == c))
+    {
+        return forward_to_learn(&args);
+    }
     let cli = Cli::parse();
     match cli.command {
         Command::Run {
@@ -151,6 +207,7 @@ fn main() -> ExitCode {
             out,
             sets,
             fmus,
+            params,
             stop,
             threads,
         } => {
@@ -158,8 +215,16 @@ fn main() -> ExitCode {
                 eprintln!("error: {}: {e}", out.display());
                 return ExitCode::from(2);
             }
+            let mut overrides = match params_overrides(&params) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            overrides.extend(sets);
             let opts = LoadOptions {
-                overrides: sets,
+                overrides,
                 stop,
                 fmus,
                 ..Default::default()
