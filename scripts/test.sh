@@ -6,5 +6,7 @@ echo "== cargo test --workspace"
 cargo test --workspace --quiet
 echo "== packaging dist/*.fmu"
 cargo run --release --quiet -p packaging
+echo "== release build of the master and learn (yawguard, yawguard-learn)"
+cargo build --release --quiet -p master -p learn
 echo "== pytest tests/"
 python -m pytest -q tests

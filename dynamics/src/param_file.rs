@@ -233,7 +233,11 @@ mod tests {
         .unwrap();
         let e = ParameterSet::load_entries(&path).unwrap();
         assert_eq!(e, vec![("mass", 1500.0), ("pky1", -20.0)]);
-        std::fs::write(&path, "format_version = 1\nvehicle = \"x\"\n[chassis]\nmass = 1\n").unwrap();
+        std::fs::write(
+            &path,
+            "format_version = 1\nvehicle = \"x\"\n[chassis]\nmass = 1\n",
+        )
+        .unwrap();
         assert!(ParameterSet::load_entries(&path).is_err());
     }
 

@@ -197,7 +197,8 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         cfg.windows_per_epoch.min(train_ws.len())
     };
     let batches_per_epoch = per_epoch.div_ceil(cfg.batch);
-    let total_batches: usize = cfg.stages.iter().map(|s| s.epochs).sum::<usize>() * batches_per_epoch;
+    let total_batches: usize =
+        cfg.stages.iter().map(|s| s.epochs).sum::<usize>() * batches_per_epoch;
 
     let bar = if opts.progress {
         let b = ProgressBar::new(total_batches as u64);
@@ -227,7 +228,10 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         let free = cfg.free_in(stage);
         let mut record = StageRecord {
             name: stage.name.clone(),
-            free: free.iter().map(|&i| PARAM_INFO[i].name.to_string()).collect(),
+            free: free
+                .iter()
+                .map(|&i| PARAM_INFO[i].name.to_string())
+                .collect(),
             epochs: 0,
             early_stopped: false,
         };
@@ -280,7 +284,11 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
                     break;
                 }
             }
-            let tl = if count > 0 { sum / count as f64 } else { f64::NAN };
+            let tl = if count > 0 {
+                sum / count as f64
+            } else {
+                f64::NAN
+            };
             let hl = mean_loss(&p, train, &heldout, &spec);
             train_loss.push(tl);
             heldout_loss.push(hl);

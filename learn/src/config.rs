@@ -185,7 +185,7 @@ impl Config {
         if !(0.0..0.9).contains(&self.holdout) {
             bail!("holdout = {} must be in [0, 0.9)", self.holdout);
         }
-        if !(self.lr > 0.0 && self.lr.is_finite()) || !(self.lr_final > 0.0 && self.lr_final <= 1.0) {
+        if !(self.lr > 0.0 && self.lr.is_finite() && self.lr_final > 0.0 && self.lr_final <= 1.0) {
             bail!("lr must be positive and lr_final in (0, 1]");
         }
         self.weights()?;

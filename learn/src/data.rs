@@ -81,7 +81,12 @@ pub struct ColumnMap(pub BTreeMap<String, Column>);
 /// Every signal name a [`ColumnMap`] may map.
 pub fn signal_names() -> Vec<String> {
     let mut v = vec!["time".to_string(), "steering_wheel_angle".to_string()];
-    for p in ["brake_pressure", "drive_torque", "wheel_speed", "brake_pressure_actual"] {
+    for p in [
+        "brake_pressure",
+        "drive_torque",
+        "wheel_speed",
+        "brake_pressure_actual",
+    ] {
         v.extend(WHEELS.iter().map(|w| format!("{p}_{w}")));
     }
     v.extend(["vx", "vy", "beta", "ax", "ay", "yaw_rate"].map(String::from));
@@ -100,7 +105,11 @@ impl ColumnMap {
                 );
             }
             if !c.gain.is_finite() || !c.offset.is_finite() || c.gain == 0.0 {
-                bail!("columns.{k}: gain {} / offset {} must be finite, gain non-zero", c.gain, c.offset);
+                bail!(
+                    "columns.{k}: gain {} / offset {} must be finite, gain non-zero",
+                    c.gain,
+                    c.offset
+                );
             }
         }
         Ok(())
@@ -157,7 +166,10 @@ pub struct TraceSet {
 /// `*.csv` files sorted by name.
 fn set_files(dir: &Path) -> Result<Vec<PathBuf>> {
     if !dir.is_dir() {
-        bail!("{}: no such directory (a trace set has train/ and validation/)", dir.display());
+        bail!(
+            "{}: no such directory (a trace set has train/ and validation/)",
+            dir.display()
+        );
     }
     let manifest = dir.join("manifest.json");
     if manifest.is_file() {
@@ -171,10 +183,9 @@ fn set_files(dir: &Path) -> Result<Vec<PathBuf>> {
             .with_context(|| format!("{}: no \"maneuvers\" list", manifest.display()))?;
         let mut files = Vec::new();
         for (i, e) in list.iter().enumerate() {
-            let f = e
-                .get("file")
-                .and_then(|v| v.as_str())
-                .with_context(|| format!("{}: maneuvers[{i}] has no \"file\"", manifest.display()))?;
+            let f = e.get("file").and_then(|v| v.as_str()).with_context(|| {
+                format!("{}: maneuvers[{i}] has no \"file\"", manifest.display())
+            })?;
             files.push(dir.join(f));
         }
         return Ok(files);
@@ -261,7 +272,7 @@ pub fn read_trace(path: &Path, map: &ColumnMap) -> Result<Trace> {
     };
     let time = need("time")?;
     let dt = (time[n - 1] - time[0]) / (n - 1) as f64;
-    if !(dt > 0.0) {
+    if dt.is_nan() || dt <= 0.0 {
         bail!("{}: time does not increase", path.display());
     }
     for k in 1..n {
@@ -317,7 +328,16 @@ pub fn read_trace(path: &Path, map: &ColumnMap) -> Result<Trace> {
                 None => f64::NAN,
             });
             [
-                yaw_rate[k], vx[k], vy[k], beta[k], ax[k], ay[k], w[0], w[1], w[2], w[3],
+                yaw_rate[k],
+                vx[k],
+                vy[k],
+                beta[k],
+                ax[k],
+                ay[k],
+                w[0],
+                w[1],
+                w[2],
+                w[3],
             ]
         })
         .collect();
@@ -353,13 +373,31 @@ pub fn read_set(dir: &Path, map: &ColumnMap) -> Result<TraceSet> {
         train: read("train")?,
         validation: read("validation")?,
     };
-    let mut names = std::collections::HashSet::new();
-    for t in set.train.iter().chain(&set.validation) {
-        if !names.insert(t.name.clone()) {
-            bail!("trace '{}' appears twice in {}", t.name, dir.display());
+    for (sub, traces) in [("train", &set.train), ("validation", &set.validation)] {
+        let mut names = std::collections::HashSet::new();
+        for t in traces {
+            if !names.insert(t.name.clone()) {
+                bail!(
+                    "trace '{}' appears twice in {}/{sub}",
+                    t.name,
+                    dir.display()
+                );
+            }
         }
     }
     Ok(set)
+}
+
+impl TraceSet {
+    /// Names of validation traces that are training traces too (their RMSEs are then not
+    /// on unseen data).
+    pub fn overlap(&self) -> Vec<String> {
+        self.validation
+            .iter()
+            .filter(|v| self.train.iter().any(|t| t.name == v.name))
+            .map(|v| v.name.clone())
+            .collect()
+    }
 }
 
 /// Standard deviation of each observable over `traces` (the loss normalisation); a signal
@@ -427,7 +465,10 @@ mod tests {
         assert!((t.inputs[1].steering_wheel_angle - 20f64.to_radians()).abs() < 1e-12);
         assert!((t.obs[0][1] - 20.0).abs() < 1e-12);
         assert!((t.obs[0][5] - (0.2 * 9.80665 + 0.5)).abs() < 1e-12);
-        assert!((t.obs[0][3] - (0.1f64).atan2(20.0)).abs() < 1e-12, "beta from vy, vx");
+        assert!(
+            (t.obs[0][3] - (0.1f64).atan2(20.0)).abs() < 1e-12,
+            "beta from vy, vx"
+        );
         assert!(!t.has_wheel_speeds && t.pressure_actual.is_none());
         assert_eq!(t.inputs[0].brake_pressure, [0.0; 4]);
     }
@@ -442,14 +483,24 @@ mod tests {
             format!("{:#}", read_trace(&p, &map).unwrap_err())
         };
         assert!(e(&format!("{head}0,0,1,0,0,0,0\n0.001,0,1,0,0,0,nan\n")).contains("not finite"));
-        assert!(e(&format!("{head}0,0,1,0,0,0,0\n0.001,0,1,0,0,0,x\n")).contains("'x' is not a number"));
+        assert!(
+            e(&format!("{head}0,0,1,0,0,0,0\n0.001,0,1,0,0,0,x\n")).contains("'x' is not a number")
+        );
         assert!(e("time,vx\n0,1\n0.001,1\n").contains("steering_wheel_angle"));
-        assert!(e(&format!("{head}0,0,1,0,0,0,0\n0.001,0,1,0,0,0,0\n0.003,0,1,0,0,0,0\n"))
-            .contains("uniform"));
+        assert!(e(&format!(
+            "{head}0,0,1,0,0,0,0\n0.001,0,1,0,0,0,0\n0.003,0,1,0,0,0,0\n"
+        ))
+        .contains("uniform"));
         assert!(e(&format!("{head}0,0,1,0,0,0,0\n")).contains("at least 2"));
         let bad: ColumnMap = toml::from_str("speed = { name = \"v\" }").unwrap();
-        assert!(bad.check().unwrap_err().to_string().contains("columns.speed"));
-        let e = read_set(&dir.path().join("nope"), &map).unwrap_err().to_string();
+        assert!(bad
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("columns.speed"));
+        let e = read_set(&dir.path().join("nope"), &map)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no such directory"), "{e}");
     }
 }

@@ -178,14 +178,30 @@ pub fn write_outputs(
         let time: Vec<f64> = (0..t.len()).map(|k| k as f64 * t.dt).collect();
         let col = |rows: &[[f64; NOBS]], s: usize| rows.iter().map(|r| r[s]).collect::<Vec<_>>();
         let signals = [
-            (0, "yaw rate", "yaw rate [deg/s]", 180.0 / std::f64::consts::PI),
-            (3, "side slip angle", "beta [deg]", 180.0 / std::f64::consts::PI),
+            (
+                0,
+                "yaw rate",
+                "yaw rate [deg/s]",
+                180.0 / std::f64::consts::PI,
+            ),
+            (
+                3,
+                "side slip angle",
+                "beta [deg]",
+                180.0 / std::f64::consts::PI,
+            ),
             (5, "lateral acceleration", "ay [m/s2]", 1.0),
             (1, "speed", "vx [km/h]", 3.6),
         ];
         let data: Vec<[Vec<f64>; 3]> = signals
             .iter()
-            .map(|&(s, ..)| [col(&t.obs, s), col(&v.pred_before, s), col(&v.pred_after, s)])
+            .map(|&(s, ..)| {
+                [
+                    col(&t.obs, s),
+                    col(&v.pred_before, s),
+                    col(&v.pred_after, s),
+                ]
+            })
             .collect();
         let panels: Vec<Panel> = signals
             .iter()

@@ -35,8 +35,8 @@
 //! ended there. Windows never cross a trace boundary ([`windows`]).
 
 use dynamics::{
-    derivative, free_rolling_wheel_speeds, init_state, step, Input, Measurement, Params,
-    Scalar, State,
+    derivative, free_rolling_wheel_speeds, init_state, step, Input, Measurement, Params, Scalar,
+    State,
 };
 use num_dual::{Derivative, DualSVec64};
 
@@ -164,12 +164,7 @@ fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; NOBS] {
 /// The loss of one window (weighted mean of squared normalised errors over its samples),
 /// generic over the scalar: with dual parameters it carries the exact gradient.
 /// `None` when the roll-out leaves the finite numbers.
-pub fn window_loss<T: Scalar>(
-    p: &Params<T>,
-    t: &Trace,
-    w: &Window,
-    spec: &LossSpec,
-) -> Option<T> {
+pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossSpec) -> Option<T> {
     let (n_sub, h) = substeps(t.dt);
     let f = spec.factors();
     let mut x = initial_state(p, t, w.start);

@@ -125,8 +125,16 @@ fn gradient_matches_central_differences() {
     ];
     let free: Vec<usize> = names.iter().map(|n| index_of(n).unwrap()).collect();
     for w in [
-        Window { trace: 0, start: 900, len: 300 },
-        Window { trace: 1, start: 1400, len: 200 },
+        Window {
+            trace: 0,
+            start: 900,
+            len: 300,
+        },
+        Window {
+            trace: 1,
+            start: 1400,
+            len: 200,
+        },
     ] {
         let (l, g) = window_gradient(&p, &free, &traces[w.trace], &w, &spec).unwrap();
         // the dual roll-out's value part is the f64 roll-out (to rounding: the f64 tyres run
@@ -171,8 +179,16 @@ fn windows_never_cross_a_trace_boundary() {
         }
         // and every window that fits is there
         for (i, t) in traces.iter().enumerate() {
-            let expected = if t.len() > len { (t.len() - len - 1) / stride + 1 } else { 0 };
-            assert_eq!(ws.iter().filter(|w| w.trace == i).count(), expected, "len {len} stride {stride}");
+            let expected = if t.len() > len {
+                (t.len() - len - 1) / stride + 1
+            } else {
+                0
+            };
+            assert_eq!(
+                ws.iter().filter(|w| w.trace == i).count(),
+                expected,
+                "len {len} stride {stride}"
+            );
         }
     }
     assert!(windows(&traces, 1000, 1).is_empty());
@@ -208,8 +224,22 @@ fn recovers_perturbed_parameters() {
     let start = dir.path().join("start.toml");
     perturbed().save(&start).unwrap();
     let cfg = small_config(&start, 40);
-    let out = calibrate(&traces, &cfg, &Options { seed: 3, ..Default::default() }).unwrap();
-    assert!(out.heldout_loss.iter().cloned().fold(f64::INFINITY, f64::min) < 0.01 * out.heldout_start);
+    let out = calibrate(
+        &traces,
+        &cfg,
+        &Options {
+            seed: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        out.heldout_loss
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
+            < 0.01 * out.heldout_start
+    );
     for name in FITTED {
         let (want, start, got) = (
             t.get_by_name(name).unwrap(),
@@ -217,12 +247,24 @@ fn recovers_perturbed_parameters() {
             out.fitted.get_by_name(name).unwrap(),
         );
         let err = (got - want).abs() / want.abs();
-        println!("{name}: true {want}, start {start}, fitted {got} ({:.3} %)", err * 100.0);
-        assert!(err < 0.02, "{name}: fitted {got}, true {want}, start {start}");
-        assert!((got - want).abs() < 0.25 * (start - want).abs(), "{name} moved too little");
+        println!(
+            "{name}: true {want}, start {start}, fitted {got} ({:.3} %)",
+            err * 100.0
+        );
+        assert!(
+            err < 0.02,
+            "{name}: fitted {got}, true {want}, start {start}"
+        );
+        assert!(
+            (got - want).abs() < 0.25 * (start - want).abs(),
+            "{name} moved too little"
+        );
     }
     // parameters outside the fit stay where they were, and are marked frozen
-    assert_eq!(out.fitted.get_by_name("mass").unwrap(), t.get_by_name("mass").unwrap());
+    assert_eq!(
+        out.fitted.get_by_name("mass").unwrap(),
+        t.get_by_name("mass").unwrap()
+    );
     assert!(out.fitted.is_frozen(index_of("mass").unwrap()));
     assert!(!out.fitted.is_frozen(index_of("pky1").unwrap()));
 }
@@ -238,7 +280,16 @@ fn same_seed_same_parameters_whatever_the_thread_count() {
         ..small_config(&start, 3)
     };
     let run = |seed, threads| {
-        let o = calibrate(&traces, &cfg, &Options { seed, threads: Some(threads), ..Default::default() }).unwrap();
+        let o = calibrate(
+            &traces,
+            &cfg,
+            &Options {
+                seed,
+                threads: Some(threads),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         (o.fitted.to_toml_string(), o.train_loss)
     };
     let a = run(7, 1);

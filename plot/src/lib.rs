@@ -84,7 +84,11 @@ fn y_range(panel: &Panel) -> (f64, f64) {
         }
     }
     if !lo.is_finite() {
-        return if panel.log_y { (0.1, 10.0) } else { (-1.0, 1.0) };
+        return if panel.log_y {
+            (0.1, 10.0)
+        } else {
+            (-1.0, 1.0)
+        };
     }
     if panel.log_y {
         let (l, h) = (lo.log10(), hi.log10().max(lo.log10() + 1e-3));
@@ -96,7 +100,10 @@ fn y_range(panel: &Panel) -> (f64, f64) {
     }
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, panel: &Panel) -> Result<()>
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    panel: &Panel,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -238,7 +245,11 @@ mod tests {
                 x_label: "t".into(),
                 y_label: "y".into(),
                 x: &x,
-                series: vec![Series { label: "sin".into(), values: &a, color: COLORS[0] }],
+                series: vec![Series {
+                    label: "sin".into(),
+                    values: &a,
+                    color: COLORS[0],
+                }],
                 scale: 1.0,
                 log_y: false,
             },
@@ -247,7 +258,11 @@ mod tests {
                 x_label: "t".into(),
                 y_label: "y".into(),
                 x: &x,
-                series: vec![Series { label: "exp".into(), values: &b, color: COLORS[1] }],
+                series: vec![Series {
+                    label: "exp".into(),
+                    values: &b,
+                    color: COLORS[1],
+                }],
                 scale: 1.0,
                 log_y: true,
             },

@@ -15,7 +15,11 @@ use learn::data::{read_set, REPORT_KEYS, YAW_RATE};
 use learn::output::{validate, write_outputs};
 
 #[derive(Parser)]
-#[command(name = "yawguard-learn", version, about = "Calibration (and learning) for yawguard")]
+#[command(
+    name = "yawguard-learn",
+    version,
+    about = "Calibration (and learning) for yawguard"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -71,6 +75,16 @@ fn main() -> ExitCode {
     }
 }
 
+/// User + system CPU time of this process \[s\] from /proc/self/stat (Linux; `None` elsewhere).
+fn process_cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are fields 14 and 15
+    let rest = s.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn run_calibrate(
     traces: PathBuf,
     out: PathBuf,
@@ -95,6 +109,13 @@ fn run_calibrate(
         anyhow::bail!("--threads must be at least 1");
     }
     let set = read_set(&traces, &cfg.columns)?;
+    let overlap = set.overlap();
+    if !overlap.is_empty() {
+        eprintln!(
+            "warning: validation traces also in the training set (not unseen): {}",
+            overlap.join(", ")
+        );
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -108,7 +129,8 @@ fn run_calibrate(
         })
         .context("installing the Ctrl-C handler")?;
     }
-    let n_threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let n_threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let opts = Options {
         seed,
         threads: Some(n_threads),
@@ -122,21 +144,59 @@ fn run_calibrate(
         n_threads
     );
     let outcome = calibrate(&set.train, &cfg, &opts)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(n_threads).build()?;
-    let validation = pool.install(|| validate(&set.validation, outcome.start.params(), outcome.fitted.params()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n_threads)
+        .build()?;
+    let validation = pool.install(|| {
+        validate(
+            &set.validation,
+            outcome.start.params(),
+            outcome.fitted.params(),
+        )
+    });
     let wall = t0.elapsed().as_secs_f64();
-    let files = write_outputs(&out, &outcome, &validation, &set.validation, &cfg, seed, n_threads, wall)?;
+    let mut files = write_outputs(
+        &out,
+        &outcome,
+        &validation,
+        &set.validation,
+        &cfg,
+        seed,
+        n_threads,
+        wall,
+    )?;
+    if let Some(cpu) = process_cpu_time() {
+        // the machine may be shared: CPU time beside wall time (report.json "cpu_time_s")
+        let report = out.join("report.json");
+        let mut doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&report)?)?;
+        doc["cpu_time_s"] = serde_json::json!(cpu);
+        std::fs::write(&report, serde_json::to_string_pretty(&doc)? + "\n")?;
+        files.dedup();
+    }
     let (key, f) = REPORT_KEYS[YAW_RATE];
     println!(
         "{} epochs in {wall:.1} s{}; held-out loss {:.4} -> {:.4}",
         outcome.epochs,
-        if outcome.interrupted { " (interrupted)" } else { "" },
+        if outcome.interrupted {
+            " (interrupted)"
+        } else {
+            ""
+        },
         outcome.heldout_start,
-        outcome.heldout_loss.iter().copied().fold(outcome.heldout_start, f64::min)
+        outcome
+            .heldout_loss
+            .iter()
+            .copied()
+            .fold(outcome.heldout_start, f64::min)
     );
     println!("validation {key}: start -> fitted");
     for v in &validation {
-        println!("  {:32} {:8.3} -> {:8.3}", v.name, v.before[YAW_RATE] * f, v.after[YAW_RATE] * f);
+        println!(
+            "  {:32} {:8.3} -> {:8.3}",
+            v.name,
+            v.before[YAW_RATE] * f,
+            v.after[YAW_RATE] * f
+        );
     }
     for f in files {
         println!("{}", f.display());
