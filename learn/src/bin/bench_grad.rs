@@ -125,11 +125,12 @@ fn main() {
             for (sk, bk) in s.iter_mut().zip(&b) {
                 let prev = *sk;
                 for r in 0..NX {
-                    let mut acc = bk[r];
-                    for c in 0..NX {
-                        acc += jac.dx[(r, c)] * prev[c];
-                    }
-                    sk[r] = acc;
+                    sk[r] = bk[r]
+                        + prev
+                            .iter()
+                            .enumerate()
+                            .map(|(c, v)| jac.dx[(r, c)] * v)
+                            .sum::<f64>();
                 }
             }
             x = jac.next;
