@@ -8,7 +8,8 @@
 //! stride = 250             # window stride s [samples]
 //! batch = 16               # windows per Adam step
 //! windows_per_epoch = 0    # 0: every training window each epoch; else a seeded sample of so many
-//! holdout = 0.1            # share of the windows held out for early stopping
+//! holdout = 0.1            # share of the windows held out for early stopping (with stride <
+//!                          # window they share samples with training windows)
 //! patience = 6             # epochs without a better held-out loss before a stage ends
 //! lr = 0.01                # Adam step in normalised units (a fraction of each parameter's scale)
 //! lr_final = 0.1           # cosine schedule to lr * lr_final at the end of each stage

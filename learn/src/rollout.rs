@@ -15,15 +15,21 @@
 //! with one direction each and the state carrying its derivative parts, makes every step
 //! compute A_j S_j + B_j directly, and the loss (a dual number too) comes out with its
 //! gradient. Measured by `cargo run --release -p learn --bin bench_grad` (BENCHMARKS.md,
-//! "Calibration gradients"): per step of a 200-step window with 47 free parameters,
+//! "Calibration gradients"), CPU time per step of a 250-step window with the 54 parameters
+//! of the default config's last stage, 2026-12-18 on the Intel Xeon of BENCHMARKS.md:
 //!
 //! | method | us / step |
 //! |---|---|
-//! | duals through the roll-out, chunks of 16 directions | see BENCHMARKS.md |
-//! | per-step `step_jacobian` + `step_param_jacobian` + S = A S + B | see BENCHMARKS.md |
+//! | duals through the roll-out, chunks of 1 / 4 / 8 / 16 directions | 269 / 81 / 59 / 148 |
+//! | the same, chunks of 8, without the ax, ay outputs (one evaluation less per sample) | 43 |
+//! | per-step `step_jacobian` + `step_param_jacobian` + S = A S + B, without outputs | 52 |
 //!
-//! so the roll-out carries the duals, in chunks of [`CHUNK`] directions (one pass per chunk;
-//! the value part, identical in every pass, is taken from the first).
+//! Like for like (no outputs) the duals take 43 us against 52 us, and the Jacobian route
+//! would still need the outputs' Jacobians (a third model evaluation per sample); the
+//! adjoint would need the same Jacobians and store them. So the roll-out carries the duals,
+//! in chunks of [`CHUNK`] = 8 directions (one pass per chunk; the value part, identical in
+//! every pass, is taken from the first; larger chunks lose, the dual vectors no longer fit
+//! the registers and caches). The f64 roll-out alone costs 0.5 us per step.
 //!
 //! # Windows and InitState
 //!
@@ -140,12 +146,16 @@ fn cast_input<T: Scalar>(u: &Input<f64>) -> Input<T> {
     Input::from_array(&u.to_array().map(T::c))
 }
 
-/// The predicted observables at the state `x` reached with input `u` held.
+/// The predicted observables at the state `x` reached with input `u` held; the
+/// accelerations (one more model evaluation) only when `accel` (else NaN).
 #[inline]
-fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; NOBS] {
-    let d = derivative(p, x, u);
-    let ax = d[0] - x.vy * x.yaw_rate;
-    let ay = d[1] + x.vx * x.yaw_rate;
+fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>, accel: bool) -> [T; NOBS] {
+    let (ax, ay) = if accel {
+        let d = derivative(p, x, u);
+        (d[0] - x.vy * x.yaw_rate, d[1] + x.vx * x.yaw_rate)
+    } else {
+        (T::c(f64::NAN), T::c(f64::NAN))
+    };
     let w = x.wheel_speed;
     [
         x.yaw_rate,
@@ -167,6 +177,7 @@ fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; NOBS] {
 pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossSpec) -> Option<T> {
     let (n_sub, h) = substeps(t.dt);
     let f = spec.factors();
+    let accel = f[4] != 0.0 || f[5] != 0.0;
     let mut x = initial_state(p, t, w.start);
     let mut acc = T::c(0.0);
     let mut norm = 0.0;
@@ -179,7 +190,7 @@ pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossS
         if !x.vx.re().is_finite() {
             return None;
         }
-        let y = predict(p, &x, &u);
+        let y = predict(p, &x, &u, accel);
         let m = &t.obs[k + 1];
         for s in 0..NOBS {
             if f[s] != 0.0 && m[s].is_finite() {
@@ -248,14 +259,14 @@ pub fn rollout(p: &Params<f64>, t: &Trace) -> Vec<[f64; NOBS]> {
     let (n_sub, h) = substeps(t.dt);
     let mut out = Vec::with_capacity(t.len());
     let mut x = initial_state(p, t, 0);
-    out.push(predict(p, &x, &t.inputs[0]));
+    out.push(predict(p, &x, &t.inputs[0], true));
     for k in 0..t.len() - 1 {
         let u = t.inputs[k];
         for _ in 0..n_sub {
             x = step(p, &x, &u, h);
         }
         out.push(if x.vx.is_finite() {
-            predict(p, &x, &u)
+            predict(p, &x, &u, true)
         } else {
             [f64::NAN; NOBS]
         });

@@ -169,6 +169,9 @@ fn forward_to_learn(args: &[std::ffi::OsString]) -> ExitCode {
         );
         return ExitCode::from(2);
     };
+    // Ctrl-C reaches both processes; yawguard-learn handles it (it stops and writes its best
+    // result), so this one waits for it instead of exiting first
+    let _ = ctrlc::set_handler(|| {});
     match std::process::Command::new(&learn).args(args).status() {
         Ok(s) => ExitCode::from(s.code().map_or(1, |c| c.clamp(0, 255) as u8)),
         Err(e) => {

@@ -90,12 +90,18 @@ fn main() {
         start: 800,
         len: 250,
     };
+    // each round repeats the roll-out for at least 0.5 s of CPU time (the thread's CPU clock
+    // advances in scheduler ticks); the best round counts
     let per_step = |f: &dyn Fn()| {
         let mut best = f64::INFINITY;
         for _ in 0..repeats {
             let c0 = thread_cpu_time();
-            f();
-            best = best.min(thread_cpu_time() - c0);
+            let mut calls = 0usize;
+            while thread_cpu_time() - c0 < 0.5 {
+                f();
+                calls += 1;
+            }
+            best = best.min((thread_cpu_time() - c0) / calls as f64);
         }
         best / w.len as f64 * 1e6
     };
@@ -113,6 +119,19 @@ fn main() {
         )*};
     }
     duals!(1, 4, 8, 16);
+    let no_accel = LossSpec {
+        weights: {
+            let mut w = spec.weights;
+            w[4] = 0.0;
+            w[5] = 0.0;
+            w
+        },
+        ..spec
+    };
+    let us = per_step(&|| {
+        black_box(window_gradient_chunked::<8>(&p, &free, &trace, &w, &no_accel));
+    });
+    println!("  the same, chunks of 8, without ax, ay:   {us:8.1}");
     let us = per_step(&|| {
         // per-step Jacobians and S = A S + B (the loss's own derivative left out: a lower
         // bound of this method's cost)
@@ -145,6 +164,6 @@ fn main() {
         }
         black_box(x);
     });
-    println!("  f64 roll-out alone:                      {us:8.1}");
+    println!("  f64 roll-out alone:                      {us:8.2}");
     let _ = NOBS;
 }
