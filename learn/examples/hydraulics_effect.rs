@@ -9,7 +9,9 @@ use learn::data::{read_set, ColumnMap, YAW_RATE};
 use learn::rollout::{rmse, rollout};
 
 fn main() -> anyhow::Result<()> {
-    let dir = std::env::args().nth(1).unwrap_or_else(|| "runs/traces".into());
+    let dir = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "runs/traces".into());
     let set = read_set(std::path::Path::new(&dir), &ColumnMap::default())?;
     let set_p = match std::env::args().nth(2) {
         Some(f) => dynamics::ParameterSet::load(&f)?,

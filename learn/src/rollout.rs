@@ -41,8 +41,8 @@
 //! ended there. Windows never cross a trace boundary ([`windows`]).
 
 use dynamics::{
-    derivative, free_rolling_wheel_speeds, init_state, step, Input, Measurement, Params, Scalar,
-    State,
+    derivative, free_rolling_wheel_speeds, init_state, step_substeps, Input, Measurement, Params,
+    Scalar, State,
 };
 use num_dual::{Derivative, DualSVec64};
 
@@ -99,12 +99,6 @@ impl LossSpec {
     fn factors(&self) -> [f64; NOBS] {
         std::array::from_fn(|s| self.weights[s] / (self.spread[s] * self.spread[s]))
     }
-}
-
-/// Number of model sub-steps per sample and their length.
-pub fn substeps(dt: f64) -> (usize, f64) {
-    let n = (dt / MAX_STEP - 1e-9).ceil().max(1.0) as usize;
-    (n, dt / n as f64)
 }
 
 /// The measurement of sample `k` as InitState takes it.
@@ -175,7 +169,6 @@ fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>, accel: bool) ->
 /// generic over the scalar: with dual parameters it carries the exact gradient.
 /// `None` when the roll-out leaves the finite numbers.
 pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossSpec) -> Option<T> {
-    let (n_sub, h) = substeps(t.dt);
     let f = spec.factors();
     let accel = f[4] != 0.0 || f[5] != 0.0;
     let mut x = initial_state(p, t, w.start);
@@ -184,9 +177,7 @@ pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossS
     for j in 0..w.len {
         let k = w.start + j;
         let u = cast_input::<T>(&t.inputs[k]);
-        for _ in 0..n_sub {
-            x = step(p, &x, &u, h);
-        }
+        x = step_substeps(p, &x, &u, t.dt, MAX_STEP);
         if !x.vx.re().is_finite() {
             return None;
         }
@@ -256,15 +247,12 @@ pub fn window_gradient_chunked<const N: usize>(
 /// Observables predicted over a whole trace from its first sample alone (validation: no
 /// windows, no resets). Rows after a divergence are NaN.
 pub fn rollout(p: &Params<f64>, t: &Trace) -> Vec<[f64; NOBS]> {
-    let (n_sub, h) = substeps(t.dt);
     let mut out = Vec::with_capacity(t.len());
     let mut x = initial_state(p, t, 0);
     out.push(predict(p, &x, &t.inputs[0], true));
     for k in 0..t.len() - 1 {
         let u = t.inputs[k];
-        for _ in 0..n_sub {
-            x = step(p, &x, &u, h);
-        }
+        x = step_substeps(p, &x, &u, t.dt, MAX_STEP);
         out.push(if x.vx.is_finite() {
             predict(p, &x, &u, true)
         } else {

@@ -129,7 +129,9 @@ fn main() {
         ..spec
     };
     let us = per_step(&|| {
-        black_box(window_gradient_chunked::<8>(&p, &free, &trace, &w, &no_accel));
+        black_box(window_gradient_chunked::<8>(
+            &p, &free, &trace, &w, &no_accel,
+        ));
     });
     println!("  the same, chunks of 8, without ax, ay:   {us:8.1}");
     let us = per_step(&|| {
