@@ -79,6 +79,11 @@ pub struct Outcome {
     pub heldout_loss: Vec<f64>,
     /// Held-out loss of the start guess.
     pub heldout_start: f64,
+    /// Held-out loss of the fitted set (the best one).
+    pub heldout_fitted: f64,
+    /// Mean loss over every training window (the full-batch objective) at the start guess
+    /// and at the fitted set.
+    pub train_objective: (f64, f64),
     /// Epochs run in all.
     pub epochs: usize,
     /// The stages.
@@ -321,6 +326,10 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         stages.push(record);
     }
     bar.finish_and_clear();
+    let train_objective = (
+        mean_loss(start.params(), train, &train_ws, &spec),
+        mean_loss(&best.1, train, &train_ws, &spec),
+    );
 
     let ever = cfg.ever_free();
     let mut fitted = start.clone();
@@ -338,6 +347,8 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         train_loss,
         heldout_loss,
         heldout_start,
+        heldout_fitted: best.0,
+        train_objective,
         stages,
         interrupted,
         windows: (train_ws.len(), heldout.len()),

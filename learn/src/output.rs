@@ -6,7 +6,8 @@
 //! - `OUT/report.json`: `{"wall_time_s", "epochs", "train_loss": [per epoch],
 //!   "validation": {"<trace>": {"<signal>": {"before": rmse, "after": rmse}}},
 //!   "parameters": {"<name>": {"start", "fitted", "min", "max", "free"}}}` plus
-//!   `heldout_loss`, `heldout_start`, `stages`, `interrupted`, `windows`, `diverged_windows`,
+//!   `heldout_loss`, `heldout_start`, `objective` (mean loss over all training and over all
+//!   held-out windows, at the start guess and at the fitted set), `stages`, `interrupted`, `windows`, `diverged_windows`,
 //!   `seed`, `threads`, `config`. Signal keys carry their unit ([`REPORT_KEYS`]): the yaw
 //!   rate is `yaw_rate_deg_s` (RMSE in deg/s); an RMSE of a diverged roll-out is `null`;
 //! - `OUT/loss.png`: training and held-out loss per epoch;
@@ -107,6 +108,12 @@ pub fn report_json(
         "train_loss": outcome.train_loss.iter().map(|&v| num(v)).collect::<Vec<_>>(),
         "heldout_loss": outcome.heldout_loss.iter().map(|&v| num(v)).collect::<Vec<_>>(),
         "heldout_start": num(outcome.heldout_start),
+        "objective": {
+            "train_start": num(outcome.train_objective.0),
+            "train_fitted": num(outcome.train_objective.1),
+            "heldout_start": num(outcome.heldout_start),
+            "heldout_fitted": num(outcome.heldout_fitted),
+        },
         "validation": Value::Object(val),
         "parameters": Value::Object(params),
         "stages": outcome.stages,
