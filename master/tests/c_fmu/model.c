@@ -20,14 +20,19 @@
  *                          that every call on the instance is appended (its name, one per
  *                          line) to the file named by the environment variable
  *                          CFMU_CALLS_AFTER_FATAL, so a test can check that none is made
+ *  11 busy_us    parameter  start 0: every doStep spins for this many microseconds of the
+ *                          calling thread's CPU time (a stand-in for an expensive plant, e.g.
+ *                          a commercial export, in the master's benchmark)
  * Integer: 0 steps (output, number of doStep calls), 1 n_in (input), 2 n_out = 2 * n_in (output)
  * Boolean: 0 flag (input), 1 flag_out = flag (output)
  */
+#define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <time.h>
 
 typedef void *fmi2Component;
 typedef void *fmi2ComponentEnvironment;
@@ -59,11 +64,11 @@ typedef struct {
 
 #define EXPORT __attribute__((visibility("default")))
 
-#define NR 11
+#define NR 12
 #define NI 3
 #define NB 2
 
-enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT, FATAL_AT };
+enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT, FATAL_AT, BUSY_US };
 enum { STEPS, N_IN, N_OUT };
 enum { FLAG, FLAG_OUT };
 enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR };
@@ -97,6 +102,19 @@ static void after_fatal(fmi2Component c, const char *fn) {
     if (f == NULL) return;
     fprintf(f, "%s\n", fn);
     fclose(f);
+}
+
+/* Spins until this thread has used `us` microseconds of CPU time (a fixed amount of work,
+ * whatever else the machine runs). */
+static void busy_wait(double us) {
+    struct timespec t0, t;
+    double elapsed;
+    if (!(us > 0)) return;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t0);
+    do {
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+        elapsed = (double)(t.tv_sec - t0.tv_sec) * 1e6 + (double)(t.tv_nsec - t0.tv_nsec) * 1e-3;
+    } while (elapsed < us);
 }
 
 static void outputs(Model *m) {
@@ -248,6 +266,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
         m->terminated = 1;
         return fmi2Discard;
     }
+    busy_wait(m->r[BUSY_US]);
     m->r[X] += m->r[U] * h;
     m->time = t + h;
     m->r[TIME_OUT] = t + h;
