@@ -40,6 +40,8 @@
 //! scale = 57.29577951308232
 //! ```
 
+mod stages;
+
 use std::collections::HashMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -51,9 +53,8 @@ use toml::Spanned;
 use crate::fmu::{
     causality_name, Causality, ExtractOptions, Fmu, ImportError, VarType, Variability, Variable,
 };
-use crate::input::{Interpolation, Source, Table};
+use crate::input::{Interpolation, Source};
 use crate::metrics::{MetricKind, MetricSpec};
-use crate::util::{glob_match, suggestion};
 
 /// The stepping scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
@@ -443,14 +444,6 @@ pub fn whole_steps(start: f64, stop: f64, step: f64) -> Option<u64> {
     }
 }
 
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|&b| b == b'\n')
-        .count()
-        + 1
-}
-
 /// Parses a TOML value for a variable, checking the type.
 pub fn toml_value(v: &Variable, value: &toml::Value) -> Result<Value, String> {
     let bad = || {
@@ -528,71 +521,6 @@ pub fn check_settable(v: &Variable, value: &Value, what: &str) -> Result<(), Str
     Ok(())
 }
 
-fn resolve_ref(
-    ctx: &mut Ctx,
-    key: &str,
-    s: &Spanned<String>,
-    names: &[String],
-    instances: &[InstanceDef],
-) -> Option<VarRef> {
-    let text = s.get_ref();
-    let Some((inst, var)) = text.split_once('.') else {
-        ctx.push(
-            key,
-            Some(s.span()),
-            format!("'{text}' must be written instance.variable"),
-        );
-        return None;
-    };
-    let Some(ii) = names.iter().position(|n| n == inst) else {
-        ctx.push(
-            key,
-            Some(s.span()),
-            format!(
-                "unknown instance '{inst}'{}",
-                suggestion(inst, names.iter().map(String::as_str))
-            ),
-        );
-        return None;
-    };
-    let model = &instances[ii].fmu.model;
-    match model.variables.iter().position(|v| v.name == var) {
-        Some(vi) => Some(VarRef { inst: ii, var: vi }),
-        None => {
-            ctx.push(
-                key,
-                Some(s.span()),
-                format!(
-                    "instance '{inst}' has no variable '{var}'{}",
-                    suggestion(var, model.names())
-                ),
-            );
-            None
-        }
-    }
-}
-
-struct Ctx<'a> {
-    text: &'a str,
-    problems: Vec<Problem>,
-}
-
-impl Ctx<'_> {
-    fn push(
-        &mut self,
-        key: impl Into<String>,
-        span: Option<std::ops::Range<usize>>,
-        message: impl Into<String>,
-    ) {
-        let line = span.map(|s| line_of(self.text, s.start));
-        self.problems.push(Problem {
-            key: key.into(),
-            line,
-            message: message.into(),
-        });
-    }
-}
-
 /// Options for [`load`].
 #[derive(Debug, Clone, Default)]
 pub struct LoadOptions {
@@ -607,599 +535,55 @@ pub struct LoadOptions {
 }
 
 /// Reads, imports and checks a system file. FMUs are extracted into fresh
-/// directories inside `work_dir` (the run directory).
+/// directories inside `work_dir` (the run directory). The stages (module `stages`) run in
+/// this order; every check before and after the import reports all its problems at once.
 pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, LoadError> {
-    let text = std::fs::read_to_string(file).map_err(|source| LoadError::Read {
-        file: file.to_path_buf(),
-        source,
-    })?;
-    let spec: SystemFile = toml::from_str(&text).map_err(|e| LoadError::Toml {
-        file: file.to_path_buf(),
-        message: e.to_string().trim_end().to_string(),
-    })?;
-    let base = file.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let mut ctx = Ctx {
-        text: &text,
-        problems: Vec::new(),
+    let text = stages::read(file)?;
+    let spec = stages::parse(file, &text)?;
+    let base = file.parent().unwrap_or(Path::new("."));
+    let mut ctx = stages::Ctx::new(&text);
+
+    // Before any FMU is touched: the time grid, the `--fmu` names, the instance names.
+    let grid = stages::time_grid(&spec, opts.stop, &mut ctx);
+    stages::check_fmu_overrides(file, &spec, &opts.fmus)?;
+    let (names, every) = stages::instance_names(&spec, &mut ctx);
+
+    // The model descriptions (extraction and XML; no binary is loaded).
+    let paths = stages::fmu_paths(&spec, base, &opts.fmus);
+    let fmus = stages::import_fmus(file, &paths, work_dir, opts.extract)?;
+
+    // Everything that names variables, against those descriptions.
+    let scope = stages::Scope {
+        names: &names,
+        models: fmus.iter().map(|f| &f.model).collect(),
     };
-    let mut warnings = Vec::new();
+    let mut settings = stages::instance_settings(&spec, &scope, &mut ctx);
+    stages::apply_overrides(&opts.overrides, &scope, &mut settings, &mut ctx);
+    let mut driven = stages::Driven::new();
+    let connections = stages::connections(&spec, &scope, &mut driven, &mut ctx);
+    let inputs = stages::external_inputs(&spec, base, &scope, &mut driven, &mut ctx);
+    let mut warnings = stages::unconnected_inputs(&scope, &settings, &driven);
+    let order = stages::order(spec.order.as_deref(), &names, &mut ctx);
+    let (record, record_warnings) = stages::record(spec.record.as_deref(), &scope);
+    warnings.extend(record_warnings);
+    let record_every = stages::record_every(spec.record_every, &mut ctx);
+    let metrics = stages::metrics(&spec, &scope, &mut ctx);
+    ctx.finish(file)?;
 
-    // Time grid.
-    let start = spec.start;
-    let stop = opts.stop.unwrap_or(spec.stop);
-    let step = spec.step.unwrap_or(1e-3);
-    let mut n_stop = 0;
-    if !(step > 0.0 && step.is_finite()) {
-        ctx.push(
-            "step",
-            None,
-            format!("the step must be positive, got {step}"),
-        );
-    } else if stop.partial_cmp(&start) != Some(std::cmp::Ordering::Greater) {
-        ctx.push(
-            "stop",
-            None,
-            format!("stop ({stop}) must be after start ({start})"),
-        );
-    } else {
-        match whole_steps(start, stop, step) {
-            Some(n) => n_stop = n,
-            None => ctx.push(
-                "stop",
-                None,
-                format!(
-                    "stop - start = {} is not a whole number of steps of {step}",
-                    stop - start
-                ),
-            ),
-        }
-    }
-    if spec.instances.is_empty() {
-        ctx.push("instance", None, "the system has no [[instance]]");
-    }
-
-    // `--fmu` replacements must name instances of the file (checked before any import).
-    for o in &opts.fmus {
-        let spec_names = spec.instances.iter().map(|is| is.name.get_ref().as_str());
-        if !spec_names.clone().any(|n| n == o.instance) {
-            return Err(LoadError::Check(CheckError {
-                file: file.to_path_buf(),
-                problems: vec![Problem {
-                    key: format!("--fmu {}", o.instance),
-                    line: None,
-                    message: format!(
-                        "the system has no instance '{}'{}",
-                        o.instance,
-                        suggestion(&o.instance, spec_names)
-                    ),
-                }],
-            }));
-        }
-    }
-
-    // Instances: names first, then import every FMU (extraction + XML only).
-    let mut names: Vec<String> = Vec::new();
-    let mut instances: Vec<InstanceDef> = Vec::new();
-    for (i, is) in spec.instances.iter().enumerate() {
-        let key = format!("instance[{i}].name");
-        let name = is.name.get_ref().clone();
-        if name.is_empty() || name.contains('.') || name.contains('/') {
-            ctx.push(
-                &key,
-                Some(is.name.span()),
-                format!("'{name}' is not a valid instance name (no dots, slashes or empty names)"),
-            );
-        }
-        if names.contains(&name) {
-            ctx.push(
-                &key,
-                Some(is.name.span()),
-                format!("duplicate instance name '{name}'"),
-            );
-        }
-        names.push(name.clone());
-        let every = is.every.unwrap_or(1);
-        if every == 0 {
-            ctx.push(
-                format!("instance[{i}].every"),
-                None,
-                "the step multiple must be at least 1",
-            );
-        }
-        let (path, key) = match opts.fmus.iter().rev().find(|o| o.instance == name) {
-            Some(o) => (o.path.clone(), format!("--fmu {name}")),
-            None => (base.join(is.fmu.get_ref()), format!("instance[{i}].fmu")),
-        };
-        let fmu =
-            Fmu::open_in(&path, work_dir, opts.extract).map_err(|source| LoadError::Import {
-                file: file.to_path_buf(),
-                key,
-                source: Box::new(source),
-            })?;
-        instances.push(InstanceDef {
+    // The checked system.
+    let instances: Vec<InstanceDef> = names
+        .into_iter()
+        .zip(fmus)
+        .zip(every.into_iter().zip(settings))
+        .zip(&spec.instances)
+        .map(|(((name, fmu), (every, settings)), is)| InstanceDef {
             name,
             fmu,
-            every: every.max(1),
-            settings: Vec::new(),
+            every,
+            settings,
             logging: is.logging,
-        });
-    }
-    let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
-
-    // Parameters and start values.
-    for (i, is) in spec.instances.iter().enumerate() {
-        for (what, table, section) in [
-            ("parameter", &is.parameters, "parameters"),
-            ("start value", &is.start, "start"),
-        ] {
-            for (k, v) in table {
-                let key = format!("instance[{i}].{section}.{k}");
-                let model = &instances[i].fmu.model;
-                let Some(var) = model.variable(k) else {
-                    ctx.push(
-                        &key,
-                        None,
-                        format!(
-                            "'{}' has no variable '{k}'{}",
-                            names[i],
-                            suggestion(k, model.names())
-                        ),
-                    );
-                    continue;
-                };
-                let vi = model
-                    .variables
-                    .iter()
-                    .position(|x| x.name == var.name)
-                    .unwrap_or(0);
-                match toml_value(var, v)
-                    .and_then(|val| check_settable(var, &val, what).map(|_| val))
-                {
-                    Ok(val) => instances[i].settings.push((vi, val)),
-                    Err(m) => ctx.push(&key, None, m),
-                }
-            }
-        }
-    }
-
-    let resolve = |ctx: &mut Ctx, key: &str, s: &Spanned<String>, instances: &[InstanceDef]| {
-        resolve_ref(ctx, key, s, &names, instances)
-    };
-
-    // --set overrides: parameters or start values by causality.
-    for o in &opts.overrides {
-        let s = Spanned::new(0..0, o.target.clone());
-        let key = format!("--set {}", o.target);
-        if let Some(r) = resolve(&mut ctx, &key, &s, &instances) {
-            let var = &instances[r.inst].fmu.model.variables[r.var];
-            let what = if var.causality == Causality::Parameter {
-                "parameter"
-            } else {
-                "start value"
-            };
-            match text_value(var, &o.value)
-                .and_then(|val| check_settable(var, &val, what).map(|_| val))
-            {
-                Ok(val) => {
-                    let settings = &mut instances[r.inst].settings;
-                    settings.retain(|(vi, _)| *vi != r.var);
-                    settings.push((r.var, val));
-                }
-                Err(m) => ctx.push(&key, None, m),
-            }
-        }
-    }
-    // Line numbers for overrides make no sense: strip them.
-    for p in &mut ctx.problems {
-        if p.key.starts_with("--set") {
-            p.line = None;
-        }
-    }
-
-    // Connections.
-    let mut driven: HashMap<VarRef, String> = HashMap::new();
-    let mut connections = Vec::new();
-    for (ci, c) in spec.connections.iter().enumerate() {
-        let kf = format!("connection[{ci}].from");
-        let kt = format!("connection[{ci}].to");
-        let from = resolve(&mut ctx, &kf, &c.from, &instances);
-        let to = resolve(&mut ctx, &kt, &c.to, &instances);
-        let (Some(from), Some(to)) = (from, to) else {
-            continue;
-        };
-        let vf = &instances[from.inst].fmu.model.variables[from.var];
-        let vt = &instances[to.inst].fmu.model.variables[to.var];
-        let mut ok = true;
-        match (vf.causality, vt.causality) {
-            (Causality::Output, Causality::Input) => {}
-            (Causality::Input, Causality::Input) => {
-                ctx.push(
-                    &kf,
-                    Some(c.from.span()),
-                    format!(
-                        "input-to-input connection: '{}' is an input; `from` must be an output",
-                        c.from.get_ref()
-                    ),
-                );
-                ok = false;
-            }
-            (Causality::Output, Causality::Output) => {
-                ctx.push(
-                    &kt,
-                    Some(c.to.span()),
-                    format!(
-                        "output-to-output connection: '{}' is an output; `to` must be an input",
-                        c.to.get_ref()
-                    ),
-                );
-                ok = false;
-            }
-            (cf, ct) => {
-                if cf != Causality::Output {
-                    ctx.push(
-                        &kf,
-                        Some(c.from.span()),
-                        format!(
-                            "'{}' is a {} variable; `from` must be an output",
-                            c.from.get_ref(),
-                            causality_name(cf)
-                        ),
-                    );
-                }
-                if ct != Causality::Input {
-                    ctx.push(
-                        &kt,
-                        Some(c.to.span()),
-                        format!(
-                            "'{}' is a {} variable; `to` must be an input",
-                            c.to.get_ref(),
-                            causality_name(ct)
-                        ),
-                    );
-                }
-                ok = false;
-            }
-        }
-        let compatible = vf.ty == vt.ty
-            || matches!(
-                (vf.ty, vt.ty),
-                (VarType::Integer, VarType::Enumeration) | (VarType::Enumeration, VarType::Integer)
-            );
-        if !compatible {
-            ctx.push(
-                &kt,
-                Some(c.to.span()),
-                format!(
-                    "type mismatch: '{}' is {} but '{}' is {}",
-                    c.from.get_ref(),
-                    vf.ty.name(),
-                    c.to.get_ref(),
-                    vt.ty.name()
-                ),
-            );
-            ok = false;
-        }
-        if vf.ty == VarType::String || vt.ty == VarType::String {
-            ctx.push(
-                &kt,
-                Some(c.to.span()),
-                "String connections are not supported",
-            );
-            ok = false;
-        }
-        if (c.gain.is_some() || c.offset.is_some()) && vt.ty != VarType::Real {
-            ctx.push(
-                &kt,
-                Some(c.to.span()),
-                format!(
-                    "gain and offset apply to Real connections only; '{}' is {}",
-                    c.to.get_ref(),
-                    vt.ty.name()
-                ),
-            );
-            ok = false;
-        }
-        if let Some(prev) = driven.get(&to) {
-            ctx.push(
-                &kt,
-                Some(c.to.span()),
-                format!(
-                    "input '{}' is connected twice (also by {prev})",
-                    c.to.get_ref()
-                ),
-            );
-            ok = false;
-        }
-        driven.insert(to, kt.clone());
-        if ok {
-            connections.push(Connection {
-                from,
-                to,
-                gain: c.gain.unwrap_or(1.0),
-                offset: c.offset.unwrap_or(0.0),
-            });
-        }
-    }
-
-    // External inputs.
-    let mut inputs = Vec::new();
-    for (ii, inp) in spec.inputs.iter().enumerate() {
-        let kfile = format!("input[{ii}].file");
-        let path = base.join(inp.file.get_ref());
-        let table = match Table::read(&path) {
-            Ok(t) => t,
-            Err(e) => {
-                ctx.push(&kfile, Some(inp.file.span()), e.to_string());
-                continue;
-            }
-        };
-        let mode = inp.interpolation.unwrap_or(Interpolation::Linear);
-        let mut source = Source::new(table, mode);
-        let mut targets = Vec::new();
-        let mut cols: Vec<_> = inp.columns.iter().collect();
-        cols.sort_by_key(|(_, t)| t.span().start);
-        for (col, tspec) in cols {
-            let key = format!("input[{ii}].columns.{col}");
-            let tlist = match target_list(tspec) {
-                Ok(l) => l,
-                Err(m) => {
-                    ctx.push(&key, Some(tspec.span()), m);
-                    continue;
-                }
-            };
-            let Some(ci) = source.table.column(col) else {
-                let span = Some(tspec.span());
-                ctx.push(
-                    &key,
-                    span,
-                    format!(
-                        "{} has no column '{col}'{}",
-                        path.display(),
-                        suggestion(col, source.table.names.iter().map(String::as_str))
-                    ),
-                );
-                continue;
-            };
-            for target in &tlist {
-                let Some(r) = resolve(&mut ctx, &key, target, &instances) else {
-                    continue;
-                };
-                let v = &instances[r.inst].fmu.model.variables[r.var];
-                if v.causality != Causality::Input {
-                    ctx.push(
-                        &key,
-                        Some(target.span()),
-                        format!(
-                            "'{}' is a {} variable; an external input must drive an input",
-                            target.get_ref(),
-                            causality_name(v.causality)
-                        ),
-                    );
-                    continue;
-                }
-                if v.ty == VarType::String {
-                    ctx.push(
-                        &key,
-                        Some(target.span()),
-                        "String inputs cannot be driven from CSV",
-                    );
-                    continue;
-                }
-                if v.ty != VarType::Real || v.variability == Variability::Discrete {
-                    source.modes[ci] = Interpolation::Hold;
-                }
-                if let Some(prev) = driven.get(&r) {
-                    ctx.push(
-                        &key,
-                        Some(target.span()),
-                        format!(
-                            "input '{}' is connected twice (also by {prev})",
-                            target.get_ref()
-                        ),
-                    );
-                    continue;
-                }
-                driven.insert(r, key.clone());
-                targets.push((ci, r));
-            }
-        }
-        inputs.push(ExternalInput { source, targets });
-    }
-
-    // Unconnected inputs: a warning each.
-    for (ii, inst) in instances.iter().enumerate() {
-        for (vi, v) in inst.fmu.model.variables.iter().enumerate() {
-            if v.causality == Causality::Input
-                && !driven.contains_key(&VarRef { inst: ii, var: vi })
-            {
-                let fixed = inst.settings.iter().any(|(x, _)| *x == vi);
-                warnings.push(format!(
-                    "input '{}.{}' is not connected; it keeps its {} value",
-                    inst.name,
-                    v.name,
-                    if fixed { "set start" } else { "start" }
-                ));
-            }
-        }
-    }
-
-    // Order.
-    let order: Vec<usize> = match &spec.order {
-        None => (0..instances.len()).collect(),
-        Some(list) => {
-            let mut out = Vec::new();
-            for (k, n) in list.iter().enumerate() {
-                let key = format!("order[{k}]");
-                match names.iter().position(|x| x == n.get_ref()) {
-                    Some(i) if out.contains(&i) => ctx.push(
-                        &key,
-                        Some(n.span()),
-                        format!("'{}' appears twice in the order", n.get_ref()),
-                    ),
-                    Some(i) => out.push(i),
-                    None => ctx.push(
-                        &key,
-                        Some(n.span()),
-                        format!(
-                            "unknown instance '{}'{}",
-                            n.get_ref(),
-                            suggestion(n.get_ref(), name_refs.iter().copied())
-                        ),
-                    ),
-                }
-            }
-            for (i, n) in names.iter().enumerate() {
-                if !out.contains(&i) && !list.is_empty() {
-                    ctx.push(
-                        "order",
-                        None,
-                        format!("instance '{n}' is missing from the order"),
-                    );
-                }
-            }
-            out
-        }
-    };
-
-    // Recording.
-    let mut record = Vec::new();
-    match &spec.record {
-        None => {
-            for (ii, inst) in instances.iter().enumerate() {
-                for (vi, v) in inst.fmu.model.variables.iter().enumerate() {
-                    if v.causality == Causality::Output && v.ty != VarType::String {
-                        record.push(VarRef { inst: ii, var: vi });
-                    }
-                }
-            }
-        }
-        Some(patterns) => {
-            for (k, p) in patterns.iter().enumerate() {
-                let mut hit = false;
-                for (ii, inst) in instances.iter().enumerate() {
-                    for (vi, v) in inst.fmu.model.variables.iter().enumerate() {
-                        if v.ty == VarType::String {
-                            continue;
-                        }
-                        let full = format!("{}.{}", inst.name, v.name);
-                        if glob_match(p, &full) {
-                            hit = true;
-                            let r = VarRef { inst: ii, var: vi };
-                            if !record.contains(&r) {
-                                record.push(r);
-                            }
-                        }
-                    }
-                }
-                if !hit {
-                    warnings.push(format!(
-                        "record[{k}]: the pattern '{p}' matches no variable"
-                    ));
-                }
-            }
-        }
-    }
-    let record_every = spec.record_every.unwrap_or(1);
-    if record_every == 0 {
-        ctx.push("record_every", None, "must be at least 1");
-    }
-
-    // Metrics.
-    let mut metrics = Vec::new();
-    for (mi, m) in spec.metrics.iter().enumerate() {
-        let ks = format!("metric[{mi}].signal");
-        let texts: Vec<&Spanned<String>> = match (&m.signal, &m.signals) {
-            (Some(s), None) => vec![s],
-            (None, Some(v)) if !v.is_empty() => v.iter().collect(),
-            (Some(_), Some(_)) => {
-                ctx.push(&ks, None, "give either signal or signals, not both");
-                continue;
-            }
-            _ => {
-                ctx.push(
-                    &ks,
-                    None,
-                    "a metric needs a signal (or a non-empty signals list)",
-                );
-                continue;
-            }
-        };
-        let signals: Vec<Option<VarRef>> = texts
-            .iter()
-            .enumerate()
-            .map(|(k, t)| {
-                let key = if m.signal.is_some() {
-                    ks.clone()
-                } else {
-                    format!("metric[{mi}].signals[{k}]")
-                };
-                resolve(&mut ctx, &key, t, &instances)
-            })
-            .collect();
-        let reference = m
-            .reference
-            .as_ref()
-            .and_then(|r| resolve(&mut ctx, &format!("metric[{mi}].reference"), r, &instances));
-        if m.kind == MetricKind::MaxAbsError && m.reference.is_none() {
-            ctx.push(
-                format!("metric[{mi}].reference"),
-                None,
-                "max_abs_error needs a reference",
-            );
-        }
-        if let Some(ch) = m.kind.channels() {
-            if texts.len() != ch.len() {
-                ctx.push(
-                    &ks,
-                    None,
-                    format!(
-                        "{:?} needs signals = [{}] ({} given)",
-                        m.kind,
-                        ch.join(", "),
-                        texts.len()
-                    ),
-                );
-            }
-            if m.scale.is_some() || m.reference.is_some() {
-                ctx.push(&ks, None, "record kinds take no scale and no reference");
-            }
-        }
-        let options = match crate::metrics::parse_options(m.kind, m.options.as_ref()) {
-            Ok(o) => Some(o),
-            Err(e) => {
-                ctx.push(format!("metric[{mi}].options"), None, e);
-                None
-            }
-        };
-        for r in signals.iter().copied().chain([reference]).flatten() {
-            if instances[r.inst].fmu.model.variables[r.var].ty == VarType::String {
-                ctx.push(&ks, None, "metrics need numeric signals");
-            }
-        }
-        if let (Some(signals), Some(options)) =
-            (signals.into_iter().collect::<Option<Vec<_>>>(), options)
-        {
-            metrics.push(Metric {
-                name: m.name.clone(),
-                kind: m.kind,
-                signal: signals[0],
-                signals,
-                reference,
-                options,
-                scale: m.scale.unwrap_or(1.0),
-                from: m.from.unwrap_or(f64::NEG_INFINITY),
-                to: m.to.unwrap_or(f64::INFINITY),
-            });
-        }
-    }
-
-    if !ctx.problems.is_empty() {
-        return Err(CheckError {
-            file: file.to_path_buf(),
-            problems: ctx.problems,
-        }
-        .into());
-    }
+        })
+        .collect();
     let record_names = record
         .iter()
         .map(|r| {
@@ -1216,10 +600,10 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
                 .unwrap_or_default()
         }),
         file: Some(file.to_path_buf()),
-        start,
-        stop,
-        step,
-        n_stop,
+        start: grid.start,
+        stop: grid.stop,
+        step: grid.step,
+        n_stop: grid.n_stop,
         scheme: spec.scheme.unwrap_or(Scheme::GaussSeidel),
         instances,
         order,
@@ -1227,7 +611,7 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
         inputs,
         record,
         record_names,
-        record_every: record_every.max(1),
+        record_every,
         csv: spec.csv.unwrap_or(true),
         mcap: spec.mcap.unwrap_or(true),
         metrics,
