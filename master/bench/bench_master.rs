@@ -136,7 +136,7 @@ fn timed_run(
     stop: f64,
     threads: Option<usize>,
     adjust: &dyn Fn(&mut System),
-) -> (f64, f64, u64) {
+) -> (f64, f64, u64, u64) {
     let out = tempfile::tempdir().expect("tempdir");
     let opts = LoadOptions {
         stop: Some(stop),
@@ -158,33 +158,42 @@ fn timed_run(
         panic!("{}: {e}", file.display());
     }
     assert_eq!(o.summary.status, Status::Completed);
-    (dt, dc, o.summary.steps)
+    (dt, dc, o.summary.steps, o.summary.parallel_steps)
 }
 
 /// Per-step wall and CPU time (all threads) in us: (time(long) - time(short)) /
-/// (steps(long) - steps(short)).
+/// (steps(long) - steps(short)); and the share of the long run's steps taken on threads.
 fn per_step(
     file: &Path,
     short: f64,
     long: f64,
     threads: Option<usize>,
     adjust: &dyn Fn(&mut System),
-) -> (f64, f64) {
-    let (ts, cs, ns) = timed_run(file, short, threads, adjust);
-    let (tl, cl, nl) = timed_run(file, long, threads, adjust);
+) -> (f64, f64, f64) {
+    let (ts, cs, ns, _) = timed_run(file, short, threads, adjust);
+    let (tl, cl, nl, pl) = timed_run(file, long, threads, adjust);
     let n = (nl - ns) as f64;
-    ((tl - ts) / n * 1e6, (cl - cs) / n * 1e6)
+    (
+        (tl - ts) / n * 1e6,
+        (cl - cs) / n * 1e6,
+        pl as f64 / nl.max(1) as f64,
+    )
 }
 
-/// Prints a table of (wall, CPU) per-step rounds.
-fn table(title: &str, first: &str, rows: &[(&str, Vec<(f64, f64)>)]) {
+/// One configuration's rounds: (wall us, CPU us, share of steps on threads) per step.
+type Rounds = Vec<(f64, f64, f64)>;
+
+/// Prints a table of rounds per configuration.
+fn table(title: &str, first: &str, rows: &[(&str, Rounds)]) {
     println!("\n{title}");
-    println!("| {first} | wall min | wall median | CPU min | CPU median |");
-    println!("|---|---|---|---|---|");
+    println!("| {first} | wall min | wall median | CPU min | CPU median | steps on threads |");
+    println!("|---|---|---|---|---|---|");
     for (name, v) in rows {
         let (wl, wm) = stats(&v.iter().map(|x| x.0).collect::<Vec<_>>());
         let (cl, cm) = stats(&v.iter().map(|x| x.1).collect::<Vec<_>>());
-        println!("| {name} | {wl:.2} | {wm:.2} | {cl:.2} | {cm:.2} |");
+        let lo = v.iter().map(|x| x.2).fold(f64::INFINITY, f64::min) * 100.0;
+        let hi = v.iter().map(|x| x.2).fold(0.0, f64::max) * 100.0;
+        println!("| {name} | {wl:.2} | {wm:.2} | {cl:.2} | {cm:.2} | {lo:.0}-{hi:.0} % |");
     }
 }
 
@@ -278,7 +287,7 @@ fn bench_loop(rounds: usize) {
         let b = per_step(&file, 1.0, 21.0, None, &off);
         t_on.push(a);
         t_off.push(b);
-        diff.push((a.0 - b.0, a.1 - b.1));
+        diff.push((a.0 - b.0, a.1 - b.1, 0.0));
     }
     table(
         &format!("closed loop fmvss126_baseline (driver, baseline, plant7), {CHANNELS} recorded channels, us per 1 ms step ({rounds} rounds)"),

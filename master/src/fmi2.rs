@@ -472,18 +472,6 @@ impl Instance {
         unsafe { (self.api.get_real)(self.comp, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) }
     }
 
-    /// `fmi2GetReal` into raw memory (used by the parallel scheme).
-    ///
-    /// # Safety
-    /// `values` must be valid for `vrs.len()` writes.
-    #[inline]
-    pub unsafe fn get_real_raw(&mut self, vrs: &[u32], values: *mut f64) -> c_int {
-        if vrs.is_empty() {
-            return OK;
-        }
-        unsafe { (self.api.get_real)(self.comp, vrs.as_ptr(), vrs.len(), values) }
-    }
-
     /// `fmi2SetInteger` (also used for Enumeration).
     #[inline]
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> c_int {

@@ -47,7 +47,8 @@ enum Command {
         /// Override the stop time (s).
         #[arg(long)]
         stop: Option<f64>,
-        /// Worker threads for the Jacobi scheme (default: all cores).
+        /// Threads for the Jacobi scheme: 1 serial, N always N (default: automatic, serial
+        /// unless the measured doStep times make threads pay).
         #[arg(long)]
         threads: Option<usize>,
     },

@@ -240,11 +240,20 @@ columns = {{ u = "a.u" }}
             },
         );
         assert!(o.error.is_none(), "{:?}", o.error.map(|e| e.to_string()));
-        std::fs::read_to_string(out.join("result.csv")).unwrap()
+        let on_threads = o.summary.parallel_steps;
+        (
+            std::fs::read_to_string(out.join("result.csv")).unwrap(),
+            on_threads,
+        )
     };
-    let serial = run("jacobi", 1);
-    let parallel = run("jacobi", 3);
-    let gs = run("gauss-seidel", 1);
+    let (serial, serial_on_threads) = run("jacobi", 1);
+    let (parallel, parallel_on_threads) = run("jacobi", 3);
+    let (gs, _) = run("gauss-seidel", 1);
+    assert_eq!(serial_on_threads, 0);
+    assert_eq!(
+        parallel_on_threads, 200,
+        "--threads 3: every step on threads"
+    );
     assert_eq!(serial, parallel);
     assert_ne!(serial, gs);
     // Jacobi: b sees a's output of the previous communication point.
@@ -264,6 +273,76 @@ columns = {{ u = "a.u" }}
         assert!((rows[n + 1][ay] - n as f64 * 0.001).abs() < 1e-12);
         assert!((rows[n + 1][by] - (n - 1) as f64 * 0.001).abs() < 1e-12);
     }
+}
+
+#[test]
+fn jacobi_by_default_equals_serial_on_slow_instances() {
+    // Two instances that spin 300 us of CPU per doStep, connected both ways: the default
+    // (automatic) choice may take threads after its first review at tick 64, switch back,
+    // or stay serial, as the measured times say; the results are those of one thread.
+    let dir = fresh_dir("auto");
+    build_fmu(&dir, "cfmu");
+    let file = dir.join("slow.toml");
+    write(
+        &file,
+        r#"
+stop = 0.3
+scheme = "jacobi"
+record = ["*.x", "*.y", "*.steps"]
+[[instance]]
+name = "a"
+fmu = "cfmu.fmu"
+parameters = { busy_us = 300.0, b = 1.0 }
+[[instance]]
+name = "b"
+fmu = "cfmu.fmu"
+parameters = { busy_us = 300.0, k = 0.5 }
+[[connection]]
+from = "a.y"
+to = "b.u"
+[[connection]]
+from = "b.y"
+to = "a.u"
+"#,
+    );
+    let run = |threads: Option<usize>| {
+        let out = dir.join(format!("run-{threads:?}"));
+        let sys = system::load(&file, &out, &LoadOptions::default()).unwrap();
+        let o = sim::run(
+            sys,
+            &RunOptions {
+                out_dir: out.clone(),
+                threads,
+                bare_names: false,
+            },
+        );
+        assert!(o.error.is_none(), "{:?}", o.error.map(|e| e.to_string()));
+        assert_eq!(o.summary.steps, 300);
+        (
+            std::fs::read_to_string(out.join("result.csv")).unwrap(),
+            o.summary.parallel_steps,
+        )
+    };
+    let (serial, _) = run(Some(1));
+    let (auto, auto_on_threads) = run(None);
+    let (two, two_on_threads) = run(Some(2));
+    assert_eq!(auto, serial);
+    assert_eq!(two, serial);
+    assert_eq!(two_on_threads, 300);
+    assert!(auto_on_threads <= 300 - 64, "{auto_on_threads}");
+    // a.y = a.u + 1 and b.y = 0.5 b.u, each fed from the other's last output: the loop
+    // halves its error every two steps towards a.y = 1 + 0.5 a.y = 2, b.y = 1.
+    let (h, rows) = read_csv(&dir.join("run-Some(1)/result.csv"));
+    let last = rows.last().unwrap();
+    assert_eq!(last[col(&h, "a.steps")], 300.0);
+    assert!((last[col(&h, "a.y")] - 2.0).abs() < 1e-12);
+    assert!((last[col(&h, "b.y")] - 1.0).abs() < 1e-12);
+    // Initialisation gives a.y = 1, b.y = 0.5 a.y = 0.5; then a.y(t_1) = 1 + b.y(t_0) = 1.5,
+    // b.y(t_1) = 0.5 a.y(t_0) = 0.5, a.y(t_2) = 1 + b.y(t_1) = 1.5, b.y(t_2) = 0.75.
+    let (ay, by) = (col(&h, "a.y"), col(&h, "b.y"));
+    assert_eq!([rows[0][ay], rows[0][by]], [1.0, 0.5]);
+    assert_eq!([rows[1][ay], rows[1][by]], [1.5, 0.5]);
+    assert_eq!([rows[2][ay], rows[2][by]], [1.5, 0.75]);
 }
 
 /// `yawguard run` on a one-instance system (stop 1 s) of the C test FMU: instance `name`
