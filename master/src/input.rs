@@ -41,26 +41,6 @@ pub struct Table {
     pub columns: Vec<Vec<f64>>,
 }
 
-fn split_fields(line: &str) -> Vec<String> {
-    let mut fields = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => fields.push(std::mem::take(&mut cur)),
-            c => cur.push(c),
-        }
-    }
-    fields.push(cur);
-    fields.into_iter().map(|f| f.trim().to_string()).collect()
-}
-
 fn parse_value(s: &str) -> Option<f64> {
     match s.to_ascii_lowercase().as_str() {
         "true" => Some(1.0),
@@ -69,8 +49,44 @@ fn parse_value(s: &str) -> Option<f64> {
     }
 }
 
+/// Line numbers of the records of a CSV text, counted incrementally: the reader's position
+/// of a record is where the previous one ended, before the blank and comment lines it
+/// skips.
+struct Lines<'a> {
+    bytes: &'a [u8],
+    /// A byte offset reached, and the newlines before it.
+    at: usize,
+    newlines: usize,
+}
+
+impl Lines<'_> {
+    /// The 1-based line of the record at `p` (positions come in increasing order).
+    fn of(&mut self, p: Option<&csv::Position>) -> usize {
+        let Some(p) = p else { return 0 };
+        let b = self.bytes;
+        let mut at = (p.byte() as usize).min(b.len());
+        while at < b.len() && matches!(b[at], b'\r' | b'\n' | b'#') {
+            if b[at] == b'#' {
+                while at < b.len() && b[at] != b'\n' {
+                    at += 1;
+                }
+            } else {
+                at += 1;
+            }
+        }
+        if at < self.at {
+            (self.at, self.newlines) = (0, 0);
+        }
+        self.newlines += b[self.at..at].iter().filter(|&&c| c == b'\n').count();
+        self.at = at;
+        self.newlines + 1
+    }
+}
+
 impl Table {
-    /// Reads a CSV file.
+    /// Reads a CSV file (RFC 4180, read by the `csv` crate): fields trimmed, quoted
+    /// fields may hold commas; blank lines and lines starting with `#` are skipped; values
+    /// are numbers or `true`/`false`.
     pub fn read(path: &Path) -> Result<Table, CsvError> {
         let err = |line, message: String| CsvError {
             path: path.to_path_buf(),
@@ -79,62 +95,79 @@ impl Table {
         };
         let text =
             std::fs::read_to_string(path).map_err(|e| err(0, format!("cannot read: {e}")))?;
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let (hline, header) = lines
-            .next()
-            .ok_or_else(|| err(0, "the file is empty".into()))?;
-        let header = split_fields(header);
-        if header.first().map(String::as_str) != Some("time") {
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .comment(Some(b'#'))
+            .from_reader(text.as_bytes());
+        let mut lines = Lines {
+            bytes: text.as_bytes(),
+            at: 0,
+            newlines: 0,
+        };
+        let mut records = reader.records().filter(|r| match r {
+            // Lines of blanks, and comments after blanks.
+            Ok(r) => {
+                let first = r.get(0).unwrap_or("");
+                !(first.starts_with('#') || r.len() <= 1 && first.is_empty())
+            }
+            Err(_) => true,
+        });
+        // The next record and its line.
+        let mut next = || -> Result<Option<(usize, csv::StringRecord)>, CsvError> {
+            match records.next() {
+                None => Ok(None),
+                Some(Ok(r)) => Ok(Some((lines.of(r.position()), r))),
+                Some(Err(e)) => Err(err(lines.of(e.position()), e.to_string())),
+            }
+        };
+        let (hline, header) = next()?.ok_or_else(|| err(0, "the file is empty".into()))?;
+        if header.get(0) != Some("time") {
             return Err(err(
-                hline + 1,
+                hline,
                 format!(
                     "the first column must be 'time' (found '{}')",
-                    header.first().cloned().unwrap_or_default()
+                    header.get(0).unwrap_or_default()
                 ),
             ));
         }
-        let names: Vec<String> = header[1..].to_vec();
+        let names: Vec<String> = header.iter().skip(1).map(str::to_string).collect();
         for (i, n) in names.iter().enumerate() {
             if n.is_empty() {
-                return Err(err(
-                    hline + 1,
-                    format!("column {} has an empty name", i + 2),
-                ));
+                return Err(err(hline, format!("column {} has an empty name", i + 2)));
             }
             if names[..i].contains(n) {
-                return Err(err(hline + 1, format!("column '{n}' appears twice")));
+                return Err(err(hline, format!("column '{n}' appears twice")));
             }
         }
         let mut time = Vec::new();
         let mut columns = vec![Vec::new(); names.len()];
-        for (ln, line) in lines {
-            let fields = split_fields(line);
-            if fields.len() != header.len() {
+        let mut row = Vec::with_capacity(header.len());
+        while let Some((ln, record)) = next()? {
+            if record.len() != header.len() {
                 return Err(err(
-                    ln + 1,
-                    format!("expected {} fields, found {}", header.len(), fields.len()),
+                    ln,
+                    format!("expected {} fields, found {}", header.len(), record.len()),
                 ));
             }
-            let mut row = Vec::with_capacity(fields.len());
-            for (c, f) in fields.iter().enumerate() {
+            row.clear();
+            for (c, f) in record.iter().enumerate() {
                 let v = parse_value(f).ok_or_else(|| {
                     err(
-                        ln + 1,
-                        format!("column '{}': '{f}' is not a number", header[c]),
+                        ln,
+                        format!("column '{}': '{f}' is not a number", &header[c]),
                     )
                 })?;
                 row.push(v);
             }
             if !row[0].is_finite() {
-                return Err(err(ln + 1, format!("time '{}' is not finite", fields[0])));
+                return Err(err(ln, format!("time '{}' is not finite", &record[0])));
             }
             if let Some(&last) = time.last() {
                 if row[0] < last {
                     return Err(err(
-                        ln + 1,
+                        ln,
                         format!("time {} is before the previous time {last}", row[0]),
                     ));
                 }
@@ -145,10 +178,7 @@ impl Table {
             }
         }
         if time.is_empty() {
-            return Err(err(
-                hline + 1,
-                "the file has a header but no data rows".into(),
-            ));
+            return Err(err(hline, "the file has a header but no data rows".into()));
         }
         Ok(Table {
             path: path.to_path_buf(),
@@ -298,11 +328,94 @@ mod tests {
         }
     }
 
+    /// Writes `text` to a fresh file and reads it.
+    fn read_text(text: &str) -> Result<Table, CsvError> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        std::fs::write(&path, text).unwrap();
+        Table::read(&path)
+    }
+
+    /// The error of reading `text`: (line, message).
+    fn error(text: &str) -> (usize, String) {
+        let e = read_text(text).unwrap_err();
+        (e.line, e.message)
+    }
+
+    #[test]
+    fn tables_with_comments_quotes_spaces_and_booleans() {
+        let t = read_text(
+            "# a comment\n\n\"time\", speed ,\"a,b\" ,flag\r\n  # indented comment\n0, 1.5,2,true\n\n1,-2e-3 , 3,FALSE\n1,4,5,1\n",
+        )
+        .unwrap();
+        assert_eq!(t.names, ["speed", "a,b", "flag"]);
+        assert_eq!(t.time, [0.0, 1.0, 1.0]);
+        assert_eq!(
+            t.columns,
+            [
+                vec![1.5, -2e-3, 4.0],
+                vec![2.0, 3.0, 5.0],
+                vec![1.0, 0.0, 1.0]
+            ]
+        );
+        assert_eq!(t.column("a,b"), Some(1));
+        assert_eq!(t.column("time"), None);
+    }
+
+    #[test]
+    fn every_bad_table_is_refused_naming_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = Table::read(&dir.path().join("none.csv")).unwrap_err();
+        assert_eq!(missing.line, 0);
+        assert!(
+            missing.message.starts_with("cannot read: "),
+            "{}",
+            missing.message
+        );
+        for (text, line, message) in [
+            ("", 0, "the file is empty"),
+            ("# only a comment\n\n", 0, "the file is empty"),
+            (
+                "# c\n\n# d\ntime,a\n",
+                4,
+                "the file has a header but no data rows",
+            ),
+            (
+                "t,a\n0,1\n",
+                1,
+                "the first column must be 'time' (found 't')",
+            ),
+            ("\n\ntime,a,,b\n0,1,2,3\n", 3, "column 3 has an empty name"),
+            ("time,a,b,a\n0,1,2,3\n", 1, "column 'a' appears twice"),
+            ("time,a,b\n0,1,2\n1,2\n", 3, "expected 3 fields, found 2"),
+            (
+                "time,a\n0,1\n# c\n1,x\n",
+                4,
+                "column 'a': 'x' is not a number",
+            ),
+            ("time,a\nnan,1\n", 2, "time 'nan' is not finite"),
+            (
+                "time,a\n0,1\n2,1\n1,1\n",
+                4,
+                "time 1 is before the previous time 2",
+            ),
+            ("time,a\n", 1, "the file has a header but no data rows"),
+        ] {
+            assert_eq!(error(text), (line, message.to_string()), "{text:?}");
+        }
+        // The Display form names the file and the line.
+        let e = read_text("time,a\n0,z\n").unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with("t.csv:2: column 'a': 'z' is not a number"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn fields() {
-        assert_eq!(
-            split_fields("\"time\", \"a,b\" ,c"),
-            vec!["time", "a,b", "c"]
-        );
+        // Quoted names with commas, spaces around fields.
+        let t = read_text("\"time\",\"a,b\" ,c\n0,1,2\n").unwrap();
+        assert_eq!(t.names, vec!["a,b", "c"]);
     }
 }

@@ -10,10 +10,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use plot::{line_plot, Series, COLORS};
 
 /// A result.csv in columns.
+#[derive(Debug)]
 pub struct Table {
     /// Column names, `time` first.
     pub names: Vec<String>,
@@ -22,26 +23,30 @@ pub struct Table {
 }
 
 impl Table {
-    /// Reads a CSV written by the master (header row, numbers).
+    /// Reads a CSV written by the master (header row, numbers; the `csv` crate): every row
+    /// has the header's fields.
     pub fn read(path: &Path) -> Result<Table> {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut lines = text.lines();
-        let names: Vec<String> = lines
-            .next()
-            .ok_or_else(|| anyhow!("{}: empty file", path.display()))?
-            .split(',')
-            .map(|s| s.trim().to_string())
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let names: Vec<String> = reader
+            .headers()
+            .with_context(|| format!("{}: reading the header", path.display()))?
+            .iter()
+            .map(str::to_string)
             .collect();
+        if names.is_empty() || names == [""] {
+            bail!("{}: empty file", path.display());
+        }
         let mut cols = vec![Vec::new(); names.len()];
-        for (i, line) in lines.enumerate() {
-            for (k, field) in line.split(',').enumerate().take(names.len()) {
-                let v: f64 = field.trim().parse().with_context(|| {
-                    format!(
-                        "{}: line {}: '{field}' is not a number",
-                        path.display(),
-                        i + 2
-                    )
+        for record in reader.records() {
+            let record = record.with_context(|| format!("{}", path.display()))?;
+            let line = record.position().map_or(0, |p| p.line());
+            for (k, field) in record.iter().enumerate() {
+                let v: f64 = field.parse().with_context(|| {
+                    format!("{}: line {line}: '{field}' is not a number", path.display())
                 })?;
                 cols[k].push(v);
             }
@@ -186,4 +191,44 @@ pub fn report(dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::write(&p, md).with_context(|| format!("writing {}", p.display()))?;
     written.push(p);
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read_text(text: &str) -> Result<Table> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("result.csv");
+        std::fs::write(&path, text).unwrap();
+        Table::read(&path)
+    }
+
+    #[test]
+    fn result_tables_by_column_and_their_errors() {
+        let t = read_text("time,plant.yaw_rate,driver.yaw_rate_target\n0,0.5,1e-3\n0.001,-1,2\n")
+            .unwrap();
+        assert_eq!(t.names[0], "time");
+        assert_eq!(t.cols, [vec![0.0, 0.001], vec![0.5, -1.0], vec![1e-3, 2.0]]);
+        assert_eq!(
+            t.find("yaw_rate"),
+            Some(("plant.yaw_rate", &[0.5, -1.0][..]))
+        );
+        assert_eq!(
+            t.find("yaw_rate_target").unwrap().0,
+            "driver.yaw_rate_target"
+        );
+        assert!(t.find("vx").is_none());
+
+        let e = format!("{:#}", read_text("time,a\n0,1\n1,x\n").unwrap_err());
+        assert!(
+            e.ends_with("result.csv: line 3: 'x' is not a number: invalid float literal"),
+            "{e}"
+        );
+        let e = format!("{:#}", read_text("").unwrap_err());
+        assert!(e.ends_with("result.csv: empty file"), "{e}");
+        // A row with a field missing is refused, not read into columns of unequal length.
+        let e = format!("{:#}", read_text("time,a\n0,1\n1\n").unwrap_err());
+        assert!(e.contains("found record with 1 field"), "{e}");
+    }
 }

@@ -1,23 +1,9 @@
 //! Small helpers: did-you-mean suggestions, name patterns, a timing histogram,
 //! number formatting.
 
-/// Levenshtein edit distance between two strings (by chars).
-pub fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, &cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != cb);
-            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
-/// The closest candidate to `name`, if one is close enough to be a likely typo.
+/// The closest candidate to `name`, if one is close enough to be a likely typo: at most
+/// a third of its characters (at least 2) edited (Levenshtein distance by `strsim`,
+/// ignoring case); the first of equally close ones.
 pub fn did_you_mean<'a, I>(name: &str, candidates: I) -> Option<String>
 where
     I: IntoIterator<Item = &'a str>,
@@ -26,7 +12,7 @@ where
     let lower = name.to_lowercase();
     candidates
         .into_iter()
-        .map(|c| (edit_distance(&lower, &c.to_lowercase()), c))
+        .map(|c| (strsim::levenshtein(&lower, &c.to_lowercase()), c))
         .filter(|(d, _)| *d <= limit)
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c.to_string())
@@ -254,8 +240,8 @@ mod tests {
 
     #[test]
     fn distances_and_suggestions() {
-        assert_eq!(edit_distance("yaw_rate", "yaw_rate"), 0);
-        assert_eq!(edit_distance("yaw_rat", "yaw_rate"), 1);
+        assert_eq!(strsim::levenshtein("yaw_rate", "yaw_rate"), 0);
+        assert_eq!(strsim::levenshtein("yaw_rat", "yaw_rate"), 1);
         assert_eq!(
             did_you_mean("yaw_rat", ["vx", "yaw_rate", "beta"]),
             Some("yaw_rate".into())
