@@ -27,7 +27,7 @@ mod c_fmu;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use master::record::{CsvRecorder, McapRecorder};
+use master::record::{CsvRecorder, McapRecorder, Recorders};
 use master::sim::{self, RunOptions, Status};
 use master::system::{self, LoadOptions, Scheme, System, VarRef};
 
@@ -85,25 +85,15 @@ fn record_round(dir: &Path, csv: bool, mcap: bool) -> f64 {
     let rows: Vec<Vec<f64>> = (0..ROWS)
         .map(|r| (0..CHANNELS).map(|c| value(r, c)).collect())
         .collect();
-    let mut c = csv.then(|| CsvRecorder::create(&dir.join("r.csv"), &names).expect("csv"));
-    let mut m = mcap.then(|| McapRecorder::create(&dir.join("r.mcap"), &groups).expect("mcap"));
+    let c = csv.then(|| CsvRecorder::create(&dir.join("r.csv"), &names).expect("csv"));
+    let m = mcap.then(|| McapRecorder::create(&dir.join("r.mcap"), &groups).expect("mcap"));
+    let mut rec = Recorders::new(c, m, CHANNELS);
     let t0 = Instant::now();
     for (r, row) in rows.iter().enumerate() {
-        let t = r as f64 * 1e-3;
-        if let Some(c) = c.as_mut() {
-            c.row(t, row).expect("csv row");
-        }
-        if let Some(m) = m.as_mut() {
-            m.row(t, row).expect("mcap row");
-        }
+        rec.row(r as f64 * 1e-3, row).expect("row");
     }
     let dt = t0.elapsed().as_secs_f64();
-    if let Some(c) = c {
-        c.finish().expect("csv finish");
-    }
-    if let Some(m) = m {
-        m.finish().expect("mcap finish");
-    }
+    rec.finish().expect("finish");
     dt / ROWS as f64 * 1e9
 }
 

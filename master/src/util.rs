@@ -1,5 +1,5 @@
-//! Small helpers: did-you-mean suggestions, name patterns, a timing histogram,
-//! number formatting.
+//! Small helpers: did-you-mean suggestions, name patterns, a timing histogram and
+//! clock.
 
 /// The closest candidate to `name`, if one is close enough to be a likely typo: at most
 /// a third of its characters (at least 2) edited (Levenshtein distance by `strsim`,
@@ -218,22 +218,6 @@ impl TickClock {
     }
 }
 
-/// Appends the shortest representation of `v` that reads back to the same
-/// f64 ("nan", "inf", "-inf" for non-finite values).
-#[inline]
-pub fn push_f64(out: &mut Vec<u8>, v: f64) {
-    if v.is_finite() {
-        let mut b = zmij::Buffer::new();
-        out.extend_from_slice(b.format_finite(v).as_bytes());
-    } else if v.is_nan() {
-        out.extend_from_slice(b"nan");
-    } else if v > 0.0 {
-        out.extend_from_slice(b"inf");
-    } else {
-        out.extend_from_slice(b"-inf");
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -272,16 +256,5 @@ mod tests {
         assert!((p50 - 50_000.0).abs() / 50_000.0 < 0.02, "{p50}");
         let p99 = h.quantile(0.99);
         assert!((p99 - 99_000.0).abs() / 99_000.0 < 0.02, "{p99}");
-    }
-
-    #[test]
-    fn float_format() {
-        let mut v = Vec::new();
-        push_f64(&mut v, 0.1);
-        v.push(b',');
-        push_f64(&mut v, 1.0);
-        v.push(b',');
-        push_f64(&mut v, f64::NAN);
-        assert_eq!(String::from_utf8(v).unwrap(), "0.1,1.0,nan");
     }
 }

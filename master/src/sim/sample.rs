@@ -1,9 +1,12 @@
 //! What happens at each communication point after the step: the metrics take their
-//! samples and, every `record_every` ticks, the recorders a row.
+//! samples and, every `record_every` ticks, the recorders a row (formatted and written on
+//! the recording thread, [`RecordThread`]).
 
 use super::{time_of, RunError, RunOptions};
 use crate::metrics::Accumulator;
-use crate::record::{ChannelGroup, CsvRecorder, McapRecorder, RecordError};
+use crate::record::{
+    ChannelGroup, CsvRecorder, McapRecorder, RecordError, RecordThread, Recorders,
+};
 use crate::system::{Metric, System};
 
 use super::plan::Layout;
@@ -13,8 +16,8 @@ pub(super) struct Sampler<'a> {
     sys: &'a System,
     record_slots: Vec<usize>,
     row: Vec<f64>,
-    csv: Option<CsvRecorder>,
-    mcap: Option<McapRecorder>,
+    /// The recorders' thread (None when neither CSV nor MCAP is written).
+    recorders: Option<RecordThread>,
     accs: Vec<Accumulator>,
     /// Per metric: the slots of its signals and of its reference.
     metric_slots: Vec<(Vec<usize>, Option<usize>)>,
@@ -53,9 +56,13 @@ impl<'a> Sampler<'a> {
         Ok(Sampler {
             sys,
             row: vec![0.0; record_slots.len()],
+            recorders: if csv.is_some() || mcap.is_some() {
+                let n = record_slots.len();
+                Some(RecordThread::spawn(Recorders::new(csv, mcap, n), n)?)
+            } else {
+                None
+            },
             record_slots,
-            csv,
-            mcap,
             accs: sys
                 .metrics
                 .iter()
@@ -98,11 +105,8 @@ impl<'a> Sampler<'a> {
             for (v, &s) in self.row.iter_mut().zip(&self.record_slots) {
                 *v = store[s];
             }
-            if let Some(c) = self.csv.as_mut() {
-                c.row(t, &self.row)?;
-            }
-            if let Some(m) = self.mcap.as_mut() {
-                m.row(t, &self.row)?;
+            if let Some(r) = self.recorders.as_mut() {
+                r.row(t, &self.row)?;
             }
             self.rows += 1;
         }
@@ -112,17 +116,7 @@ impl<'a> Sampler<'a> {
     /// Flushes and closes the recorders (so that a partial result stays readable); the
     /// first failure, if any.
     pub fn close(&mut self) -> Result<(), RecordError> {
-        let mut first = Ok(());
-        if let Some(c) = self.csv.take() {
-            first = c.finish();
-        }
-        if let Some(m) = self.mcap.take() {
-            let r = m.finish();
-            if first.is_ok() {
-                first = r;
-            }
-        }
-        first
+        self.recorders.take().map_or(Ok(()), RecordThread::finish)
     }
 
     /// The metrics' keys and values for summary.json.
