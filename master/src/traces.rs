@@ -702,3 +702,54 @@ pub fn generate(opts: &TracesOptions) -> Result<(), String> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pulse(wheels: &[usize], t0: f64, t1: f64, bar: f64) -> BrakePulse {
+        BrakePulse {
+            wheels: wheels.to_vec(),
+            t0,
+            t1,
+            bar,
+        }
+    }
+
+    #[test]
+    fn brake_pulses_are_a_known_answer_of_seed_and_index() {
+        // A known answer (rand 0.10, rand_chacha 0.10): a change of the generator or of
+        // how it is used changes every trace set, and fails here first.
+        assert_eq!(
+            brake_pulses(7, 0, 9.0),
+            [
+                pulse(&[0, 1], 5.956, 6.318, 57.0),
+                pulse(&[2], 4.642, 5.147, 23.0),
+                pulse(&[0, 1, 2, 3], 6.599, 7.32, 58.0),
+            ]
+        );
+        assert_eq!(
+            brake_pulses(7, 3, 9.0),
+            [
+                pulse(&[3], 3.279, 3.718, 58.0),
+                pulse(&[1], 1.082, 1.318, 58.0),
+                pulse(&[0, 1, 2, 3], 1.331, 1.495, 34.0),
+                pulse(&[0, 1], 1.595, 1.751, 17.0),
+                pulse(&[0, 1], 7.843, 8.108, 33.0),
+            ]
+        );
+        assert_eq!(
+            brake_pulses(8, 0, 9.0),
+            [
+                pulse(&[1], 1.769, 2.234, 59.0),
+                pulse(&[0, 1, 2, 3], 2.356, 2.557, 56.0),
+                pulse(&[0, 1, 2, 3], 3.263, 3.814, 46.0),
+            ]
+        );
+        // Edges on the 1 ms grid, inside the run.
+        for p in brake_pulses(123, 5, 9.0) {
+            assert_eq!((p.t0 * 1000.0).round() / 1000.0, p.t0);
+            assert!(p.t0 >= 0.8 && p.t1 < 9.0 && p.t1 > p.t0, "{p:?}");
+        }
+    }
+}

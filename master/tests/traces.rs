@@ -1,5 +1,6 @@
 //! `yawguard traces` (issue 6) on the packaged reference and driver FMUs: the same seed
-//! gives byte-identical traces and manifests, another seed other brake pulses and noise;
+//! gives byte-identical traces and manifests in this process and through the CLI in
+//! another, another seed other brake pulses and noise;
 //! the files have the documented layout (9000 rows at 1 ms, inputs then observables).
 //! Skipped with a note when dist/reference.fmu or dist/driver.fmu is absent.
 
@@ -59,7 +60,22 @@ fn same_seed_same_traces_byte_for_byte() {
         only: vec!["dlc_iso3888_2_60kmh".into(), "free_60kmh".into()],
     };
     generate(&opts("a", 7)).unwrap();
-    generate(&opts("b", 7)).unwrap();
+    // The same seed in another process (the CLI): nothing of the process (hash seeds,
+    // addresses, thread timing, what ran before) may reach the files.
+    let b = opts("b", 7);
+    let r = std::process::Command::new(env!("CARGO_BIN_EXE_yawguard"))
+        .arg("traces")
+        .arg("--out")
+        .arg(&b.out)
+        .arg("--reference")
+        .arg(&b.reference)
+        .arg("--driver")
+        .arg(&b.driver)
+        .args(["--seed", "7", "--noise"])
+        .args(b.only.iter().flat_map(|m| ["--only", m.as_str()]))
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     generate(&opts("c", 8)).unwrap();
     let (a, b, c) = (
         files(&tmp.path().join("a")),
@@ -77,7 +93,11 @@ fn same_seed_same_traces_byte_for_byte() {
     ] {
         assert!(names.contains(&expected), "{expected} missing: {names:?}");
     }
-    assert_eq!(a, b, "same seed, different files");
+    assert_eq!(a.len(), b.len());
+    for ((na, fa), (nb, fb)) in a.iter().zip(&b) {
+        assert_eq!(na, nb);
+        assert!(fa == fb, "same seed, another process: {na} differs");
+    }
     let trace = |set: &[(String, Vec<u8>)], n: &str| {
         set.iter()
             .find(|(name, _)| name == n)
