@@ -17,6 +17,12 @@
 //!   connected both ways, with `--threads 1`, `--threads 2` and the default (automatic);
 //!   then the closed loop above as Jacobi (recording off) with the same three settings.
 //!
+//! - `once STOP on|off`: the closed loop above once to STOP seconds, recording on or off,
+//!   printing nothing: for counting instructions per thread, e.g.
+//!   `valgrind --tool=callgrind --separate-threads=yes target/release/examples/bench_master
+//!   once 21 on` (the loop's thread and the recording thread in files of their own; per
+//!   step: the difference of STOP 21 and STOP 1 over 20 000 steps).
+//!
 //! Every configuration runs `--rounds` times (default 7), configurations interleaved so
 //! that a disturbed minute of a shared machine hits all of them; printed: the least
 //! disturbed round (min) and the median. dist/*.fmu: `cargo run --release -p packaging`.
@@ -383,10 +389,35 @@ fn main() {
     };
     let rounds = take("--rounds", 7.0).max(1.0) as usize;
     let busy = take("--busy-us", 100.0);
+    if args.first().map(String::as_str) == Some("once") {
+        let stop: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or_else(|| {
+            eprintln!("once STOP on|off");
+            std::process::exit(2)
+        });
+        let on = match args.get(2).map(String::as_str) {
+            Some("on") => true,
+            Some("off") => false,
+            _ => {
+                eprintln!("once STOP on|off");
+                std::process::exit(2)
+            }
+        };
+        if dist_ok() {
+            let file = root().join("scenarios/fmvss126_baseline.toml");
+            timed_run(&file, stop, None, &|s: &mut System| {
+                keep_30(s);
+                s.csv = on;
+                s.mcap = on;
+            });
+        }
+        return;
+    }
     let all = args.is_empty();
     for a in &args {
         if !["record", "loop", "jacobi"].contains(&a.as_str()) {
-            eprintln!("unknown argument '{a}' (record, loop, jacobi, --rounds N, --busy-us US)");
+            eprintln!(
+                "unknown argument '{a}' (record, loop, jacobi, --rounds N, --busy-us US; or once STOP on|off)"
+            );
             std::process::exit(2);
         }
     }
