@@ -178,8 +178,9 @@ pub(super) fn jacobi(
 const REVIEW_EVERY: u64 = 1024;
 /// The first review, after this many serial ticks.
 const FIRST_REVIEW: u64 = 64;
-/// Threads are taken only when they are predicted to save this share of a serial tick.
-const GAIN: f64 = 0.2;
+/// Threads are taken only when they are predicted to save this share of a serial tick
+/// (the reviews on threads catch a wrong prediction).
+const GAIN: f64 = 0.1;
 /// Round trips of the pool timed when it starts (the median is its overhead).
 const PROBES: usize = 15;
 /// The pool's overhead assumed before it was ever measured (ns).
@@ -522,12 +523,12 @@ mod tests {
 
     #[test]
     fn threads_only_when_the_busiest_group_and_the_overhead_beat_serial() {
-        // Two plants of 100 us with a 20 us round trip: 120 < 0.8 * 200.
-        let t = decide(&[100.0, 100.0], 2, 20.0).expect("threads pay");
+        // Two plants of 100 us with a 70 us round trip: 170 < 0.9 * 200.
+        let t = decide(&[100.0, 100.0], 2, 70.0).expect("threads pay");
         assert_eq!(t.groups, [vec![0], vec![1]]);
         assert_eq!((t.serial, t.most), (200.0, 100.0));
-        // The same with a 70 us round trip: 170 > 160.
-        assert!(decide(&[100.0, 100.0], 2, 70.0).is_none());
+        // The same with a 90 us round trip: 190 > 180.
+        assert!(decide(&[100.0, 100.0], 2, 90.0).is_none());
         // Our own FMUs: one plant of 1.2 us and two small ones, a 2 us round trip.
         assert!(decide(&[1.2, 0.06, 0.04], 2, 2.0).is_none());
         // One slow instance among fast ones gains nothing from threads.
