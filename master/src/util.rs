@@ -208,6 +208,12 @@ impl TickClock {
         while self.t0.elapsed() < std::time::Duration::from_millis(2) {
             std::hint::spin_loop();
         }
+        self.estimate()
+    }
+
+    /// [`TickClock::ns_per_tick`] without waiting: as precise as the time since `start`
+    /// allows (good to about 1e-3 after 100 us).
+    pub fn estimate(&self) -> f64 {
         let ns = self.t0.elapsed().as_nanos() as f64;
         let k = ticks().wrapping_sub(self.k0) as f64;
         if k > 0.0 {

@@ -261,10 +261,10 @@ impl<'c> Auto<'c> {
     /// A serial review at `tick`: the groups to try threads with, if they may pay.
     fn review_serial(&mut self, tick: u64, rts: &mut [Rt]) -> Option<Trial> {
         let costs = self.close_window(tick, rts.iter_mut());
-        // The guess in ticks at the run's TSC rate (which waits for 2 ms of run time).
+        // The guess in ticks at the run's TSC rate so far.
         let overhead = *self
             .overhead
-            .get_or_insert_with(|| OVERHEAD_GUESS_NS / self.clock.ns_per_tick().max(1e-6));
+            .get_or_insert_with(|| OVERHEAD_GUESS_NS / self.clock.estimate().max(1e-6));
         decide(&costs, self.max_threads, overhead)
     }
 }
