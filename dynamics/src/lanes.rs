@@ -1,421 +1,113 @@
-//! Four f64 lanes, one per tyre (FL, FR, RL, RR), and branch-free polynomial kernels of the
-//! functions the Magic Formula needs (atan, sin, cos, exp), so the four tyres of the
-//! reference vehicle are evaluated together in SIMD registers.
+//! Four f64 lanes, one per wheel (FL, FR, RL, RR), and branch-free polynomial kernels of the
+//! functions the Magic Formula needs (atan, sin, cos, exp), so that the four tyres of a
+//! vehicle are evaluated together in SIMD registers: Vehicle7's ([`crate::tyre::four`]) and
+//! the reference vehicle's ([`crate::reference`]).
+//!
+//! The lane type [`L4`] is `wide::f64x4` (the `wide` crate: safe, maintained, one type for
+//! every CPU). `wide` chooses its instructions when it is compiled, from the target features
+//! of the build: on a plain x86-64 build (what our FMUs ship, to run on any x86-64 a user
+//! has) an `f64x4` is two SSE2 registers and [`L4::mul_add`] a multiplication and an
+//! addition; built with AVX2 and FMA enabled (`RUSTFLAGS="-C target-cpu=native"`) it is one
+//! AVX register and `mul_add` one fused instruction; on aarch64, NEON pairs with fused
+//! multiply-adds. There is no run-time dispatch.
 //!
 //! Why: the full combined-slip Magic Formula calls about two dozen transcendental functions
 //! per tyre; libm's atan and sin cost about 15 ns each on this project's machine, which alone
-//! would hold the reference plant to well under a hundred times real time. The kernels are
-//! multiply-add polynomials and bitwise selects written once, generic over [`Lanes4`], with
-//! two backends: [`L4`] (plain `[f64; 4]`, any CPU) and, on x86_64, `Avx4` (one 256-bit AVX2
-//! register, used with FMA), chosen at run time by [`super::model`]. Both perform the same
-//! IEEE operations in the same order, fused multiply-adds included ([`Lanes4::mul_add`]:
-//! `vfmadd` in `Avx4`, `f64::mul_add` in `L4`), so they give identical results. (`L4`
-//! therefore calls libm's `fma` where the build target lacks FMA: correct, but slow; it is
-//! the fallback and the tests' reference, not the fast path.)
+//! would hold the reference plant to well under a hundred times real time. The kernels below
+//! are multiply-add polynomials and bitwise selects on four lanes.
 //!
-//! Accuracy (checked in the tests against std): atan and exp within 1e-15 relative, sin and
-//! cos within 1e-15 absolute (the largest errors found against x87 long double, over about
-//! 10^6 arguments each, range bounds included: atan 4.0e-16 and exp 1.8e-16 relative, sin
-//! 2.1e-16 and cos 2.2e-16 absolute). The polynomial coefficients are least-squares fits on
-//! Chebyshev nodes made by `dynamics/tools/fit_fast_math.py` (numpy).
+//! # What may differ between builds and CPUs
 //!
-//! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi and fused
-//! multiply-adds (the first step is exact; accurate for |x| up to about 1e6, the model's
-//! arguments stay below 10 rad); `atan` and
-//! `exp` take any finite argument (`exp` is 0 below -708 and saturates above 709).
+//! Every operation is IEEE double precision, the same operations in the same order on every
+//! machine, with one exception: [`L4::mul_add`] (and `mul_neg_add`) is fused (one rounding)
+//! where the build has FMA (x86-64 with `-C target-feature=+fma`, aarch64) and two roundings
+//! otherwise. So results may differ in the last bits between a baseline x86-64 build and a
+//! build for a newer CPU or another architecture; within one build they are reproducible, and
+//! the kernels keep their accuracy either way (the argument reductions are exact without a
+//! fused multiply-add, see [`PI_A`] and `exp`). `min_c` / `max_c` follow x86's `minpd` /
+//! `maxpd` on x86-64 (a NaN argument is returned as it is); on other architectures a NaN may
+//! come out as the constant instead (NaN states are refused at the FMU interfaces anyway).
+//!
+//! Accuracy (checked in the tests against std, in the test build's configuration): atan and
+//! exp within 1e-15 relative, sin and cos within 1e-15 absolute. The polynomial coefficients
+//! are least-squares fits on Chebyshev nodes made by `dynamics/tools/fit_fast_math.py`
+//! (numpy).
+//!
+//! Domains: `sin` and `cos` reduce by multiples of pi with a three-part pi whose first two
+//! parts have 26 significant bits (exact products for |x| < 2^26 pi; the model's arguments
+//! stay below 10 rad); `atan` and `exp` take any finite argument (`exp` is 0 below -708 and
+//! saturates above 709).
 
 use std::f64::consts::FRAC_PI_2;
-use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Four f64 lanes with the operations the tyre and chassis code needs. Implemented by [`L4`]
-/// (portable) and, on x86_64, by an AVX2 register type used only inside AVX2 code.
-pub trait Lanes4:
-    Copy
-    + Add<Output = Self>
-    + Sub<Output = Self>
-    + Mul<Output = Self>
-    + Div<Output = Self>
-    + Neg<Output = Self>
-    + Add<f64, Output = Self>
-    + Sub<f64, Output = Self>
-    + Mul<f64, Output = Self>
-{
-    /// A lane mask (all bits set where a comparison holds).
-    type Mask: Copy;
-    /// All lanes `v`.
-    fn splat(v: f64) -> Self;
-    /// From an array (lane i = a\[i\]).
-    fn from_array(a: [f64; 4]) -> Self;
-    /// To an array.
-    fn to_array(self) -> [f64; 4];
-    /// Lanes where self < o (false for NaN).
-    fn lt(self, o: Self) -> Self::Mask;
-    /// `a` where `m` is set, else `b`.
-    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
-    /// Square root.
-    fn sqrt(self) -> Self;
-    /// Absolute value (clears the sign bit).
-    fn abs(self) -> Self;
-    /// Flip the sign where `s` has its sign bit set.
-    fn xor_sign(self, s: Self) -> Self;
-    /// |self| with the sign of `s`.
-    fn copysign(self, s: Self) -> Self;
-    /// For `kf = k + 1.5 * 2^52` (an integer k in the low mantissa bits): a value whose sign
-    /// bit is the parity of k (the sign of (-1)^k), as used by [`Lanes4::xor_sign`].
-    fn parity_sign(kf: Self) -> Self;
-    /// For `kf = k + 1.5 * 2^52`, |k| <= 1022: 2^k.
-    fn pow2_shifted(kf: Self) -> Self;
-    /// self * a + b with one rounding (fused multiply-add; both backends give the same bits).
-    fn mul_add(self, a: Self, b: Self) -> Self;
-    /// `c` where self < c, else self (also for NaN): max(self, c).
-    fn at_least(self, c: Self) -> Self;
-    /// `c` where c < self, else self (also for NaN): min(self, c).
-    fn at_most(self, c: Self) -> Self;
-    /// `v` where `m` is set, +0.0 elsewhere (a bitwise and with the mask).
-    fn masked(m: Self::Mask, v: Self) -> Self;
-    /// b - self * a with one rounding.
-    fn neg_mul_add(self, a: Self, b: Self) -> Self;
-    /// Lanes (1, 0, 3, 2): the other wheel of the same axle.
-    fn swap_pairs(self) -> Self;
-    /// The lane sums (a0 + a1) + (a2 + a3) of four vectors, as the lanes of one.
-    fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self;
-    /// True when `m` is set in any lane.
-    fn any(m: Self::Mask) -> bool;
+use bytemuck::cast;
+use wide::{f64x4, u64x4};
+
+use crate::tyre::MfNum;
+
+/// Four f64 values, one per wheel in the order FL, FR, RL, RR (`wide::f64x4`). Build one with
+/// `L4::new([..])` or `L4::splat(v)`, read it with `to_array()` or `as_array()[i]`;
+/// comparisons (`simd_lt`, ...) give lane masks (all bits set where true) for `select`.
+pub type L4 = f64x4;
+
+/// The sign bit in every lane.
+const SIGN: L4 = L4::splat(-0.0);
+
+/// Lanes where `a < b` (false for NaN), as a mask.
+#[inline(always)]
+pub fn lt(a: L4, b: L4) -> L4 {
+    a.simd_lt(b)
 }
 
-/// Four f64 values, one per wheel in the order FL, FR, RL, RR (portable backend).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-#[repr(C, align(32))]
-pub struct L4(pub [f64; 4]);
-
-macro_rules! lanes {
-    (|$i:ident| $e:expr) => {{
-        L4([
-            {
-                let $i = 0;
-                $e
-            },
-            {
-                let $i = 1;
-                $e
-            },
-            {
-                let $i = 2;
-                $e
-            },
-            {
-                let $i = 3;
-                $e
-            },
-        ])
-    }};
+/// `a` where the mask `m` is set, else `b`.
+#[inline(always)]
+pub fn select(m: L4, a: L4, b: L4) -> L4 {
+    m.select(a, b)
 }
 
-/// The sign bit of an f64.
-const SIGN: u64 = 1 << 63;
-
-impl Lanes4 for L4 {
-    type Mask = [bool; 4];
-    #[inline(always)]
-    fn splat(v: f64) -> Self {
-        L4([v; 4])
-    }
-    #[inline(always)]
-    fn from_array(a: [f64; 4]) -> Self {
-        L4(a)
-    }
-    #[inline(always)]
-    fn to_array(self) -> [f64; 4] {
-        self.0
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> [bool; 4] {
-        let (a, b) = (self.0, o.0);
-        [a[0] < b[0], a[1] < b[1], a[2] < b[2], a[3] < b[3]]
-    }
-    #[inline(always)]
-    fn select(m: [bool; 4], a: Self, b: Self) -> Self {
-        lanes!(|i| if m[i] { a.0[i] } else { b.0[i] })
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        lanes!(|i| self.0[i].sqrt())
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        lanes!(|i| f64::from_bits(self.0[i].to_bits() & !SIGN))
-    }
-    #[inline(always)]
-    fn xor_sign(self, s: Self) -> Self {
-        lanes!(|i| f64::from_bits(self.0[i].to_bits() ^ (s.0[i].to_bits() & SIGN)))
-    }
-    #[inline(always)]
-    fn copysign(self, s: Self) -> Self {
-        lanes!(|i| f64::from_bits((self.0[i].to_bits() & !SIGN) | (s.0[i].to_bits() & SIGN)))
-    }
-    #[inline(always)]
-    fn parity_sign(kf: Self) -> Self {
-        lanes!(|i| f64::from_bits((kf.0[i].to_bits() & 1) << 63))
-    }
-    #[inline(always)]
-    fn pow2_shifted(kf: Self) -> Self {
-        lanes!(|i| f64::from_bits(kf.0[i].to_bits().wrapping_add(1023) << 52))
-    }
-    #[inline(always)]
-    fn mul_add(self, a: Self, b: Self) -> Self {
-        lanes!(|i| self.0[i].mul_add(a.0[i], b.0[i]))
-    }
-    #[inline(always)]
-    fn at_least(self, c: Self) -> Self {
-        lanes!(|i| if self.0[i] < c.0[i] {
-            c.0[i]
-        } else {
-            self.0[i]
-        })
-    }
-    #[inline(always)]
-    fn at_most(self, c: Self) -> Self {
-        lanes!(|i| if c.0[i] < self.0[i] {
-            c.0[i]
-        } else {
-            self.0[i]
-        })
-    }
-    #[inline(always)]
-    fn masked(m: [bool; 4], v: Self) -> Self {
-        lanes!(|i| if m[i] { v.0[i] } else { 0.0 })
-    }
-    #[inline(always)]
-    fn neg_mul_add(self, a: Self, b: Self) -> Self {
-        lanes!(|i| (-self.0[i]).mul_add(a.0[i], b.0[i]))
-    }
-    #[inline(always)]
-    fn swap_pairs(self) -> Self {
-        let a = self.0;
-        L4([a[1], a[0], a[3], a[2]])
-    }
-    #[inline(always)]
-    fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self {
-        let s = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
-        L4([s(a.0), s(b.0), s(c.0), s(d.0)])
-    }
-    #[inline(always)]
-    fn any(m: [bool; 4]) -> bool {
-        m[0] | m[1] | m[2] | m[3]
-    }
+/// `v` where the mask `m` is set, +0.0 elsewhere (a bitwise and).
+#[inline(always)]
+pub fn masked(m: L4, v: L4) -> L4 {
+    m & v
 }
 
-macro_rules! binop {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl $tr for L4 {
-            type Output = L4;
-            #[inline(always)]
-            fn $f(self, o: L4) -> L4 {
-                let (a, b) = (self.0, o.0);
-                lanes!(|i| a[i] $op b[i])
-            }
-        }
-        impl $tr<f64> for L4 {
-            type Output = L4;
-            #[inline(always)]
-            fn $f(self, o: f64) -> L4 {
-                let a = self.0;
-                lanes!(|i| a[i] $op o)
-            }
-        }
-    };
+/// `x` with its sign flipped where `s` has its sign bit set.
+#[inline(always)]
+pub fn xor_sign(x: L4, s: L4) -> L4 {
+    x ^ (s & SIGN)
 }
 
-binop!(Add, add, +);
-binop!(Sub, sub, -);
-binop!(Mul, mul, *);
-binop!(Div, div, /);
-
-impl Neg for L4 {
-    type Output = L4;
-    #[inline(always)]
-    fn neg(self) -> L4 {
-        lanes!(|i| -self.0[i])
-    }
+/// For `kf = k + 1.5 * 2^52` (an integer k in the low mantissa bits): a value whose sign bit
+/// is the parity of k (the sign of (-1)^k), for [`xor_sign`].
+#[inline(always)]
+fn parity_sign(kf: L4) -> L4 {
+    let b: u64x4 = cast(kf);
+    cast(b << 63)
 }
 
-impl L4 {
-    /// All lanes equal to `v`.
-    #[inline(always)]
-    pub fn splat(v: f64) -> Self {
-        L4([v; 4])
-    }
-
-    /// Lane-wise function of one argument (scalar code, for non-critical paths).
-    #[inline(always)]
-    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        let a = self.0;
-        lanes!(|i| f(a[i]))
-    }
+/// For `kf = k + 1.5 * 2^52`, |k| <= 1022: 2^k.
+#[inline(always)]
+fn pow2_shifted(kf: L4) -> L4 {
+    let b: u64x4 = cast(kf);
+    cast((b + u64x4::splat(1023)) << 52)
 }
 
-/// AVX2 backend: one 256-bit register. Only ever created and used inside functions compiled
-/// with `#[target_feature(enable = "avx2,fma")]` (or more) after a run-time check (see
-/// [`super::model`]); its methods are `#[inline(always)]` so they compile into that code.
-#[cfg(target_arch = "x86_64")]
-pub mod avx {
-    use super::Lanes4;
-    use std::arch::x86_64::*;
-    use std::ops::{Add, Div, Mul, Neg, Sub};
+/// Lanes (1, 0, 3, 2): the other wheel of the same axle.
+#[inline(always)]
+pub fn swap_pairs(v: L4) -> L4 {
+    let a = v.to_array();
+    L4::new([a[1], a[0], a[3], a[2]])
+}
 
-    /// Four f64 lanes in an AVX register (the layout of [`super::L4`]: 32 bytes, aligned to
-    /// 32, every bit pattern valid).
-    #[derive(Clone, Copy, Debug)]
-    #[repr(transparent)]
-    pub struct Avx4(pub __m256d);
-
-    // SAFETY (for every `unsafe` block in this module): values of Avx4 exist only inside
-    // code compiled with AVX2 and FMA enabled and entered after a run-time check of both,
-    // so the AVX/AVX2/FMA instructions behind these intrinsics are available.
-
-    macro_rules! binop {
-        ($tr:ident, $f:ident, $intr:ident) => {
-            impl $tr for Avx4 {
-                type Output = Avx4;
-                #[inline(always)]
-                fn $f(self, o: Avx4) -> Avx4 {
-                    unsafe { Avx4($intr(self.0, o.0)) }
-                }
-            }
-            impl $tr<f64> for Avx4 {
-                type Output = Avx4;
-                #[inline(always)]
-                fn $f(self, o: f64) -> Avx4 {
-                    unsafe { Avx4($intr(self.0, _mm256_set1_pd(o))) }
-                }
-            }
-        };
-    }
-    binop!(Add, add, _mm256_add_pd);
-    binop!(Sub, sub, _mm256_sub_pd);
-    binop!(Mul, mul, _mm256_mul_pd);
-    binop!(Div, div, _mm256_div_pd);
-
-    impl Neg for Avx4 {
-        type Output = Avx4;
-        #[inline(always)]
-        fn neg(self) -> Avx4 {
-            unsafe { Avx4(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
-        }
-    }
-
-    impl Lanes4 for Avx4 {
-        type Mask = __m256d;
-        #[inline(always)]
-        fn splat(v: f64) -> Self {
-            unsafe { Avx4(_mm256_set1_pd(v)) }
-        }
-        #[inline(always)]
-        fn from_array(a: [f64; 4]) -> Self {
-            unsafe { Avx4(_mm256_loadu_pd(a.as_ptr())) }
-        }
-        #[inline(always)]
-        fn to_array(self) -> [f64; 4] {
-            let mut a = [0.0; 4];
-            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
-            a
-        }
-        #[inline(always)]
-        fn lt(self, o: Self) -> __m256d {
-            unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) }
-        }
-        #[inline(always)]
-        fn select(m: __m256d, a: Self, b: Self) -> Self {
-            unsafe { Avx4(_mm256_blendv_pd(b.0, a.0, m)) }
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            unsafe { Avx4(_mm256_sqrt_pd(self.0)) }
-        }
-        #[inline(always)]
-        fn abs(self) -> Self {
-            unsafe { Avx4(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
-        }
-        #[inline(always)]
-        fn xor_sign(self, s: Self) -> Self {
-            unsafe {
-                let sign = _mm256_and_pd(s.0, _mm256_set1_pd(-0.0));
-                Avx4(_mm256_xor_pd(self.0, sign))
-            }
-        }
-        #[inline(always)]
-        fn copysign(self, s: Self) -> Self {
-            unsafe {
-                let m = _mm256_set1_pd(-0.0);
-                Avx4(_mm256_or_pd(
-                    _mm256_andnot_pd(m, self.0),
-                    _mm256_and_pd(m, s.0),
-                ))
-            }
-        }
-        #[inline(always)]
-        fn parity_sign(kf: Self) -> Self {
-            unsafe {
-                let b = _mm256_castpd_si256(kf.0);
-                let p = _mm256_slli_epi64::<63>(b);
-                Avx4(_mm256_castsi256_pd(p))
-            }
-        }
-        #[inline(always)]
-        fn pow2_shifted(kf: Self) -> Self {
-            unsafe {
-                let b = _mm256_castpd_si256(kf.0);
-                let e = _mm256_slli_epi64::<52>(_mm256_add_epi64(b, _mm256_set1_epi64x(1023)));
-                Avx4(_mm256_castsi256_pd(e))
-            }
-        }
-        #[inline(always)]
-        fn mul_add(self, a: Self, b: Self) -> Self {
-            unsafe { Avx4(_mm256_fmadd_pd(self.0, a.0, b.0)) }
-        }
-        // maxpd / minpd return their second operand when either is NaN, else the larger /
-        // smaller one, the second when equal: exactly `at_least` / `at_most`.
-        #[inline(always)]
-        fn at_least(self, c: Self) -> Self {
-            unsafe { Avx4(_mm256_max_pd(c.0, self.0)) }
-        }
-        #[inline(always)]
-        fn at_most(self, c: Self) -> Self {
-            unsafe { Avx4(_mm256_min_pd(c.0, self.0)) }
-        }
-        #[inline(always)]
-        fn masked(m: __m256d, v: Self) -> Self {
-            unsafe { Avx4(_mm256_and_pd(m, v.0)) }
-        }
-        #[inline(always)]
-        fn neg_mul_add(self, a: Self, b: Self) -> Self {
-            unsafe { Avx4(_mm256_fnmadd_pd(self.0, a.0, b.0)) }
-        }
-        #[inline(always)]
-        fn swap_pairs(self) -> Self {
-            unsafe { Avx4(_mm256_permute_pd::<0b0101>(self.0)) }
-        }
-        #[inline(always)]
-        fn sum4(a: Self, b: Self, c: Self, d: Self) -> Self {
-            unsafe {
-                // [a0+a1, b0+b1, a2+a3, b2+b3] and [c0+c1, d0+d1, c2+c3, d2+d3]
-                let ab = _mm256_hadd_pd(a.0, b.0);
-                let cd = _mm256_hadd_pd(c.0, d.0);
-                // [a0+a1, b0+b1, c0+c1, d0+d1] + [a2+a3, b2+b3, c2+c3, d2+d3]
-                let lo = _mm256_permute2f128_pd::<0x20>(ab, cd);
-                let hi = _mm256_permute2f128_pd::<0x31>(ab, cd);
-                Avx4(_mm256_add_pd(lo, hi))
-            }
-        }
-        #[inline(always)]
-        fn any(m: __m256d) -> bool {
-            unsafe { _mm256_movemask_pd(m) != 0 }
-        }
-    }
+/// The lane sums (a0 + a1) + (a2 + a3) of four vectors, as the lanes of one.
+#[inline(always)]
+pub fn sum4(a: L4, b: L4, c: L4, d: L4) -> L4 {
+    let [t0, t1, t2, t3] = L4::transpose([a, b, c, d]);
+    (t0 + t1) + (t2 + t3)
 }
 
 // ---------------------------------------------------------------------------------------
-// Kernels, generic over the backend.
+// Kernels.
 
 // ATAN_POLY: max relative error 2.86e-16
 /// atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8) (1e-8 more in the middle range of
@@ -476,75 +168,79 @@ const FRAC_PI_2_LO: f64 = 6.123_233_995_736_766e-17;
 /// 1.5 * 2^52: adding it rounds a double to an integer held in the low mantissa bits.
 const SHIFT: f64 = 6_755_399_441_055_744.0;
 
-/// pi as a double and the double nearest to the rest. For |x| < 2^52 ulp(pi) and k the
-/// nearest integer to x / pi, x - k PI_HI is a multiple of min(ulp(x), ulp(PI_HI)) below
-/// pi/2 in magnitude, hence exact, so a fused multiply-add computes it without rounding.
-const PI_HI: f64 = std::f64::consts::PI;
-const PI_LO: f64 = 1.2246467991473532e-16;
+/// pi = PI_A + PI_B + PI_C (+ 3e-33): PI_A and PI_B have 26 significant bits, so k PI_A and
+/// k PI_B are exact for |k| < 2^27 with or without a fused multiply-add, and x - k PI_A is
+/// exact for k the nearest integer to x / pi (the two are close); PI_C is the double nearest
+/// to the rest (Cody and Waite's reduction).
+const PI_A: f64 = 3.141_592_681_407_928_5;
+/// The second part of pi (26 bits).
+const PI_B: f64 = -2.781_813_535_079_891e-8;
+/// The rest of pi.
+const PI_C: f64 = 1.224_646_799_147_353_2e-16;
 
-/// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Horner's scheme with fused
-/// multiply-adds: N - 1 instructions, each a 4-cycle step of one dependent chain. For the sine
-/// Horner stays the fastest in bench_reference: Estrin's scheme or even/odd halves in s^2
-/// made the whole benchmark 10-15 % slower (with about 1 % more instructions, for reasons
-/// of code generation not understood); for the exponential Estrin's scheme changed nothing
-/// measurable. Only `atan`, at the head of the Magic Formula's longest chains, gains from the
-/// shorter chain of [`estrin10`] (about 2 %).
+/// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Horner's scheme with
+/// multiply-adds: N - 1 dependent steps. For the sine Horner stays the fastest in
+/// bench_reference (Estrin's scheme or even/odd halves in s^2 were 10-15 % slower); only
+/// `atan`, at the head of the Magic Formula's longest chains, gains from the shorter chain of
+/// [`estrin10`] (about 2 %).
 #[inline(always)]
-fn poly<V: Lanes4, const N: usize>(c: &[f64; N], s: V) -> V {
-    let mut r = V::splat(c[N - 1]);
+fn poly<const N: usize>(c: &[f64; N], s: L4) -> L4 {
+    let mut r = L4::splat(c[N - 1]);
     for k in (0..N - 1).rev() {
-        r = r.mul_add(s, V::splat(c[k]));
+        r = r.mul_add(s, L4::splat(c[k]));
     }
     r
 }
 
 /// The polynomial of [`poly`] for 10 coefficients by Estrin's scheme: the pairs c\[2i\] +
 /// c\[2i+1\] s side by side, joined with s^2 and then s^4 (the last pair joins the upper
-/// half at s^4, so no s^8 is needed). The chain is four fused multiply-adds after s^2 and s^4
-/// (16 cycles instead of 36), for two extra multiplications. (Written out: an array-and-loop
-/// version is not unrolled into registers and was three times slower.)
+/// half at s^4, so no s^8 is needed): four dependent multiply-adds after s^2 and s^4 instead
+/// of nine. (Written out: an array-and-loop version was not unrolled into registers.)
 #[inline(always)]
-fn estrin10<V: Lanes4>(c: &[f64; 10], s: V) -> V {
+fn estrin10(c: &[f64; 10], s: L4) -> L4 {
+    let sp = L4::splat;
     let s2 = s * s;
     let s4 = s2 * s2;
-    let p0 = s.mul_add(V::splat(c[1]), V::splat(c[0]));
-    let p1 = s.mul_add(V::splat(c[3]), V::splat(c[2]));
-    let p2 = s.mul_add(V::splat(c[5]), V::splat(c[4]));
-    let p3 = s.mul_add(V::splat(c[7]), V::splat(c[6]));
-    let p4 = s.mul_add(V::splat(c[9]), V::splat(c[8]));
+    let p0 = s.mul_add(sp(c[1]), sp(c[0]));
+    let p1 = s.mul_add(sp(c[3]), sp(c[2]));
+    let p2 = s.mul_add(sp(c[5]), sp(c[4]));
+    let p3 = s.mul_add(sp(c[7]), sp(c[6]));
+    let p4 = s.mul_add(sp(c[9]), sp(c[8]));
     let q0 = s2.mul_add(p1, p0);
     let q1 = s2.mul_add(p3, p2);
     let r1 = s4.mul_add(p4, q1);
     s4.mul_add(r1, q0)
 }
 
-/// min(x, c) lane-wise (x where x <= c or x is NaN).
+/// min(x, c) lane-wise (x where x <= c; on x86-64 also where x is NaN).
 #[inline(always)]
-pub fn min_c<V: Lanes4>(x: V, c: f64) -> V {
-    x.at_most(V::splat(c))
+pub fn min_c(x: L4, c: f64) -> L4 {
+    // minpd(c, x) = c < x ? c : x
+    L4::splat(c).fast_min(x)
 }
 
-/// max(x, c) lane-wise (x where x >= c or x is NaN).
+/// max(x, c) lane-wise (x where x >= c; on x86-64 also where x is NaN).
 #[inline(always)]
-pub fn max_c<V: Lanes4>(x: V, c: f64) -> V {
-    x.at_least(V::splat(c))
+pub fn max_c(x: L4, c: f64) -> L4 {
+    // maxpd(c, x) = c > x ? c : x
+    L4::splat(c).fast_max(x)
 }
 
-/// +1 for x >= 0, -1 otherwise, lane-wise.
+/// +1 for x >= 0 (also -0.0), -1 otherwise, lane-wise.
 #[inline(always)]
-pub fn sign<V: Lanes4>(x: V) -> V {
-    V::splat(1.0).xor_sign(V::masked(x.lt(V::splat(0.0)), V::splat(-0.0)))
+pub fn sign(x: L4) -> L4 {
+    xor_sign(L4::ONE, masked(lt(x, L4::ZERO), SIGN))
 }
 
 /// sqrt(x^2 + eps^2), as [`crate::scalar::smooth_abs`].
 #[inline(always)]
-pub fn smooth_abs<V: Lanes4>(x: V, eps: f64) -> V {
+pub fn smooth_abs(x: L4, eps: f64) -> L4 {
     (x * x + eps * eps).sqrt()
 }
 
 /// Smooth maximum, the same operations as [`crate::scalar::smooth_max`].
 #[inline(always)]
-pub fn smooth_max<V: Lanes4>(a: V, b: V, w: f64) -> V {
+pub fn smooth_max(a: L4, b: L4, w: f64) -> L4 {
     let d = a - b;
     (a + b + (d * d + w * w).sqrt()) * 0.5
 }
@@ -552,7 +248,7 @@ pub fn smooth_max<V: Lanes4>(a: V, b: V, w: f64) -> V {
 /// Smooth sign, the same values as [`crate::scalar::smooth_sign`]: x (15 - 10 x^2 + 3 x^4) / 8
 /// on the argument clamped to [-1, 1] (which is exactly +-1 at the ends).
 #[inline(always)]
-pub fn smooth_sign<V: Lanes4>(x: V) -> V {
+pub fn smooth_sign(x: L4) -> L4 {
     let x = min_c(max_c(x, -1.0), 1.0);
     let x2 = x * x;
     x * ((x2 * 3.0 - 10.0) * x2 + 15.0) * 0.125
@@ -562,11 +258,9 @@ pub fn smooth_sign<V: Lanes4>(x: V) -> V {
 /// division, atan(x) = b + atan(t), (b, t) = (0, |x|), (atan(c), (|x| - c)/(1 + c |x|)) with
 /// c = [`C_MID`] (about 1) or (pi/2, -1/|x|) by the range of |x|; then the odd polynomial
 /// ([`estrin10`]), and the sign of x. In the middle range |x| - c is exact (Sterbenz) and
-/// b = [`ATAN_C_MID`] is atan(c) to 1/2048 ulp, so t carries two roundings (1 + c |x|, the
-/// division) and b none; with c = 1 and b = pi/4 rounded (0.28 ulp off) the error near the
-/// range's ends was 4.8e-16, now 4.0e-16.
+/// b = [`ATAN_C_MID`] is atan(c) to 1/2048 ulp.
 #[inline(always)]
-pub fn atan<V: Lanes4>(x: V) -> V {
+pub fn atan(x: L4) -> L4 {
     atan_n([x])[0]
 }
 
@@ -574,36 +268,34 @@ pub fn atan<V: Lanes4>(x: V) -> V {
 /// the same bits): the independent chains interleave in the instruction stream, so the core
 /// overlaps their latencies (division, polynomial) instead of waiting on one chain at a time.
 #[inline(always)]
-pub fn atan_n<V: Lanes4, const N: usize>(x: [V; N]) -> [V; N] {
-    // plain loops over the arrays, no closures (a closure would not inherit the caller's
-    // target features, and its calls would not be inlined)
+pub fn atan_n<const N: usize>(x: [L4; N]) -> [L4; N] {
+    let sp = L4::splat;
     let (mut t, mut base) = (x, x);
     for i in 0..N {
         let ax = x[i].abs();
-        let mid = V::splat(TAN_PI_8).lt(ax);
-        let big = V::splat(TAN_3PI_8).lt(ax);
+        let mid = lt(sp(TAN_PI_8), ax);
+        let big = lt(sp(TAN_3PI_8), ax);
         // (num, den) = (|x|, 1), (|x| - c, 1 + c |x|) or (-1, |x|); an and-mask instead of a
         // select where the other value is 0 (NaN fails both comparisons: t = NaN)
-        let c = V::masked(mid, V::splat(C_MID));
-        let num = V::select(big, V::splat(-1.0), ax - c);
-        let den = V::select(big, ax, ax.mul_add(c, V::splat(1.0)));
+        let c = masked(mid, sp(C_MID));
+        let num = select(big, sp(-1.0), ax - c);
+        let den = select(big, ax, ax.mul_add(c, L4::ONE));
         // b = atan(c) or atan(c) + (pi/2 - atan(c)): the difference is exact (Sterbenz), so
         // the sum is pi/2 as rounded, exactly (`big` implies `mid`)
-        base[i] =
-            V::masked(mid, V::splat(ATAN_C_MID)) + V::masked(big, V::splat(FRAC_PI_2 - ATAN_C_MID));
+        base[i] = masked(mid, sp(ATAN_C_MID)) + masked(big, sp(FRAC_PI_2 - ATAN_C_MID));
         t[i] = num / den;
     }
     let mut out = x;
     for i in 0..N {
         // the sum is >= 0 (or NaN), so giving it the sign of x is flipping it where x < 0
-        out[i] = (base[i] + atan_poly(t[i])).xor_sign(x[i]);
+        out[i] = xor_sign(base[i] + atan_poly(t[i]), x[i]);
     }
     out
 }
 
 /// The odd polynomial of [`atan`] on its reduced argument `t`: t + t s A(s), s = t^2.
 #[inline(always)]
-fn atan_poly<V: Lanes4>(t: V) -> V {
+fn atan_poly(t: L4) -> L4 {
     let s = t * t;
     (t * s).mul_add(estrin10(&ATAN_POLY, s), t)
 }
@@ -614,42 +306,41 @@ pub const ATAN_SMALL: f64 = TAN_PI_8;
 /// Arctangent for |x| <= [`ATAN_SMALL`]: the polynomial alone, no division. The same bits as
 /// [`atan`] there, whose reduction is then the identity (base +0, t = |x| / 1).
 #[inline(always)]
-pub fn atan_small<V: Lanes4>(x: V) -> V {
-    atan_poly(x.abs()).xor_sign(x)
+pub fn atan_small(x: L4) -> L4 {
+    xor_sign(atan_poly(x.abs()), x)
 }
 
-/// x = k pi + y with k the nearest integer to x / pi and |y| <= pi/2; returns y and a value
-/// carrying the sign of (-1)^k.
+/// x = k pi + y with k the nearest integer to x / pi (or next to it: |y| <= pi/2 + 1e-15);
+/// returns y and a value carrying the sign of (-1)^k.
 #[inline(always)]
-fn reduce_pi<V: Lanes4>(x: V) -> (V, V) {
-    let kf = x.mul_add(V::splat(std::f64::consts::FRAC_1_PI), V::splat(SHIFT));
+fn reduce_pi(x: L4) -> (L4, L4) {
+    let kf = x.mul_add(L4::splat(std::f64::consts::FRAC_1_PI), L4::splat(SHIFT));
     let k = kf - SHIFT;
-    // x - k PI_HI is exact (see the constants), so two fused steps leave only k (pi - PI_HI
-    // - PI_LO), below 1e-32 k.
-    let y = (-k).mul_add(V::splat(PI_HI), x);
-    let y = (-k).mul_add(V::splat(PI_LO), y);
-    (y, V::parity_sign(kf))
+    let y = k.mul_neg_add(L4::splat(PI_A), x);
+    let y = k.mul_neg_add(L4::splat(PI_B), y);
+    let y = k.mul_neg_add(L4::splat(PI_C), y);
+    (y, parity_sign(kf))
 }
 
 /// sin on |y| <= pi/2.
 #[inline(always)]
-fn sin_kernel<V: Lanes4>(y: V) -> V {
+fn sin_kernel(y: L4) -> L4 {
     let s = y * y;
     (y * s).mul_add(poly(&SIN_POLY, s), y)
 }
 
 /// Sine of any finite argument.
 #[inline(always)]
-pub fn sin<V: Lanes4>(x: V) -> V {
+pub fn sin(x: L4) -> L4 {
     let (y, sign) = reduce_pi(x);
-    sin_kernel(y).xor_sign(sign)
+    xor_sign(sin_kernel(y), sign)
 }
 
 /// Cosine of any finite argument: cos(k pi + y) = (-1)^k sin(pi/2 - |y|).
 #[inline(always)]
-pub fn cos<V: Lanes4>(x: V) -> V {
+pub fn cos(x: L4) -> L4 {
     let (y, sign) = reduce_pi(x);
-    sin_kernel(cos_arg(y)).xor_sign(sign)
+    xor_sign(sin_kernel(cos_arg(y)), sign)
 }
 
 /// Upper bound of |x| for [`cos_small`] (below pi/2, so [`cos`] reduces with k = 0).
@@ -658,31 +349,31 @@ pub const COS_SMALL: f64 = 1.5;
 /// Cosine for |x| <= [`COS_SMALL`]: the kernel without the reduction by multiples of pi. The
 /// same bits as [`cos`] there (the reduction with k = 0 is the identity, its sign +).
 #[inline(always)]
-pub fn cos_small<V: Lanes4>(x: V) -> V {
+pub fn cos_small(x: L4) -> L4 {
     sin_kernel(cos_arg(x))
 }
 
 /// The argument of [`sin_kernel`] that gives the cosine of the reduced `y`.
 #[inline(always)]
-fn cos_arg<V: Lanes4>(y: V) -> V {
-    (V::splat(FRAC_PI_2) - y.abs()) + FRAC_PI_2_LO
+fn cos_arg(y: L4) -> L4 {
+    (L4::splat(FRAC_PI_2) - y.abs()) + FRAC_PI_2_LO
 }
 
 /// Sine and cosine of any finite argument with one range reduction (the same values as
 /// [`sin`] and [`cos`]).
 #[inline(always)]
-pub fn sin_cos<V: Lanes4>(x: V) -> (V, V) {
+pub fn sin_cos(x: L4) -> (L4, L4) {
     let (y, sign) = reduce_pi(x);
     (
-        sin_kernel(y).xor_sign(sign),
-        sin_kernel(cos_arg(y)).xor_sign(sign),
+        xor_sign(sin_kernel(y), sign),
+        xor_sign(sin_kernel(cos_arg(y)), sign),
     )
 }
 
 /// Sines of `N` vectors, cosines where `cos` is set (a constant after inlining), stage by
 /// stage across them as [`atan_n`] (the same values as [`sin`] and [`cos`]).
 #[inline(always)]
-pub fn sin_cos_n<V: Lanes4, const N: usize>(x: [V; N], cos: [bool; N]) -> [V; N] {
+pub fn sin_cos_n<const N: usize>(x: [L4; N], cos: [bool; N]) -> [L4; N] {
     let (mut y, mut sign) = (x, x);
     for i in 0..N {
         let (r, sg) = reduce_pi(x[i]);
@@ -691,116 +382,127 @@ pub fn sin_cos_n<V: Lanes4, const N: usize>(x: [V; N], cos: [bool; N]) -> [V; N]
     }
     let mut out = x;
     for i in 0..N {
-        out[i] = sin_kernel(y[i]).xor_sign(sign[i]);
+        out[i] = xor_sign(sin_kernel(y[i]), sign[i]);
     }
     out
 }
 
-/// The cosine in the lanes of `use_cos`, the sine in the others: one reduction and one
-/// polynomial for four values (the same values as [`sin`] and [`cos`]).
+/// The cosine in the lanes of the mask `use_cos`, the sine in the others: one reduction and
+/// one polynomial for four values (the same values as [`sin`] and [`cos`]).
 #[inline(always)]
-pub fn sin_or_cos<V: Lanes4>(x: V, use_cos: V::Mask) -> V {
+pub fn sin_or_cos(x: L4, use_cos: L4) -> L4 {
     let (y, sign) = reduce_pi(x);
-    sin_kernel(V::select(use_cos, cos_arg(y), y)).xor_sign(sign)
+    xor_sign(sin_kernel(select(use_cos, cos_arg(y), y)), sign)
 }
 
 /// Exponential: 2^k E(x - k ln 2), k the nearest integer to x / ln 2; 0 below -708,
-/// saturating above 709, NaN for NaN.
+/// saturating above 709, NaN for NaN. `LN2_HI` has 32 significant bits, so k `LN2_HI` is
+/// exact and the reduction needs no fused multiply-add.
 #[inline(always)]
-pub fn exp<V: Lanes4>(x: V) -> V {
+pub fn exp(x: L4) -> L4 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     const LN2_HI: f64 = 0.693_147_180_369_123_8;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     let xc = min_c(max_c(x, -708.0), 709.0);
-    let kf = xc.mul_add(V::splat(LOG2E), V::splat(SHIFT));
+    let kf = xc.mul_add(L4::splat(LOG2E), L4::splat(SHIFT));
     let k = kf - SHIFT;
-    let r = (-k).mul_add(V::splat(LN2_HI), xc);
-    let r = (-k).mul_add(V::splat(LN2_LO), r);
-    let v = ((r * r).mul_add(poly(&EXP_POLY, r), r) + 1.0) * V::pow2_shifted(kf);
-    V::select(x.lt(V::splat(-708.0)), V::splat(0.0), v)
+    let r = k.mul_neg_add(L4::splat(LN2_HI), xc);
+    let r = k.mul_neg_add(L4::splat(LN2_LO), r);
+    let v = ((r * r).mul_add(poly(&EXP_POLY, r), r) + 1.0) * pow2_shifted(kf);
+    select(lt(x, L4::splat(-708.0)), L4::ZERO, v)
 }
 
 /// The Magic Formula on four tyres at once ([`crate::tyre::mf_full`]).
-macro_rules! mfnum_for_lanes {
-    ($t:ty) => {
-        impl crate::tyre::MfNum for $t {
-            #[inline(always)]
-            fn mf_atan(self) -> Self {
-                atan(self)
-            }
-            #[inline(always)]
-            fn mf_sin(self) -> Self {
-                sin(self)
-            }
-            #[inline(always)]
-            fn mf_cos(self) -> Self {
-                cos(self)
-            }
-            #[inline(always)]
-            fn mf_exp(self) -> Self {
-                exp(self)
-            }
-            #[inline(always)]
-            fn mf_sqrt(self) -> Self {
-                Lanes4::sqrt(self)
-            }
-            #[inline(always)]
-            fn mf_recip(self) -> Self {
-                <$t as Lanes4>::splat(1.0) / self
-            }
-            #[inline(always)]
-            fn mf_min_c(self, c: f64) -> Self {
-                min_c(self, c)
-            }
-            #[inline(always)]
-            fn mf_max_c(self, c: f64) -> Self {
-                max_c(self, c)
-            }
-            #[inline(always)]
-            fn mf_sign(self) -> Self {
-                sign(self)
-            }
-            #[inline(always)]
-            fn mf_abs(self) -> Self {
-                Lanes4::abs(self)
-            }
-            const ATAN_SMALL: f64 = ATAN_SMALL;
-            const COS_SMALL: f64 = COS_SMALL;
-            #[inline(always)]
-            fn mf_atan_small(self) -> Self {
-                atan_small(self)
-            }
-            #[inline(always)]
-            fn mf_cos_small(self) -> Self {
-                cos_small(self)
-            }
-            #[inline(always)]
-            fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
-                atan_n(x)
-            }
-            #[inline(always)]
-            fn mf_sin_cos_n<const N: usize>(x: [Self; N], cos: [bool; N]) -> [Self; N] {
-                sin_cos_n(x, cos)
-            }
-            #[inline(always)]
-            fn mf_within(self, bound: f64) -> bool {
-                // NaN compares false: it stays "within" (both paths give NaN)
-                !<$t as Lanes4>::any(<$t as Lanes4>::splat(bound).lt(Lanes4::abs(self)))
-            }
-        }
-    };
+impl MfNum for L4 {
+    #[inline(always)]
+    fn mf_atan(self) -> Self {
+        atan(self)
+    }
+    #[inline(always)]
+    fn mf_sin(self) -> Self {
+        sin(self)
+    }
+    #[inline(always)]
+    fn mf_cos(self) -> Self {
+        cos(self)
+    }
+    #[inline(always)]
+    fn mf_exp(self) -> Self {
+        exp(self)
+    }
+    #[inline(always)]
+    fn mf_sqrt(self) -> Self {
+        self.sqrt()
+    }
+    #[inline(always)]
+    fn mf_recip(self) -> Self {
+        L4::ONE / self
+    }
+    #[inline(always)]
+    fn mf_min_c(self, c: f64) -> Self {
+        min_c(self, c)
+    }
+    #[inline(always)]
+    fn mf_max_c(self, c: f64) -> Self {
+        max_c(self, c)
+    }
+    #[inline(always)]
+    fn mf_sign(self) -> Self {
+        sign(self)
+    }
+    #[inline(always)]
+    fn mf_abs(self) -> Self {
+        self.abs()
+    }
+    const ATAN_SMALL: f64 = ATAN_SMALL;
+    const COS_SMALL: f64 = COS_SMALL;
+    #[inline(always)]
+    fn mf_atan_small(self) -> Self {
+        atan_small(self)
+    }
+    #[inline(always)]
+    fn mf_cos_small(self) -> Self {
+        cos_small(self)
+    }
+    #[inline(always)]
+    fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
+        atan_n(x)
+    }
+    #[inline(always)]
+    fn mf_sin_cos_n<const N: usize>(x: [Self; N], cos: [bool; N]) -> [Self; N] {
+        sin_cos_n(x, cos)
+    }
+    #[inline(always)]
+    fn mf_within(self, bound: f64) -> bool {
+        // NaN compares false: it stays "within" (both paths give NaN)
+        !lt(L4::splat(bound), self.abs()).any()
+    }
 }
 
-mfnum_for_lanes!(L4);
-#[cfg(target_arch = "x86_64")]
-mfnum_for_lanes!(avx::Avx4);
+/// The configuration the lanes were compiled for (`wide` picks its instructions from the
+/// build's target features), for benchmark reports.
+pub const fn backend_name() -> &'static str {
+    if cfg!(all(target_feature = "avx", target_feature = "fma")) {
+        "AVX + FMA (256-bit, fused multiply-add)"
+    } else if cfg!(target_feature = "avx") {
+        "AVX (256-bit, no FMA)"
+    } else if cfg!(all(target_arch = "x86_64", target_feature = "fma")) {
+        "SSE2 pairs with FMA"
+    } else if cfg!(target_arch = "x86_64") {
+        "SSE2 pairs (x86-64 baseline, no FMA)"
+    } else if cfg!(target_arch = "aarch64") {
+        "NEON pairs (fused multiply-add)"
+    } else {
+        "portable"
+    }
+}
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn one(f: fn(L4) -> L4, x: f64) -> f64 {
-        f(L4::splat(x)).0[0]
+        f(L4::splat(x)).to_array()[0]
     }
 
     #[test]
@@ -867,25 +569,53 @@ mod tests {
         );
         assert_eq!(one(exp, -1000.0), 0.0);
         assert!(one(exp, 800.0).is_finite());
+        assert_eq!(one(exp, 0.0), 1.0);
         assert_eq!(one(sin, 0.0), 0.0);
         assert!((one(cos, 0.0) - 1.0).abs() <= f64::EPSILON);
         assert_eq!(one(smooth_sign, 3.0), 1.0);
         assert_eq!(one(smooth_sign, -0.3), crate::scalar::smooth_sign(-0.3));
+        // the fused kernels give exactly what sin and cos give
+        let v = L4::new([0.3, -2.0, 7.5, -40.0]);
+        let (s, c) = sin_cos(v);
+        assert_eq!(s.to_array(), sin(v).to_array());
+        assert_eq!(c.to_array(), cos(v).to_array());
+        let m = sin_or_cos(v, lt(L4::new([1.0, 0.0, 0.0, 1.0]), L4::splat(0.5)));
+        let (s, c) = (s.to_array(), c.to_array());
+        assert_eq!(m.to_array(), [s[0], c[1], c[2], s[3]]);
     }
 
     #[test]
     fn lanes_are_elementwise() {
-        let a = L4([1.0, -2.0, 3.5, 0.25]);
-        let b = L4([0.5, 4.0, -1.0, 2.0]);
-        assert_eq!((a + b).0, [1.5, 2.0, 2.5, 2.25]);
-        assert_eq!((a * 2.0).0, [2.0, -4.0, 7.0, 0.5]);
-        assert_eq!(min_c(a, 1.0).0, [1.0, -2.0, 1.0, 0.25]);
-        assert_eq!(sign(a).0, [1.0, -1.0, 1.0, 1.0]);
+        let a = L4::new([1.0, -2.0, 3.5, 0.25]);
+        let b = L4::new([0.5, 4.0, -1.0, 2.0]);
+        assert_eq!((a + b).to_array(), [1.5, 2.0, 2.5, 2.25]);
+        assert_eq!((a * 2.0).to_array(), [2.0, -4.0, 7.0, 0.5]);
+        assert_eq!(min_c(a, 1.0).to_array(), [1.0, -2.0, 1.0, 0.25]);
+        assert_eq!(max_c(a, 1.0).to_array(), [1.0, 1.0, 3.5, 1.0]);
+        assert_eq!(sign(a).to_array(), [1.0, -1.0, 1.0, 1.0]);
         assert_eq!(
-            sign(L4([-0.0, 0.0, f64::NEG_INFINITY, 1e-300])).0,
+            sign(L4::new([-0.0, 0.0, f64::NEG_INFINITY, 1e-300])).to_array(),
             [1.0, 1.0, -1.0, 1.0]
         );
-        assert_eq!(atan(a).0[1], one(atan, -2.0));
+        assert_eq!(atan(a).to_array()[1], one(atan, -2.0));
+        assert_eq!(swap_pairs(a).to_array(), [-2.0, 1.0, 0.25, 3.5]);
+        assert_eq!(
+            sum4(a, b, a * 2.0, L4::ZERO).to_array(),
+            [
+                (1.0 - 2.0) + (3.5 + 0.25),
+                (0.5 + 4.0) + (-1.0 + 2.0),
+                5.5,
+                0.0
+            ]
+        );
+        assert_eq!(select(lt(a, b), a, b).to_array(), [0.5, -2.0, -1.0, 0.25]);
+        assert_eq!(xor_sign(a, b).to_array(), [1.0, -2.0, -3.5, 0.25]);
+        // NaN: min_c and max_c keep it on x86-64 (minpd / maxpd)
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert!(min_c(L4::splat(f64::NAN), 1.0).to_array()[0].is_nan());
+            assert!(max_c(L4::splat(f64::NAN), 1.0).to_array()[0].is_nan());
+        }
     }
 
     #[test]
@@ -893,12 +623,8 @@ mod tests {
         let n = 100_000;
         let edges = [0.0, -0.0, 5e-324, -1e-300, 1e-8];
         for (bound, small, full) in [
-            (
-                ATAN_SMALL,
-                atan_small::<L4> as fn(L4) -> L4,
-                atan::<L4> as fn(L4) -> L4,
-            ),
-            (COS_SMALL, cos_small::<L4>, cos::<L4>),
+            (ATAN_SMALL, atan_small as fn(L4) -> L4, atan as fn(L4) -> L4),
+            (COS_SMALL, cos_small, cos),
         ] {
             let grid = (0..=n).map(|i| bound * (2.0 * i as f64 / n as f64 - 1.0));
             for x in grid.chain(edges).chain([bound, -bound]) {
@@ -909,22 +635,21 @@ mod tests {
         let out = ATAN_SMALL * 3.0;
         assert!((one(atan_small, out) - one(atan, out)).abs() > 1e-6);
         // the range check: any lane out of range, or NaN counted as within
-        use crate::tyre::MfNum;
-        assert!(L4([0.1, -0.2, 0.4, -ATAN_SMALL]).mf_within(ATAN_SMALL));
-        assert!(!L4([0.1, -0.2, 0.4, -0.42]).mf_within(ATAN_SMALL));
-        assert!(L4([f64::NAN, 0.0, 0.0, 0.0]).mf_within(ATAN_SMALL));
-        assert!(!L4([f64::NAN, 0.0, f64::INFINITY, 0.0]).mf_within(ATAN_SMALL));
+        assert!(L4::new([0.1, -0.2, 0.4, -ATAN_SMALL]).mf_within(ATAN_SMALL));
+        assert!(!L4::new([0.1, -0.2, 0.4, -0.42]).mf_within(ATAN_SMALL));
+        assert!(L4::new([f64::NAN, 0.0, 0.0, 0.0]).mf_within(ATAN_SMALL));
+        assert!(!L4::new([f64::NAN, 0.0, f64::INFINITY, 0.0]).mf_within(ATAN_SMALL));
     }
 
     #[test]
     fn batched_kernels_give_the_bits_of_single_ones() {
-        let bits = |v: L4| v.0.map(f64::to_bits);
+        let bits = |v: L4| v.to_array().map(f64::to_bits);
         for k in 0..3000 {
             let u = (k as f64 - 1500.0) * 0.0031;
             let x = [
-                L4([u, -u * 7.0, 1e-9 * u, u * u * u]),
-                L4([u * 300.0, 0.4142 * u, -2.4142, f64::NAN]),
-                L4([1.0 / (u + 1e-3), -0.0, 0.0, u * 40.0]),
+                L4::new([u, -u * 7.0, 1e-9 * u, u * u * u]),
+                L4::new([u * 300.0, 0.4142 * u, -2.4142, f64::NAN]),
+                L4::new([1.0 / (u + 1e-3), -0.0, 0.0, u * 40.0]),
             ];
             let a = atan_n(x);
             let sc = sin_cos_n(x, [false, true, false]);
@@ -934,87 +659,6 @@ mod tests {
             assert_eq!(bits(sc[0]), bits(sin(x[0])));
             assert_eq!(bits(sc[1]), bits(cos(x[1])));
             assert_eq!(bits(sc[2]), bits(sin(x[2])));
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn avx_backend_is_bit_identical() {
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma"))
-        {
-            return;
-        }
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn all(x: [f64; 4]) -> [[f64; 4]; 15] {
-            use avx::Avx4;
-            let v = Avx4::from_array(x);
-            let m = Avx4::from_array([0.0, 1.0, 1.0, 0.0]).lt(Avx4::splat(0.5));
-            [
-                atan(v).to_array(),
-                sin(v).to_array(),
-                cos(v).to_array(),
-                exp(v).to_array(),
-                smooth_sign(v).to_array(),
-                min_c(max_c(v, -0.5), 2.0).to_array(),
-                sin_cos(v).1.to_array(),
-                sin_or_cos(v, m).to_array(),
-                sign(v).to_array(),
-                Lanes4::sum4(
-                    v,
-                    v * 0.3,
-                    v.swap_pairs(),
-                    v.neg_mul_add(v, Avx4::splat(0.7)),
-                )
-                .to_array(),
-                atan_small(v).to_array(),
-                cos_small(v).to_array(),
-                [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
-                atan_n([v * 3.0, v])[1].to_array(),
-                sin_cos_n([v, v * 0.5], [true, false])[0].to_array(),
-            ]
-        }
-        for k in 0..2000 {
-            let x = [
-                if k == 0 {
-                    -0.0
-                } else {
-                    (k as f64 - 1000.0) * 0.0137
-                },
-                (k as f64) * 1e-4,
-                -(k as f64) * 0.37,
-                (k as f64 - 7.0) * 3.1,
-            ];
-            let v = L4(x);
-            let p = [
-                atan(v).0,
-                sin(v).0,
-                cos(v).0,
-                exp(v).0,
-                smooth_sign(v).0,
-                min_c(max_c(v, -0.5), 2.0).0,
-                sin_cos(v).1 .0,
-                sin_or_cos(v, L4([0.0, 1.0, 1.0, 0.0]).lt(L4::splat(0.5))).0,
-                sign(v).0,
-                Lanes4::sum4(v, v * 0.3, v.swap_pairs(), v.neg_mul_add(v, L4::splat(0.7))).0,
-                atan_small(v).0,
-                cos_small(v).0,
-                [f64::from(u8::from(crate::tyre::MfNum::mf_within(v, 1.0))); 4],
-                atan(v).0,
-                cos(v).0,
-            ];
-            // the fused kernels give exactly what sin and cos give
-            let (sc, cc) = sin_cos(v);
-            let m = sin_or_cos(v, [false, true, true, false]);
-            assert_eq!((sc.0, cc.0), (p[1], p[2]));
-            assert_eq!(m.0, [p[1][0], p[2][1], p[2][2], p[1][3]]);
-            // SAFETY: AVX2 and FMA are available (checked above).
-            let q = unsafe { all(x) };
-            for (a, b) in p.iter().zip(&q) {
-                for (x, y) in a.iter().zip(b) {
-                    assert_eq!(x.to_bits(), y.to_bits());
-                }
-            }
         }
     }
 }

@@ -49,6 +49,7 @@ pub mod aero;
 pub mod bicycle;
 pub mod body;
 pub mod jacobian;
+pub mod lanes;
 pub mod load_transfer;
 pub mod param_file;
 pub mod params;

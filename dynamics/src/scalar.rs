@@ -132,7 +132,7 @@ impl Scalar for f64 {
         tan_alpha: [Self; 4],
         kappa: [Self; 4],
     ) -> [TyreForces<Self>; 4] {
-        forces4(&m.consts, fz, tan_alpha, kappa, false)
+        forces4(&m.consts, fz, tan_alpha, kappa)
     }
 }
 

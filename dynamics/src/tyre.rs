@@ -883,23 +883,29 @@ mod tests {
 
     #[test]
     fn small_weight_gives_the_bits_of_the_weight() {
-        use crate::reference::lanes::L4;
-        let bits = |v: L4| v.0.map(f64::to_bits);
-        let (c, e) = (L4([1.2568, 1.0719, 2.0, 0.5]), L4([0.65, -0.28, 1.0, -4.0]));
+        use crate::lanes::L4;
+        let bits = |v: L4| v.to_array().map(f64::to_bits);
+        let (c, e) = (
+            L4::new([1.2568, 1.0719, 2.0, 0.5]),
+            L4::new([0.65, -0.28, 1.0, -4.0]),
+        );
         for k in 0..400 {
             let u = k as f64 / 400.0;
             // shifts of the published size, then up to the bounds of the parameters (the
             // small kernels' ranges left in some lanes: the full weight is used)
             for (b, x) in [
                 (
-                    L4([13.3, 7.1, 50.0 * u, 0.1]),
-                    L4([0.005, 1e-5, -0.008 * u, 0.0]),
+                    L4::new([13.3, 7.1, 50.0 * u, 0.1]),
+                    L4::new([0.005, 1e-5, -0.008 * u, 0.0]),
                 ),
                 (
-                    L4([13.3 * u, 7.1, 50.0, 30.0]),
-                    L4([0.1 * u, -0.1 * u, 0.1, -0.05]),
+                    L4::new([13.3 * u, 7.1, 50.0, 30.0]),
+                    L4::new([0.1 * u, -0.1 * u, 0.1, -0.05]),
                 ),
-                (L4([0.0, 50.0, 1.0, 13.3]), L4([0.3 * u, -u, 0.0, f64::NAN])),
+                (
+                    L4::new([0.0, 50.0, 1.0, 13.3]),
+                    L4::new([0.3 * u, -u, 0.0, f64::NAN]),
+                ),
             ] {
                 assert_eq!(bits(weight_small(c, b, e, x)), bits(weight(c, b, e, x)));
             }
@@ -907,14 +913,14 @@ mod tests {
         // B x in range in every lane, but in lane 3 the inner argument (E = -4: y = 0.48) or
         // C times its arctangent (C = 6: 2.28, beyond pi/2) is not: each guard alone sends
         // these to the full weight (checked: without either guard this fails)
-        let (b, x) = (L4([1.0; 4]), L4([0.01, -0.2, 0.3, 0.4]));
-        let c6 = L4([1.2568, 1.0719, 2.0, 6.0]);
-        let e0 = L4([0.65, -0.28, 1.0, 0.0]);
+        let (b, x) = (L4::new([1.0; 4]), L4::new([0.01, -0.2, 0.3, 0.4]));
+        let c6 = L4::new([1.2568, 1.0719, 2.0, 6.0]);
+        let e0 = L4::new([0.65, -0.28, 1.0, 0.0]);
         for (c, e) in [(c, e), (c6, e0)] {
             assert_eq!(bits(weight_small(c, b, e, x)), bits(weight(c, b, e, x)));
         }
         // the published shifts are in the small ranges, so the fast path is the one taken
-        let (b, x) = (L4([13.276; 4]), L4([0.0050722; 4]));
+        let (b, x) = (L4::new([13.276; 4]), L4::new([0.0050722; 4]));
         let bx = b * x;
         let y = bx - e * (bx - bx.mf_atan_small());
         let z = c * y.mf_atan_small();

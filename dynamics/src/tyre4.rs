@@ -2,18 +2,16 @@
 //!
 //! Why: with `f64` the formula calls about 14 transcendental functions per tyre, and libm's
 //! cost ~15 ns each; that alone held a Vehicle7 step above 1 us. The formula
-//! ([`crate::tyre::mf_core`], the one formula of the crate) runs here on the four-lane types
-//! of [`crate::reference::lanes`] (polynomial kernels, within 1e-15 of libm), once for all
-//! four tyres: AVX2 registers where the CPU has them, plain arrays elsewhere, with the same
-//! IEEE operations in both, so the results do not depend on the machine.
+//! ([`crate::tyre::mf_core`], the one formula of the crate) runs here on the four lanes of
+//! [`crate::lanes`] (polynomial kernels, within 1e-15 of libm), once for all four tyres.
 //!
 //! For dual numbers (Jacobians) the same lane evaluation runs on [`Jet4`], a value with its
 //! derivatives along the tyre's three local inputs (load, tan alpha, kappa); the vehicle's
-//! directions then follow by the chain rule ([`Scalar::tyre_forces4`]).
+//! directions then follow by the chain rule ([`chain4`]).
 
 use std::ops::{Add, Mul, Neg, Sub};
 
-use crate::reference::lanes::{self, Lanes4, L4};
+use crate::lanes::{self, L4};
 use crate::scalar::Scalar;
 use crate::tyre::{mf_core, MfNum, TyreConsts, TyreForces};
 
@@ -22,22 +20,22 @@ pub type LocalJet = [[f64; 4]; 3];
 
 /// A first-order jet on four lanes: value `v` and derivatives `d` along three directions.
 #[derive(Clone, Copy, Debug)]
-pub struct Jet4<V> {
+pub struct Jet4 {
     /// Values.
-    pub v: V,
+    pub v: L4,
     /// Derivatives along the three local directions.
-    pub d: [V; 3],
+    pub d: [L4; 3],
 }
 
-impl<V: Lanes4> Jet4<V> {
+impl Jet4 {
     #[inline(always)]
-    fn constant(v: V) -> Self {
-        let z = V::splat(0.0);
+    fn constant(v: L4) -> Self {
+        let z = L4::ZERO;
         Jet4 { v, d: [z; 3] }
     }
     /// The jet of `f(self)` given f(v) and f'(v).
     #[inline(always)]
-    fn chain(self, f: V, df: V) -> Self {
+    fn chain(self, f: L4, df: L4) -> Self {
         Jet4 {
             v: f,
             d: [self.d[0] * df, self.d[1] * df, self.d[2] * df],
@@ -45,7 +43,7 @@ impl<V: Lanes4> Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Add for Jet4<V> {
+impl Add for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
@@ -56,7 +54,7 @@ impl<V: Lanes4> Add for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Sub for Jet4<V> {
+impl Sub for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
@@ -67,7 +65,7 @@ impl<V: Lanes4> Sub for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Mul for Jet4<V> {
+impl Mul for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
@@ -83,7 +81,7 @@ impl<V: Lanes4> Mul for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Neg for Jet4<V> {
+impl Neg for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
@@ -94,7 +92,7 @@ impl<V: Lanes4> Neg for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Add<f64> for Jet4<V> {
+impl Add<f64> for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: f64) -> Self {
@@ -105,7 +103,7 @@ impl<V: Lanes4> Add<f64> for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Sub<f64> for Jet4<V> {
+impl Sub<f64> for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: f64) -> Self {
@@ -116,7 +114,7 @@ impl<V: Lanes4> Sub<f64> for Jet4<V> {
     }
 }
 
-impl<V: Lanes4> Mul<f64> for Jet4<V> {
+impl Mul<f64> for Jet4 {
     type Output = Self;
     #[inline(always)]
     fn mul(self, o: f64) -> Self {
@@ -127,11 +125,11 @@ impl<V: Lanes4> Mul<f64> for Jet4<V> {
     }
 }
 
-impl<V: Lanes4 + MfNum> MfNum for Jet4<V> {
+impl MfNum for Jet4 {
     #[inline(always)]
     fn mf_atan(self) -> Self {
         let x = self.v;
-        self.chain(lanes::atan(x), V::splat(1.0) / (x * x + 1.0))
+        self.chain(lanes::atan(x), L4::ONE / (x * x + 1.0))
     }
     #[inline(always)]
     fn mf_sin(self) -> Self {
@@ -148,31 +146,29 @@ impl<V: Lanes4 + MfNum> MfNum for Jet4<V> {
     }
     #[inline(always)]
     fn mf_sqrt(self) -> Self {
-        let r = Lanes4::sqrt(self.v);
-        self.chain(r, V::splat(0.5) / r)
+        let r = self.v.sqrt();
+        self.chain(r, L4::splat(0.5) / r)
     }
     #[inline(always)]
     fn mf_recip(self) -> Self {
-        let r = V::splat(1.0) / self.v;
+        let r = L4::ONE / self.v;
         self.chain(r, -(r * r))
     }
     #[inline(always)]
     fn mf_min_c(self, c: f64) -> Self {
         // c where x > c (derivative 0), else x: the branch rule of `scalar::min_c`
-        let m = V::splat(c).lt(self.v);
-        let z = V::splat(0.0);
+        let m = lanes::lt(L4::splat(c), self.v);
         Jet4 {
-            v: V::select(m, V::splat(c), self.v),
-            d: self.d.map(|d| V::select(m, z, d)),
+            v: lanes::select(m, L4::splat(c), self.v),
+            d: self.d.map(|d| lanes::select(m, L4::ZERO, d)),
         }
     }
     #[inline(always)]
     fn mf_max_c(self, c: f64) -> Self {
-        let m = self.v.lt(V::splat(c));
-        let z = V::splat(0.0);
+        let m = lanes::lt(self.v, L4::splat(c));
         Jet4 {
-            v: V::select(m, V::splat(c), self.v),
-            d: self.d.map(|d| V::select(m, z, d)),
+            v: lanes::select(m, L4::splat(c), self.v),
+            d: self.d.map(|d| lanes::select(m, L4::ZERO, d)),
         }
     }
     #[inline(always)]
@@ -194,20 +190,16 @@ impl<V: Lanes4 + MfNum> MfNum for Jet4<V> {
     }
 }
 
-#[inline(always)]
-fn values_in<V: Lanes4 + MfNum>(
+/// Forces of four tyres (loads `fz` \[N\], `tan_alpha`, `kappa`, wheel order FL, FR, RL, RR)
+/// by one lane evaluation of [`mf_core`].
+pub fn forces4(
     k: &TyreConsts<f64>,
     fz: [f64; 4],
     tan_alpha: [f64; 4],
     kappa: [f64; 4],
 ) -> [TyreForces<f64>; 4] {
-    let kv = k.map(V::splat);
-    let f = mf_core(
-        &kv,
-        V::from_array(fz),
-        V::from_array(tan_alpha),
-        V::from_array(kappa),
-    );
+    let kv = k.map(L4::splat);
+    let f = mf_core(&kv, L4::new(fz), L4::new(tan_alpha), L4::new(kappa));
     let (x, y, z) = (f.fx.to_array(), f.fy.to_array(), f.mz.to_array());
     std::array::from_fn(|i| TyreForces {
         fx: x[i],
@@ -216,26 +208,22 @@ fn values_in<V: Lanes4 + MfNum>(
     })
 }
 
-#[inline(always)]
-fn jets_in<V: Lanes4 + MfNum>(
+/// Values and local derivatives (along load, tan alpha, kappa) of four tyres' forces by one
+/// lane evaluation of [`mf_core`] on [`Jet4`].
+pub fn local_jets4(
     k: &TyreConsts<f64>,
     fz: [f64; 4],
     tan_alpha: [f64; 4],
     kappa: [f64; 4],
 ) -> [LocalJet; 4] {
-    let z = V::splat(0.0);
-    let one = V::splat(1.0);
     let seed = |v: [f64; 4], dir: usize| {
-        let mut d = [z; 3];
-        d[dir] = one;
-        Jet4 {
-            v: V::from_array(v),
-            d,
-        }
+        let mut d = [L4::ZERO; 3];
+        d[dir] = L4::ONE;
+        Jet4 { v: L4::new(v), d }
     };
-    let kv = k.map(|c| Jet4::constant(V::splat(c)));
+    let kv = k.map(|c| Jet4::constant(L4::splat(c)));
     let f = mf_core(&kv, seed(fz, 0), seed(tan_alpha, 1), seed(kappa, 2));
-    let parts = |j: Jet4<V>| {
+    let parts = |j: Jet4| {
         [
             j.v.to_array(),
             j.d[0].to_array(),
@@ -253,77 +241,6 @@ fn jets_in<V: Lanes4 + MfNum>(
     })
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn values_avx2(
-    k: &TyreConsts<f64>,
-    fz: [f64; 4],
-    tan_alpha: [f64; 4],
-    kappa: [f64; 4],
-) -> [TyreForces<f64>; 4] {
-    values_in::<lanes::avx::Avx4>(k, fz, tan_alpha, kappa)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn jets_avx2(
-    k: &TyreConsts<f64>,
-    fz: [f64; 4],
-    tan_alpha: [f64; 4],
-    kappa: [f64; 4],
-) -> [LocalJet; 4] {
-    jets_in::<lanes::avx::Avx4>(k, fz, tan_alpha, kappa)
-}
-
-/// True when the AVX2 lane backend can run here (checked once, then cached by std).
-#[inline(always)]
-fn avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// Forces of four tyres (loads `fz` \[N\], `tan_alpha`, `kappa`, wheel order FL, FR, RL, RR)
-/// by one lane evaluation of [`mf_core`]; `portable` skips the AVX2 backend (tests).
-pub fn forces4(
-    k: &TyreConsts<f64>,
-    fz: [f64; 4],
-    tan_alpha: [f64; 4],
-    kappa: [f64; 4],
-    portable: bool,
-) -> [TyreForces<f64>; 4] {
-    #[cfg(target_arch = "x86_64")]
-    if !portable && avx2() {
-        // SAFETY: the CPU has AVX2 and FMA (checked just above).
-        return unsafe { values_avx2(k, fz, tan_alpha, kappa) };
-    }
-    let _ = portable;
-    values_in::<L4>(k, fz, tan_alpha, kappa)
-}
-
-/// Values and local derivatives (along load, tan alpha, kappa) of four tyres' forces by one
-/// lane evaluation of [`mf_core`] on [`Jet4`]; `portable` as in [`forces4`].
-pub fn local_jets4(
-    k: &TyreConsts<f64>,
-    fz: [f64; 4],
-    tan_alpha: [f64; 4],
-    kappa: [f64; 4],
-    portable: bool,
-) -> [LocalJet; 4] {
-    #[cfg(target_arch = "x86_64")]
-    if !portable && avx2() {
-        // SAFETY: the CPU has AVX2 and FMA (checked just above).
-        return unsafe { jets_avx2(k, fz, tan_alpha, kappa) };
-    }
-    let _ = portable;
-    jets_in::<L4>(k, fz, tan_alpha, kappa)
-}
-
 /// Four tyres' forces for any scalar: lanes for `f64` and for dual numbers whose tyre
 /// constants carry no derivatives (chain rule through [`local_jets4`]); the generic formula
 /// per tyre otherwise (parameter Jacobians).
@@ -335,7 +252,7 @@ pub fn chain4<T: Scalar>(
     kappa: [T; 4],
 ) -> [TyreForces<T>; 4] {
     let re = |a: [T; 4]| a.map(|v| v.re());
-    let jets = local_jets4(k, re(fz), re(tan_alpha), re(kappa), false);
+    let jets = local_jets4(k, re(fz), re(tan_alpha), re(kappa));
     std::array::from_fn(|i| {
         // the increments of the inputs (real part exactly 0) carry their derivatives
         let dfz = fz[i] - T::c(fz[i].re());
@@ -382,18 +299,13 @@ mod tests {
         let k = TyreConsts::new(&Params::defaults());
         let mut worst: f64 = 0.0;
         for (fz, ta, kap) in cases() {
-            let lane = forces4(&k, fz, ta, kap, false);
-            let portable = forces4(&k, fz, ta, kap, true);
+            let lane = forces4(&k, fz, ta, kap);
             for i in 0..4 {
                 let s = mf_core(&k, fz[i], ta[i], kap[i]);
                 let scale = fz[i].max(100.0);
                 for (a, b) in [(lane[i].fx, s.fx), (lane[i].fy, s.fy), (lane[i].mz, s.mz)] {
                     worst = worst.max((a - b).abs() / scale);
                 }
-                // the AVX2 and portable backends perform the same operations
-                assert_eq!(lane[i].fx.to_bits(), portable[i].fx.to_bits());
-                assert_eq!(lane[i].fy.to_bits(), portable[i].fy.to_bits());
-                assert_eq!(lane[i].mz.to_bits(), portable[i].mz.to_bits());
             }
         }
         assert!(worst < 1e-13, "lanes vs libm: {worst:e} of the load");
@@ -406,11 +318,7 @@ mod tests {
         let k3: TyreConsts<D3> = k.cast();
         let mut worst: f64 = 0.0;
         for (fz, ta, kap) in cases() {
-            let jets = local_jets4(&k, fz, ta, kap, false);
-            assert_eq!(
-                jets.map(|j| j.map(|o| o.map(f64::to_bits))),
-                local_jets4(&k, fz, ta, kap, true).map(|j| j.map(|o| o.map(f64::to_bits)))
-            );
+            let jets = local_jets4(&k, fz, ta, kap);
             for i in 0..4 {
                 let f = mf_core(
                     &k3,

@@ -1,5 +1,5 @@
 //! Benchmark of the reference vehicle (issue 6): real-time factor at a 1 ms communication
-//! step on one core (internal sub-steps of 0.5 ms), for each lane backend and integrator.
+//! step on one core (internal sub-steps of 0.5 ms), for each integrator.
 //!
 //! Run: `taskset -c 1 cargo run --release -p dynamics --bin bench_reference` (optional
 //! arguments: repetitions of a 9 s run per round, default 20; a filter, only the
@@ -20,7 +20,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dynamics::reference::{fast_backend_name, Integrator, RefOutputs, RefParams, ReferenceVehicle};
+use dynamics::lanes::backend_name;
+use dynamics::reference::{Integrator, RefOutputs, RefParams, ReferenceVehicle};
 use dynamics::Input;
 
 /// Steering and braking of the benchmark run at time `t`.
@@ -74,20 +75,13 @@ fn thread_cpu_time() -> Option<f64> {
 /// the wall time of the fastest single run (the least disturbed one on a shared machine; wall
 /// time because this VM's CPU-time accounting moves in 4 ms ticks, too coarse for one run).
 /// `outputs`: also compute the outputs after every step, as the FMU's doStep does.
-fn measure(
-    integrator: Integrator,
-    portable: bool,
-    busy: bool,
-    outputs: bool,
-    reps: usize,
-) -> [f64; 2] {
+fn measure(integrator: Integrator, busy: bool, outputs: bool, reps: usize) -> [f64; 2] {
     let h = 1e-3;
     let n = 9000;
     let input = if busy { busy_input_at } else { input_at };
     let inputs: Vec<Input<f64>> = (0..n).map(|k| input(k as f64 * h)).collect();
     let mut v = ReferenceVehicle::new(RefParams::escort());
     v.integrator = integrator;
-    v.force_portable = portable;
     // warm-up
     v.reset_straight(80.0 / 3.6, 0.0);
     for u in inputs.iter().take(1000) {
@@ -129,15 +123,10 @@ fn main() {
     // configurations interleaved, so that a disturbed minute of a shared machine spreads
     // over all of them)
     let rounds: usize = arg(3).and_then(|s| s.parse().ok()).unwrap_or(7).max(1);
-    #[cfg(target_arch = "x86_64")]
-    let avx2 =
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
-    #[cfg(not(target_arch = "x86_64"))]
-    let avx2 = false;
     println!(
         "reference plant, 1 ms communication step, sub-steps <= 0.5 ms; {rounds} rounds of \
-         {reps} x 9 s; fast lanes: {}",
-        fast_backend_name()
+         {reps} x 9 s; lanes: {}",
+        backend_name()
     );
     println!(
         "per 1 ms step [us]: CPU time of the least disturbed round and the median round, \
@@ -148,47 +137,22 @@ fn main() {
         "configuration", "cpu min", "cpu med", "best run", "RT x min", "RT x med", "RT x best"
     );
     let configs = [
-        (
-            "AB2 (default), fast lanes",
-            Integrator::Ab2,
-            false,
-            false,
-            false,
-        ),
-        (
-            "AB2, + outputs (FMU step)",
-            Integrator::Ab2,
-            false,
-            false,
-            true,
-        ),
-        (
-            "AB2, steering every step",
-            Integrator::Ab2,
-            false,
-            true,
-            false,
-        ),
-        (
-            "AB2, every step + outputs",
-            Integrator::Ab2,
-            false,
-            true,
-            true,
-        ),
-        ("AB2, portable lanes", Integrator::Ab2, true, false, false),
-        ("Heun, fast lanes", Integrator::Heun, false, false, false),
+        ("AB2 (default)", Integrator::Ab2, false, false),
+        ("AB2, + outputs (FMU step)", Integrator::Ab2, false, true),
+        ("AB2, steering every step", Integrator::Ab2, true, false),
+        ("AB2, every step + outputs", Integrator::Ab2, true, true),
+        ("Heun", Integrator::Heun, false, false),
     ];
     let chosen: Vec<_> = configs
         .iter()
-        .filter(|(name, _, portable, _, _)| (avx2 || *portable) && name.contains(only.as_str()))
+        .filter(|(name, ..)| name.contains(only.as_str()))
         .collect();
     // per configuration: CPU time per step of each round, fastest single run
     let mut cpu = vec![Vec::new(); chosen.len()];
     let mut best = vec![f64::INFINITY; chosen.len()];
     for _ in 0..rounds {
-        for (i, (_, integrator, portable, busy, outputs)) in chosen.iter().enumerate() {
-            let [c, b] = measure(*integrator, *portable, *busy, *outputs, reps);
+        for (i, (_, integrator, busy, outputs)) in chosen.iter().enumerate() {
+            let [c, b] = measure(*integrator, *busy, *outputs, reps);
             cpu[i].push(c);
             best[i] = best[i].min(b);
         }

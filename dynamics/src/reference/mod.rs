@@ -11,17 +11,16 @@
 //! - tyres: [`crate::tyre::mf_full`], the one Magic Formula of the crate with the full PAC2002
 //!   coefficient set (shifts, camber, combined-slip curvatures, kappa-induced side force,
 //!   residual torque), evaluated for the four tyres in SIMD lanes;
-//! - [`params`]: the parameter table (Ford Escort + PAC2002 sample tyre, with sources);
-//! - [`lanes`]: four-lane f64 type and polynomial math kernels (one lane per tyre).
+//! - [`params`]: the parameter table (Ford Escort + PAC2002 sample tyre, with sources).
+//!
+//! The four-lane type and its math kernels are [`crate::lanes`].
 
-pub mod lanes;
 pub mod model;
 pub mod params;
 #[cfg(test)]
 mod tests;
 
 pub use model::{
-    fast_backend_name, Integrator, RefOutputs, ReferenceVehicle, SavedReference, MAX_SUBSTEP,
-    REF_NX, REF_STATE_NAMES,
+    Integrator, RefOutputs, ReferenceVehicle, SavedReference, MAX_SUBSTEP, REF_NX, REF_STATE_NAMES,
 };
 pub use params::{RefGroup, RefParamInfo, RefParams, N_REF_PARAMS, REF_PARAM_INFO, REF_VEHICLE};

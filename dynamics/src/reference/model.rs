@@ -52,9 +52,9 @@
 use std::cell::RefCell;
 use std::collections::VecDeque;
 
-use super::lanes::{self, Lanes4, L4};
 use super::params::RefParams;
-use crate::tyre::{mf_full, MfCoefficients, MfExtras, MfNum, TyreConsts};
+use crate::lanes::{self, sum4, swap_pairs, L4};
+use crate::tyre::{mf_full, MfCoefficients, MfExtras, TyreConsts};
 use crate::vehicle::Input;
 use crate::GRAVITY;
 
@@ -149,7 +149,7 @@ const SLIP_V_ABS_EPS: f64 = 0.01;
 pub const MAX_SUBSTEP: f64 = 0.5e-3;
 
 /// Mirror factor of each wheel: -1 left, +1 right (left tyres use the mirrored set).
-const MIRROR: L4 = L4([-1.0, 1.0, -1.0, 1.0]);
+const MIRROR: L4 = L4::new([-1.0, 1.0, -1.0, 1.0]);
 
 /// Everything derived from the parameters once (positions, preloads, folded tyre constants).
 #[derive(Clone, Debug)]
@@ -203,7 +203,7 @@ pub struct Derived {
     /// Folded Magic Formula constants: Vehicle7's set and the full set's extras.
     pub tyre: (TyreConsts<f64>, MfExtras<f64>),
     /// The same constants in every lane (built once here, not at every step).
-    pub tyre_lanes: LaneTyre<L4>,
+    pub tyre_lanes: LaneTyre,
     /// Brake gain per wheel [N.m/bar].
     pub brake_gain: L4,
     /// Wheel inertia [kg.m2].
@@ -251,8 +251,8 @@ impl Derived {
         let xr = -b + e;
         let f0f = ms * g * b / (2.0 * l);
         let f0r = ms * g * a / (2.0 * l);
-        let mu = L4([muf * 0.5, muf * 0.5, mur * 0.5, mur * 0.5]);
-        let f0 = L4([f0f, f0f, f0r, f0r]);
+        let mu = L4::new([muf * 0.5, muf * 0.5, mur * 0.5, mur * 0.5]);
+        let f0 = L4::new([f0f, f0f, f0r, f0r]);
         let h_ra = (p.roll_centre_height_front() * b + p.roll_centre_height_rear() * a) / l;
         let jf = 2.0 * p.roll_centre_height_front() / tf;
         let jr = 2.0 * p.roll_centre_height_rear() / tr;
@@ -266,20 +266,20 @@ impl Derived {
             m,
             ms,
             mu,
-            inv_mu: L4(mu.0.map(|v| 1.0 / v)),
-            x: L4([xf, xf, xr, xr]),
-            y: L4([tf * 0.5, -tf * 0.5, tr * 0.5, -tr * 0.5]),
-            xb: L4([a, a, -b, -b]),
+            inv_mu: L4::ONE / mu,
+            x: L4::new([xf, xf, xr, xr]),
+            y: L4::new([tf * 0.5, -tf * 0.5, tr * 0.5, -tr * 0.5]),
+            xb: L4::new([a, a, -b, -b]),
             e,
             f0,
             fz_static: f0 + mu * g,
-            k: L4([
+            k: L4::new([
                 p.spring_rate_front(),
                 p.spring_rate_front(),
                 p.spring_rate_rear(),
                 p.spring_rate_rear(),
             ]),
-            c: L4([
+            c: L4::new([
                 p.damper_rate_front(),
                 p.damper_rate_front(),
                 p.damper_rate_rear(),
@@ -289,27 +289,27 @@ impl Derived {
                 p.anti_roll_front() / (tf * tf),
                 p.anti_roll_rear() / (tr * tr),
             ],
-            k_arb_lanes: L4([
+            k_arb_lanes: L4::new([
                 p.anti_roll_front() / (tf * tf),
                 p.anti_roll_front() / (tf * tf),
                 p.anti_roll_rear() / (tr * tr),
                 p.anti_roll_rear() / (tr * tr),
             ]),
-            kingpin_lanes: L4([
+            kingpin_lanes: L4::new([
                 1.0 / p.kingpin_stiffness(),
                 1.0 / p.kingpin_stiffness(),
                 0.0,
                 0.0,
             ]),
-            jack: MIRROR * L4([jf, jf, jr, jr]),
-            camber_gain: L4([
+            jack: MIRROR * L4::new([jf, jf, jr, jr]),
+            camber_gain: L4::new([
                 p.camber_gain_front(),
                 p.camber_gain_front(),
                 p.camber_gain_rear(),
                 p.camber_gain_rear(),
             ]),
-            du_lat: MIRROR * L4([lat_f, lat_f, lat_r, lat_r]),
-            du_lon: L4([-lon, -lon, lon, lon]),
+            du_lat: MIRROR * L4::new([lat_f, lat_f, lat_r, lat_r]),
+            du_lon: L4::new([-lon, -lon, lon, lon]),
             kt: p.tyre_vertical_stiffness(),
             ct: p.tyre_vertical_damping(),
             h_roll: p.sprung_cg_height() - h_ra,
@@ -319,7 +319,7 @@ impl Derived {
                 extras: tyre.1.map(L4::splat),
             },
             tyre,
-            brake_gain: L4([
+            brake_gain: L4::new([
                 p.brake_gain_front(),
                 p.brake_gain_front(),
                 p.brake_gain_rear(),
@@ -466,40 +466,36 @@ impl Prepared {
     /// True when every entry has the same bits in `other`.
     pub fn same_bits(&self, other: &Prepared) -> bool {
         let flat = |p: &Prepared| {
-            let ([a, b], t, c) = (p.delta_kin, p.drive.0, p.pressure_delayed.0);
+            let ([a, b], t, c) = (
+                p.delta_kin,
+                p.drive.to_array(),
+                p.pressure_delayed.to_array(),
+            );
             [a, b, t[0], t[1], t[2], t[3], c[0], c[1], c[2], c[3]]
         };
         same_bits(&flat(self), &flat(other))
     }
 }
 
-/// The tyre constants in lanes of `V` (`repr(C)`, so that lane types of one layout can
-/// share the copy in [`Derived::tyre_lanes`]).
+/// The tyre constants in every lane.
 #[derive(Clone, Copy, Debug)]
-#[repr(C)]
-pub struct LaneTyre<V> {
+pub struct LaneTyre {
     /// Vehicle7's folded set.
-    pub consts: TyreConsts<V>,
+    pub consts: TyreConsts<L4>,
     /// The full set's extras.
-    pub extras: MfExtras<V>,
+    pub extras: MfExtras<L4>,
 }
 
 /// Four consecutive state entries as lanes.
 #[inline(always)]
-fn four<V: Lanes4>(s: &[f64; REF_NX], i: usize) -> V {
-    V::from_array([s[i], s[i + 1], s[i + 2], s[i + 3]])
+fn four(s: &[f64; REF_NX], i: usize) -> L4 {
+    L4::new([s[i], s[i + 1], s[i + 2], s[i + 3]])
 }
 
 /// Write lanes `v` to four consecutive state entries.
 #[inline(always)]
-fn put<V: Lanes4>(s: &mut [f64; REF_NX], i: usize, v: V) {
-    s[i..i + 4].copy_from_slice(&v.to_array());
-}
-
-/// A lane-type value of an [`L4`].
-#[inline(always)]
-fn ld<V: Lanes4>(v: L4) -> V {
-    V::from_array(v.0)
+fn put(s: &mut [f64; REF_NX], i: usize, v: L4) {
+    s[i..i + 4].copy_from_slice(v.as_array());
 }
 
 /// What an evaluation computes from the state alone, before the road-wheel angles enter:
@@ -509,106 +505,72 @@ fn ld<V: Lanes4>(v: L4) -> V {
 /// memory keeps them and a new steering angle costs the rest of one evaluation, not a
 /// restart ([`Ab2Memory`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StateTerms<V> {
+pub struct StateTerms {
     /// sin roll, sin pitch, cos roll, cos pitch.
     pub trig: [f64; 4],
     /// Suspension compression from static \[m\].
-    pub comp: V,
+    pub comp: L4,
     /// Spring and damper forces (static preload excluded) \[N\].
-    pub fs: V,
+    pub fs: L4,
     /// Anti-roll bar forces \[N\].
-    pub farb: V,
+    pub farb: L4,
     /// Tyre normal loads \[N\].
-    pub fz: V,
+    pub fz: L4,
     /// Camber, outward positive \[rad\].
-    pub camber: V,
+    pub camber: L4,
     /// Longitudinal tyre forces, wheel axes \[N\].
-    pub fx: V,
+    pub fx: L4,
     /// Lateral tyre forces, wheel axes \[N\].
-    pub fy: V,
+    pub fy: L4,
     /// Aligning moments [N.m].
-    pub mz: V,
+    pub mz: L4,
     /// Moments about the kingpins [N.m] (front lanes; the rear ones are not used).
-    pub mk: V,
+    pub mk: L4,
     /// Effective rolling radii \[m\].
-    pub re: V,
+    pub re: L4,
     /// Loaded radii \[m\].
-    pub rl: V,
+    pub rl: L4,
     /// Longitudinal relaxation lengths \[m\].
-    pub sig_k: V,
+    pub sig_k: L4,
     /// 1 + x^2 of the lateral relaxation length \[1\].
-    pub q_a: V,
+    pub q_a: L4,
     /// max(n, smin q): the lateral relaxation length times `q_a` \[m\].
-    pub sig_a_q: V,
-}
-
-impl<V: Lanes4> StateTerms<V> {
-    /// The same values in lanes of `U`.
-    #[inline(always)]
-    pub fn convert<U: Lanes4>(&self) -> StateTerms<U> {
-        let c = |v: V| U::from_array(v.to_array());
-        StateTerms {
-            trig: self.trig,
-            comp: c(self.comp),
-            fs: c(self.fs),
-            farb: c(self.farb),
-            fz: c(self.fz),
-            camber: c(self.camber),
-            fx: c(self.fx),
-            fy: c(self.fy),
-            mz: c(self.mz),
-            mk: c(self.mk),
-            re: c(self.re),
-            rl: c(self.rl),
-            sig_k: c(self.sig_k),
-            q_a: c(self.q_a),
-            sig_a_q: c(self.sig_a_q),
-        }
-    }
+    pub sig_a_q: L4,
 }
 
 /// The first part of an evaluation at state `s`: everything that depends on the state only
 /// ([`StateTerms`]), with the four tyres in lanes of `V`.
 #[inline(always)]
-pub fn state_terms<V: Lanes4 + MfNum>(
-    p: &RefParams,
-    d: &Derived,
-    tyre: &LaneTyre<V>,
-    s: &[f64; REF_NX],
-) -> StateTerms<V> {
+pub fn state_terms(p: &RefParams, d: &Derived, s: &[f64; REF_NX]) -> StateTerms {
     use idx::*;
-    let sp = V::splat;
-    let mirror: V = ld(MIRROR);
+    let sp = L4::splat;
+    let tyre = &d.tyre_lanes;
+    let mirror = MIRROR;
     let (zs, ws, phi, pr, th, q) = (s[ZS], s[WS], s[PHI], s[P], s[THETA], s[Q]);
-    let (zu, wu, kap, tal) = (
-        four::<V>(s, ZU),
-        four::<V>(s, WU),
-        four::<V>(s, KAPPA),
-        four::<V>(s, TAN_ALPHA),
-    );
+    let (zu, wu, kap, tal) = (four(s, ZU), four(s, WU), four(s, KAPPA), four(s, TAN_ALPHA));
     // lanes 2, 3 (the rear wheels; lanes 0, 1 the front)
-    let rear = sp(0.5).lt(V::from_array([0.0, 0.0, 1.0, 1.0]));
+    let rear = lanes::lt(sp(0.5), L4::new([0.0, 0.0, 1.0, 1.0]));
     // sin and cos of roll and pitch in one kernel call
-    let trig = lanes::sin_or_cos(V::from_array([phi, th, phi, th]), rear).to_array();
+    let trig = lanes::sin_or_cos(L4::new([phi, th, phi, th]), rear).to_array();
     let (sphi, sth, cphi, cth) = (trig[0], trig[1], trig[2], trig[3]);
-    let (xb, y): (V, V) = (ld(d.xb), ld(d.y));
+    let (xb, y) = (d.xb, d.y);
 
     // ---- suspension: compressions, spring + damper forces (static preload excluded)
-    let zb = y.mul_add(sp(sphi), xb.neg_mul_add(sp(sth), sp(zs)));
-    let wb = y.mul_add(sp(cphi * pr), xb.neg_mul_add(sp(cth * q), sp(ws)));
+    let zb = y.mul_add(sp(sphi), xb.mul_neg_add(sp(sth), sp(zs)));
+    let wb = y.mul_add(sp(cphi * pr), xb.mul_neg_add(sp(cth * q), sp(ws)));
     let comp = zu - zb;
     let comp_rate = wu - wb;
-    let fs = ld::<V>(d.k).mul_add(comp, ld::<V>(d.c) * comp_rate);
+    let fs = d.k.mul_add(comp, d.c * comp_rate);
     // anti-roll bars: K_arb / T^2 (c_left - c_right), the opposite force on the right wheel
-    let farb = ld::<V>(d.k_arb_lanes) * (comp - comp.swap_pairs());
+    let farb = d.k_arb_lanes * (comp - swap_pairs(comp));
 
     // ---- tyre loads from the tyre deflections, camber
-    let fz_static: V = ld(d.fz_static);
+    let fz_static = d.fz_static;
     let fz = lanes::max_c(
-        wu.neg_mul_add(sp(d.ct), zu.neg_mul_add(sp(d.kt), fz_static)),
+        wu.mul_neg_add(sp(d.ct), zu.mul_neg_add(sp(d.kt), fz_static)),
         0.0,
     );
-    let camber = ld::<V>(d.camber_gain).mul_add(comp, mirror * phi);
+    let camber = d.camber_gain.mul_add(comp, mirror * phi);
 
     // ---- tyre forces from the lagged slips (left tyres mirrored)
     let f = mf_full(&tyre.consts, &tyre.extras, fz, mirror * tal, kap, camber);
@@ -617,7 +579,7 @@ pub fn state_terms<V: Lanes4 + MfNum>(
     // ---- steering compliance: the moment about each front kingpin turns the wheel
     let mk = (mirror * fx).mul_add(
         sp(p.scrub_radius()),
-        fy.neg_mul_add(sp(p.mechanical_trail()), mz),
+        fy.mul_neg_add(sp(p.mechanical_trail()), mz),
     );
 
     // ---- rolling radii, relaxation lengths (PAC2002)
@@ -625,8 +587,8 @@ pub fn state_terms<V: Lanes4 + MfNum>(
     let rho = fz * d.inv_fz0;
     let re = lanes::atan(rho * p.breff())
         .mul_add(sp(p.dreff()), rho * p.freff())
-        .neg_mul_add(sp(d.fz0_over_kt), r0);
-    let rl = fz.neg_mul_add(sp(d.inv_kt), r0);
+        .mul_neg_add(sp(d.fz0_over_kt), r0);
+    let rl = fz.mul_neg_add(sp(d.inv_kt), r0);
     let dfz = rho - 1.0;
     let smin = p.relaxation_length_min();
     let sig_k = lanes::max_c(
@@ -636,9 +598,9 @@ pub fn state_terms<V: Lanes4 + MfNum>(
     // sigma_alpha = max(n / q, smin) with q = xk^2 + 1 >= 1, i.e. max(n, smin q) / q
     let xk = fz * d.inv_pty2_fz0;
     let q_a = xk.mul_add(xk, sp(1.0));
-    let n_a = xk * d.two_pty1_r0 * Lanes4::abs(camber).neg_mul_add(sp(p.pky3()), sp(1.0));
+    let n_a = xk * d.two_pty1_r0 * camber.abs().mul_neg_add(sp(p.pky3()), sp(1.0));
     let smin_q = q_a * smin;
-    let sig_a_q = V::select(n_a.lt(smin_q), smin_q, n_a);
+    let sig_a_q = lanes::select(lanes::lt(n_a, smin_q), smin_q, n_a);
     StateTerms {
         trig,
         comp,
@@ -659,17 +621,16 @@ pub fn state_terms<V: Lanes4 + MfNum>(
 }
 
 /// The model's right-hand side at state `s` (and, if `diag` is given, the outputs there),
-/// with the four tyres in lanes of `V` ([`L4`] anywhere, AVX2 registers where available).
+/// with the four tyres in lanes.
 #[inline(always)]
-pub fn evaluate<V: Lanes4 + MfNum>(
+pub fn evaluate(
     p: &RefParams,
     d: &Derived,
-    tyre: &LaneTyre<V>,
     pre: &Prepared,
     s: &[f64; REF_NX],
     diag: Option<&mut RefOutputs>,
-) -> ([f64; REF_NX], StateTerms<V>) {
-    let t = state_terms(p, d, tyre, s);
+) -> ([f64; REF_NX], StateTerms) {
+    let t = state_terms(p, d, s);
     (finish(p, d, pre, s, &t, diag), t)
 }
 
@@ -677,50 +638,50 @@ pub fn evaluate<V: Lanes4 + MfNum>(
 /// [`StateTerms`] `t` and the inputs `pre` (road-wheel angles, drive torques, delayed brake
 /// commands); the outputs at `s` go to `diag` if given.
 #[inline(always)]
-pub fn finish<V: Lanes4>(
+pub fn finish(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
-    t: &StateTerms<V>,
+    t: &StateTerms,
     diag: Option<&mut RefOutputs>,
 ) -> [f64; REF_NX] {
     use idx::*;
     let g = GRAVITY;
-    let sp = V::splat;
+    let sp = L4::splat;
     let (vx, vy, r, yaw) = (s[VX], s[VY], s[R], s[YAW]);
     let (ws, pr, q) = (s[WS], s[P], s[Q]);
     let (wu, om, kap, tal, pb) = (
-        four::<V>(s, WU),
-        four::<V>(s, OMEGA),
-        four::<V>(s, KAPPA),
-        four::<V>(s, TAN_ALPHA),
-        four::<V>(s, PRESSURE),
+        four(s, WU),
+        four(s, OMEGA),
+        four(s, KAPPA),
+        four(s, TAN_ALPHA),
+        four(s, PRESSURE),
     );
     let [sphi, sth, cphi, cth] = t.trig;
     let (fz, fx, fy, mz) = (t.fz, t.fx, t.fy, t.mz);
     // lanes 0, 1 (the front wheels; lanes 2, 3 the rear)
-    let front = V::from_array([0.0, 0.0, 1.0, 1.0]).lt(sp(0.5));
-    let (xb, y, x): (V, V, V) = (ld(d.xb), ld(d.y), ld(d.x));
+    let front = lanes::lt(L4::new([0.0, 0.0, 1.0, 1.0]), sp(0.5));
+    let (xb, y, x) = (d.xb, d.y, d.x);
 
     // lanes: the two front road-wheel angles, the yaw angle (mk * 0 adds nothing), 0; their
     // sines and cosines in one call, the rear lanes exactly (0, 1)
     let angles = t.mk.mul_add(
-        ld(d.kingpin_lanes),
-        V::from_array([pre.delta_kin[0], pre.delta_kin[1], yaw, 0.0]),
+        d.kingpin_lanes,
+        L4::new([pre.delta_kin[0], pre.delta_kin[1], yaw, 0.0]),
     );
     let (sdy, cdy) = lanes::sin_cos(angles);
-    let sd = V::select(front, sdy, sp(0.0));
-    let cd = V::select(front, cdy, sp(1.0));
+    let sd = lanes::select(front, sdy, sp(0.0));
+    let cd = lanes::select(front, cdy, sp(1.0));
     let (sy, cy) = (sdy.to_array()[2], cdy.to_array()[2]);
 
     // ---- forces in the yaw frame, contact-point velocities in wheel axes
-    let fxb = fy.neg_mul_add(sd, fx * cd);
+    let fxb = fy.mul_neg_add(sd, fx * cd);
     let fyb = fx.mul_add(sd, fy * cd);
-    let vxc = y.neg_mul_add(sp(r), sp(vx));
+    let vxc = y.mul_neg_add(sp(r), sp(vx));
     let vyc = x.mul_add(sp(r), sp(vy));
     let vxw = vxc.mul_add(cd, vyc * sd);
-    let vyw = vxc.neg_mul_add(sd, vyc * cd);
+    let vyw = vxc.mul_neg_add(sd, vyc * cd);
     let den = lanes::smooth_max(
         lanes::smooth_abs(vxw, SLIP_V_ABS_EPS),
         sp(p.slip_v_low()),
@@ -732,18 +693,18 @@ pub fn finish<V: Lanes4>(
     let (sig_k, sig_a_q) = (t.sig_k, t.sig_a_q);
     let slip_num = om.mul_add(t.re, -vxw);
     let inv = sp(1.0) / (sig_k * sig_a_q);
-    let dkap = den.neg_mul_add(kap, slip_num) * (sig_a_q * inv);
-    let dtal = den.neg_mul_add(tal, vyw) * (t.q_a * sig_k * inv);
+    let dkap = den.mul_neg_add(kap, slip_num) * (sig_a_q * inv);
+    let dtal = den.mul_neg_add(tal, vyw) * (t.q_a * sig_k * inv);
 
     // ---- wheel spin, brakes
-    let tb = ld::<V>(d.brake_gain) * lanes::max_c(pb, 0.0);
+    let tb = d.brake_gain * lanes::max_c(pb, 0.0);
     let my = fz * d.qsy1_r0;
     let sgn = lanes::smooth_sign(om * d.inv_omega_eps);
-    let dom = om.neg_mul_add(
+    let dom = om.mul_neg_add(
         sp(p.wheel_damping()),
-        t.rl.neg_mul_add(fx, (tb + my).neg_mul_add(sgn, ld::<V>(pre.drive))),
+        t.rl.mul_neg_add(fx, (tb + my).mul_neg_add(sgn, pre.drive)),
     ) * d.inv_j;
-    let dpb = (ld::<V>(pre.pressure_delayed) - pb) * d.inv_brake_lag;
+    let dpb = (pre.pressure_delayed - pb) * d.inv_brake_lag;
 
     // ---- aero
     let v2 = vx * vx + vy * vy;
@@ -756,18 +717,19 @@ pub fn finish<V: Lanes4>(
 
     // ---- whole car: forces and yaw moment; sprung mass: jacking, heave, roll (about the
     //      roll axis), pitch (ground-level axis). Wheel sums four at a time.
-    let jack = ld::<V>(d.jack) * fyb;
+    let jack = d.jack * fyb;
     let fsa = t.fs + t.farb;
     let fv = fsa + jack;
-    let sums1 = V::sum4(fxb, fyb, y.neg_mul_add(fxb, x * fyb), mz).to_array();
-    let sums2 = V::sum4(fv, y * fsa, xb * fv, sp(0.0)).to_array();
+    let sums1 = sum4(fxb, fyb, y.mul_neg_add(fxb, x * fyb), mz).to_array();
+    let sums2 = sum4(fv, y * fsa, xb * fv, sp(0.0)).to_array();
     let sfx = sums1[0] - drag;
     let sfy = sums1[1];
     let smz = sums1[2] + sums1[3];
     let (m, ms) = (d.m, d.ms);
     let dws = (sums2[0] + lift[0] + lift[1]) * d.inv_ms;
     let mx = sums2[1];
-    let my_p = -sums2[2] - d.xb.0[0] * lift[0] - d.xb.0[2] * lift[1] - drag * d.h_pitch;
+    let my_p =
+        -sums2[2] - d.xb.as_array()[0] * lift[0] - d.xb.as_array()[2] * lift[1] - drag * d.h_pitch;
     // lateral / roll: [m, -ms h c; -ms h c, Ix + ms h^2 c^2] [ay_o; p'] = [r1; r2]
     let h = d.h_roll;
     let b12 = -ms * h * cphi;
@@ -791,8 +753,8 @@ pub fn finish<V: Lanes4>(
     let dq = (m * s2 - c12 * s1) * inv_det_p;
 
     // ---- unsprung masses (their own load transfer goes straight to the tyres)
-    let du = ld::<V>(d.du_lat) * ay_o + ld::<V>(d.du_lon) * ax_o;
-    let dwu = (fz - ld::<V>(d.fz_static) - t.fs - t.farb - jack - du) * ld::<V>(d.inv_mu);
+    let du = d.du_lat * ay_o + d.du_lon * ax_o;
+    let dwu = (fz - d.fz_static - t.fs - t.farb - jack - du) * d.inv_mu;
 
     // written four entries at a time, as the integrators read it (`LaneState`): a wider or
     // narrower read of entries just stored would wait for the stores (no store forwarding)
@@ -807,7 +769,7 @@ pub fn finish<V: Lanes4>(
         [pr, dp, q, dq],
     ];
     let mut dx = [0.0; REF_NX];
-    for (i, v) in body.into_iter().map(V::from_array).enumerate() {
+    for (i, v) in body.into_iter().map(L4::new).enumerate() {
         put(&mut dx, 4 * i, v);
     }
     for (i, v) in [wu, dwu, dom, dkap, dtal, dpb].into_iter().enumerate() {
@@ -815,7 +777,7 @@ pub fn finish<V: Lanes4>(
     }
     if let Some(o) = diag {
         // the outputs, in place (the state's own entries, then what was computed)
-        let a = |v: V| v.to_array();
+        let a = |v: L4| v.to_array();
         let st = |i: usize| [s[i], s[i + 1], s[i + 2], s[i + 3]];
         let delta = a(angles);
         let tan_slip = vyw / den;
@@ -861,201 +823,37 @@ pub fn finish<V: Lanes4>(
     dx
 }
 
-/// A lane backend with its one compiled copy of [`evaluate`] (and of [`finish`] alone): the
-/// integrators call it through here, so the sub-step loop holds no inlined copies of the
-/// model (one copy fits the instruction cache; five did not).
-pub trait Backend {
-    /// The lane type.
-    type V: Lanes4 + MfNum;
-    /// The tyre constants of `d` in lanes of [`Backend::V`] (no copy).
-    fn tyre(d: &Derived) -> &LaneTyre<Self::V>;
-    /// [`evaluate`] with lanes of [`Backend::V`]; its [`StateTerms`] go to `terms` if given.
-    /// (The portable backend's; the fast ones compile the same body with their target
-    /// features.)
-    #[inline(never)]
-    fn eval(
-        p: &RefParams,
-        d: &Derived,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        diag: Option<&mut RefOutputs>,
-        terms: Option<&mut StateTerms<L4>>,
-    ) -> [f64; REF_NX] {
-        eval_with::<Self>(p, d, pre, s, diag, terms)
-    }
-    /// [`finish`] with lanes of [`Backend::V`]: the right-hand side at `s` from its known
-    /// [`StateTerms`] (the same bits as [`Backend::eval`] at `s`).
-    #[inline(never)]
-    fn finish(
-        p: &RefParams,
-        d: &Derived,
-        pre: &Prepared,
-        s: &[f64; REF_NX],
-        terms: &StateTerms<L4>,
-    ) -> [f64; REF_NX] {
-        finish(p, d, pre, s, &terms.convert::<Self::V>(), None)
-    }
-}
-
-/// The body of [`Backend::eval`] (inlined into each backend's one compiled copy).
-#[inline(always)]
-fn eval_with<B: Backend + ?Sized>(
+/// One evaluation of the model ([`evaluate`]), compiled once: the integrators call it through
+/// here, so the sub-step loop holds no inlined copies of the model (one copy fits the
+/// instruction cache; five did not). Its [`StateTerms`] go to `terms` if given.
+#[inline(never)]
+pub fn eval(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
     diag: Option<&mut RefOutputs>,
-    terms: Option<&mut StateTerms<L4>>,
+    terms: Option<&mut StateTerms>,
 ) -> [f64; REF_NX] {
-    let (dx, t) = evaluate(p, d, B::tyre(d), pre, s, diag);
+    let (dx, t) = evaluate(p, d, pre, s, diag);
     if let Some(out) = terms {
-        *out = t.convert();
+        *out = t;
     }
     dx
 }
 
-/// The portable backend ([`L4`]).
-pub struct Portable;
-
-impl Backend for Portable {
-    type V = L4;
-    #[inline(always)]
-    fn tyre(d: &Derived) -> &LaneTyre<L4> {
-        &d.tyre_lanes
-    }
+/// [`finish`] alone, compiled once: the right-hand side at `s` from its known [`StateTerms`]
+/// (the same bits as [`eval`] at `s`).
+#[inline(never)]
+pub fn eval_finish(
+    p: &RefParams,
+    d: &Derived,
+    pre: &Prepared,
+    s: &[f64; REF_NX],
+    terms: &StateTerms,
+) -> [f64; REF_NX] {
+    finish(p, d, pre, s, terms, None)
 }
-
-#[cfg(target_arch = "x86_64")]
-use super::lanes::avx::Avx4;
-
-// The fast backends read `Derived::tyre_lanes` as `LaneTyre<Avx4>`: both lane types are 32
-// bytes aligned to 32 (checked here), `LaneTyre`, `TyreConsts` and `MfExtras` are `repr(C)`
-// over their lane type only, and every bit pattern is a valid `__m256d`.
-#[cfg(target_arch = "x86_64")]
-const _: () = assert!(
-    std::mem::size_of::<L4>() == std::mem::size_of::<Avx4>()
-        && std::mem::align_of::<L4>() == std::mem::align_of::<Avx4>()
-        && std::mem::size_of::<LaneTyre<L4>>() == std::mem::size_of::<LaneTyre<Avx4>>()
-);
-
-/// One fast backend: the [`Avx4`] code compiled once with the target features `$features`
-/// (checked at run time by `$check` before any of these functions is entered), and its
-/// entry points: the backend type, [`evaluate`], [`finish`], the sub-step loop and a single
-/// evaluation.
-#[cfg(target_arch = "x86_64")]
-macro_rules! fast_backend {
-    ($(#[$doc:meta])* $backend:ident, $features:literal, $check:literal,
-     $eval_fn:ident, $finish_fn:ident, $substeps_fn:ident, $once_fn:ident) => {
-        $(#[$doc])*
-        pub struct $backend;
-
-        impl Backend for $backend {
-            type V = Avx4;
-            #[inline(always)]
-            fn tyre(d: &Derived) -> &LaneTyre<Avx4> {
-                // SAFETY: the same layout (see the assertion above the macro).
-                unsafe { &*(&d.tyre_lanes as *const LaneTyre<L4>).cast::<LaneTyre<Avx4>>() }
-            }
-            #[inline(always)]
-            fn eval(
-                p: &RefParams,
-                d: &Derived,
-                pre: &Prepared,
-                s: &[f64; REF_NX],
-                diag: Option<&mut RefOutputs>,
-                terms: Option<&mut StateTerms<L4>>,
-            ) -> [f64; REF_NX] {
-                // SAFETY: this backend is only used from the functions below, entered after
-                // the run-time check of its features.
-                unsafe { $eval_fn(p, d, pre, s, diag, terms) }
-            }
-            #[inline(always)]
-            fn finish(
-                p: &RefParams,
-                d: &Derived,
-                pre: &Prepared,
-                s: &[f64; REF_NX],
-                terms: &StateTerms<L4>,
-            ) -> [f64; REF_NX] {
-                // SAFETY: as for `eval`.
-                unsafe { $finish_fn(p, d, pre, s, terms) }
-            }
-        }
-
-        #[doc = concat!("[`evaluate`] with ", $features, ", compiled once (checked by `", $check, "`).")]
-        #[target_feature(enable = $features)]
-        #[inline(never)]
-        unsafe fn $eval_fn(
-            p: &RefParams,
-            d: &Derived,
-            pre: &Prepared,
-            s: &[f64; REF_NX],
-            diag: Option<&mut RefOutputs>,
-            terms: Option<&mut StateTerms<L4>>,
-        ) -> [f64; REF_NX] {
-            eval_with::<$backend>(p, d, pre, s, diag, terms)
-        }
-
-        #[doc = concat!("[`finish`] with ", $features, ".")]
-        #[target_feature(enable = $features)]
-        #[inline(never)]
-        unsafe fn $finish_fn(
-            p: &RefParams,
-            d: &Derived,
-            pre: &Prepared,
-            s: &[f64; REF_NX],
-            terms: &StateTerms<L4>,
-        ) -> [f64; REF_NX] {
-            finish(p, d, pre, s, &terms.convert::<Avx4>(), None)
-        }
-
-        #[doc = concat!("The sub-step loop with ", $features, ".")]
-        #[target_feature(enable = $features)]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn $substeps_fn(
-            method: Integrator,
-            p: &RefParams,
-            d: &Derived,
-            pre: &Prepared,
-            delayed: &[L4],
-            s: &mut [f64; REF_NX],
-            h: f64,
-            memory: &mut Option<Ab2Memory>,
-            known: Option<&Known>,
-        ) {
-            substeps_impl::<$backend>(method, p, d, pre, delayed, s, h, memory, known)
-        }
-
-        #[doc = concat!("One evaluation with ", $features, ".")]
-        #[target_feature(enable = $features)]
-        unsafe fn $once_fn(
-            p: &RefParams,
-            d: &Derived,
-            pre: &Prepared,
-            s: &[f64; REF_NX],
-            diag: Option<&mut RefOutputs>,
-            terms: Option<&mut StateTerms<L4>>,
-        ) -> [f64; REF_NX] {
-            $backend::eval(p, d, pre, s, diag, terms)
-        }
-    };
-}
-
-#[cfg(target_arch = "x86_64")]
-fast_backend!(
-    /// AVX2 + FMA registers ([`Avx4`]).
-    Avx2, "avx2,fma", "has_avx2_fma", evaluate_avx2, finish_avx2, substeps_avx2,
-    evaluate_once_avx2
-);
-
-#[cfg(target_arch = "x86_64")]
-fast_backend!(
-    /// The same [`Avx4`] code compiled with AVX-512VL as well: the same operations, but LLVM
-    /// may use the EVEX encodings (broadcast constants folded into the arithmetic,
-    /// mask-register selects), so fewer instructions; 256-bit registers only.
-    Avx512, "avx2,fma,avx512f,avx512vl", "has_avx512vl", evaluate_avx512, finish_avx512,
-    substeps_avx512, evaluate_once_avx512
-);
 
 /// Fixed-step scheme of the sub-steps.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -1079,7 +877,7 @@ pub enum Integrator {
 /// one equation each, linearly, so the derivative is corrected in place; a new steering
 /// angle enters through the road-wheel angles, after the [`StateTerms`] (which depend on the
 /// state only): the derivative is then recomputed at the kept state from the kept terms
-/// ([`Backend::finish`], about a third of an evaluation) before the next sub-step uses it.
+/// ([`eval_finish`], about a third of an evaluation) before the next sub-step uses it.
 /// Either way AB2 continues on the current right-hand side, exactly, without a restart.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ab2Memory {
@@ -1092,15 +890,14 @@ pub struct Ab2Memory {
     /// The delayed brake command it was evaluated with \[bar\].
     pub pressure: L4,
     /// The state's [`StateTerms`], if `has_terms`.
-    pub terms: StateTerms<L4>,
+    pub terms: StateTerms,
     /// False after a restore: the terms are then recomputed when needed.
     pub has_terms: bool,
     /// The steering changed since `f` was computed: recompute it before use.
     pub stale: bool,
 }
 
-/// x + a k, element-wise (a plain function, not a closure: closures would not inherit the
-/// AVX2 code generation of [`substeps`]'s fast path).
+/// x + a k, element-wise.
 #[inline(always)]
 fn axpy(x: &[f64; REF_NX], a: f64, k: &[f64; REF_NX]) -> [f64; REF_NX] {
     let mut out = *x;
@@ -1112,7 +909,7 @@ fn axpy(x: &[f64; REF_NX], a: f64, k: &[f64; REF_NX]) -> [f64; REF_NX] {
 
 /// A Heun step of length `h` from `s` whose first stage `k1` is known.
 #[inline(always)]
-fn heun<B: Backend>(
+fn heun(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
@@ -1120,7 +917,7 @@ fn heun<B: Backend>(
     k1: &[f64; REF_NX],
     h: f64,
 ) -> [f64; REF_NX] {
-    let k2 = B::eval(p, d, pre, &axpy(s, h, k1), None, None);
+    let k2 = eval(p, d, pre, &axpy(s, h, k1), None, None);
     let h2 = 0.5 * h;
     let mut out = *s;
     for i in 0..REF_NX {
@@ -1135,7 +932,7 @@ struct Known {
     /// The state.
     x: [f64; REF_NX],
     /// Its [`StateTerms`].
-    terms: StateTerms<L4>,
+    terms: StateTerms,
     /// The inputs of that evaluation.
     pre: Prepared,
     /// The derivative at `x` under `pre`.
@@ -1147,26 +944,26 @@ struct Known {
 /// [`StateTerms`] (the rest of an evaluation, the same bits), else a whole evaluation, both
 /// into `fresh`; the terms go to `terms` if given.
 #[inline(always)]
-fn first_stage<'a, B: Backend>(
+fn first_stage<'a>(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
     known: Option<&'a Known>,
-    terms: Option<&mut StateTerms<L4>>,
+    terms: Option<&mut StateTerms>,
     fresh: &'a mut [f64; REF_NX],
 ) -> &'a [f64; REF_NX] {
     match known {
         Some(k) => {
             if let Some(out) = terms {
-                *out = k.terms.convert();
+                *out = k.terms;
             }
             if k.pre.same_bits(pre) {
                 return &k.f;
             }
-            *fresh = B::finish(p, d, pre, s, &k.terms);
+            *fresh = eval_finish(p, d, pre, s, &k.terms);
         }
-        None => *fresh = B::eval(p, d, pre, s, None, terms),
+        None => *fresh = eval(p, d, pre, s, None, terms),
     }
     fresh
 }
@@ -1175,7 +972,7 @@ fn first_stage<'a, B: Backend>(
 /// further sub-step follows in this call (so the AB2 memory must keep its state's terms).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn substep<B: Backend>(
+fn substep(
     method: Integrator,
     p: &RefParams,
     d: &Derived,
@@ -1194,16 +991,16 @@ fn substep<B: Backend>(
                 // following sub-step replaces them, so they are not copied before one
                 let mut fresh = [0.0; REF_NX];
                 let terms = if last { Some(&mut m.terms) } else { None };
-                let k1 = first_stage::<B>(p, d, pre, s, known, terms, &mut fresh);
+                let k1 = first_stage(p, d, pre, s, known, terms, &mut fresh);
                 m.has_terms = last;
                 let w = 0.5 * h / m.h;
                 let (a, b) = ((1.0 + w) * h, w * h);
                 // one pass, four entries at a time as `finish` wrote them: the update, and the
                 // memory becomes this sub-step's (no copies)
-                let (av, bv) = (B::V::splat(a), B::V::splat(b));
+                let (av, bv) = (L4::splat(a), L4::splat(b));
                 for i in (0..REF_NX).step_by(4) {
-                    let (x, k): (B::V, B::V) = (four(s, i), four(k1, i));
-                    put(s, i, x + (k * av - four::<B::V>(&m.f, i) * bv));
+                    let (x, k) = (four(s, i), four(k1, i));
+                    put(s, i, x + (k * av - four(&m.f, i) * bv));
                     put(&mut m.x, i, x);
                     put(&mut m.f, i, k);
                 }
@@ -1213,8 +1010,7 @@ fn substep<B: Backend>(
             }
             None => {
                 let mut terms = StateTerms::default();
-                let k1 =
-                    *first_stage::<B>(p, d, pre, s, known, Some(&mut terms), &mut [0.0; REF_NX]);
+                let k1 = *first_stage(p, d, pre, s, known, Some(&mut terms), &mut [0.0; REF_NX]);
                 *memory = Some(Ab2Memory {
                     f: k1,
                     h,
@@ -1224,18 +1020,18 @@ fn substep<B: Backend>(
                     has_terms: true,
                     stale: false,
                 });
-                *s = heun::<B>(p, d, pre, s, &k1, h);
+                *s = heun(p, d, pre, s, &k1, h);
             }
         },
         Integrator::Heun => {
-            let k1 = *first_stage::<B>(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
-            *s = heun::<B>(p, d, pre, s, &k1, h);
+            let k1 = *first_stage(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
+            *s = heun(p, d, pre, s, &k1, h);
         }
         Integrator::Rk4 => {
-            let k1 = *first_stage::<B>(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
-            let k2 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k1), None, None);
-            let k3 = B::eval(p, d, pre, &axpy(s, 0.5 * h, &k2), None, None);
-            let k4 = B::eval(p, d, pre, &axpy(s, h, &k3), None, None);
+            let k1 = *first_stage(p, d, pre, s, known, None, &mut [0.0; REF_NX]);
+            let k2 = eval(p, d, pre, &axpy(s, 0.5 * h, &k1), None, None);
+            let k3 = eval(p, d, pre, &axpy(s, 0.5 * h, &k2), None, None);
+            let k4 = eval(p, d, pre, &axpy(s, h, &k3), None, None);
             let h6 = h / 6.0;
             for i in 0..REF_NX {
                 s[i] += (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * h6;
@@ -1248,7 +1044,7 @@ fn substep<B: Backend>(
 /// (one entry of `delayed` per sub-step).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn substeps_impl<B: Backend>(
+fn substeps(
     method: Integrator,
     p: &RefParams,
     d: &Derived,
@@ -1268,9 +1064,9 @@ fn substeps_impl<B: Backend>(
             ..pre
         };
         m.f = if m.has_terms {
-            B::finish(p, d, &at, &m.x, &m.terms)
+            eval_finish(p, d, &at, &m.x, &m.terms)
         } else {
-            B::eval(p, d, &at, &m.x, None, Some(&mut m.terms))
+            eval(p, d, &at, &m.x, None, Some(&mut m.terms))
         };
         m.has_terms = true;
         m.stale = false;
@@ -1283,102 +1079,28 @@ fn substeps_impl<B: Backend>(
         // right-hand side (second order kept, no restart needed).
         if let Some(m) = memory.as_mut() {
             for i in 0..4 {
-                m.f[idx::PRESSURE + i] += (pd.0[i] - m.pressure.0[i]) * d.inv_brake_lag;
+                m.f[idx::PRESSURE + i] +=
+                    (pd.as_array()[i] - m.pressure.as_array()[i]) * d.inv_brake_lag;
             }
             m.pressure = *pd;
         }
         pre.pressure_delayed = *pd;
         let last = j + 1 == delayed.len();
-        substep::<B>(method, p, d, &pre, s, h, memory, known.take(), last);
+        substep(method, p, d, &pre, s, h, memory, known.take(), last);
     }
 }
 
-/// True when the CPU has AVX2 and FMA (the fast lane backend).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub fn has_avx2_fma() -> bool {
-    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-}
-
-/// The lane backend [`ReferenceVehicle::step`] uses on this CPU (unless `force_portable`).
-pub fn fast_backend_name() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if has_avx512vl() {
-            return "AVX2+FMA, AVX-512VL encodings";
-        }
-        if has_avx2_fma() {
-            return "AVX2+FMA";
-        }
-    }
-    "portable"
-}
-
-/// True when the CPU has AVX2, FMA, AVX-512F and AVX-512VL.
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub fn has_avx512vl() -> bool {
-    has_avx2_fma()
-        && std::arch::is_x86_feature_detected!("avx512f")
-        && std::arch::is_x86_feature_detected!("avx512vl")
-}
-
-/// Run the sub-steps, with 256-bit vectors where the CPU has them (same IEEE operations,
-/// so the results are identical either way). `force_portable` skips the AVX2 path (tests).
-#[allow(clippy::too_many_arguments)]
-fn substeps(
-    method: Integrator,
-    p: &RefParams,
-    d: &Derived,
-    pre: &Prepared,
-    delayed: &[L4],
-    s: &mut [f64; REF_NX],
-    h: f64,
-    memory: &mut Option<Ab2Memory>,
-    known: Option<&Known>,
-    force_portable: bool,
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if !force_portable && has_avx512vl() {
-            // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            unsafe { substeps_avx512(method, p, d, pre, delayed, s, h, memory, known) };
-            return;
-        }
-        if !force_portable && has_avx2_fma() {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            unsafe { substeps_avx2(method, p, d, pre, delayed, s, h, memory, known) };
-            return;
-        }
-    }
-    let _ = force_portable;
-    substeps_impl::<Portable>(method, p, d, pre, delayed, s, h, memory, known)
-}
-
-/// One evaluation of the model with the fastest backend the CPU has (the portable one with
-/// `force_portable`); all give the same bits.
+/// One evaluation of the model at `s` (the outputs there to `diag`, its [`StateTerms`] to
+/// `terms`, if given).
 pub fn evaluate_once(
     p: &RefParams,
     d: &Derived,
     pre: &Prepared,
     s: &[f64; REF_NX],
     diag: Option<&mut RefOutputs>,
-    terms: Option<&mut StateTerms<L4>>,
-    force_portable: bool,
+    terms: Option<&mut StateTerms>,
 ) -> [f64; REF_NX] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if !force_portable && has_avx512vl() {
-            // SAFETY: the CPU supports AVX2, FMA, AVX-512F and AVX-512VL (checked just above).
-            return unsafe { evaluate_once_avx512(p, d, pre, s, diag, terms) };
-        }
-        if !force_portable && has_avx2_fma() {
-            // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-            return unsafe { evaluate_once_avx2(p, d, pre, s, diag, terms) };
-        }
-    }
-    let _ = force_portable;
-    Portable::eval(p, d, pre, s, diag, terms)
+    eval(p, d, pre, s, diag, terms)
 }
 
 /// Everything the reference plant reports at a communication point.
@@ -1486,8 +1208,6 @@ pub struct ReferenceVehicle {
     pub max_substep: f64,
     /// Multistep memory of [`Integrator::Ab2`].
     pub memory: Option<Ab2Memory>,
-    /// Use the portable lane backend even where AVX2 is available (for tests).
-    pub force_portable: bool,
     /// The last steering-wheel angle and its kinematic road-wheel angles (derived data).
     kinematic_cache: Option<(f64, [f64; 2])>,
     /// What [`ReferenceVehicle::outputs`] evaluated, left for the next step's first sub-step
@@ -1543,7 +1263,6 @@ impl ReferenceVehicle {
             integrator: Integrator::default(),
             max_substep: MAX_SUBSTEP,
             memory: None,
-            force_portable: false,
             kinematic_cache: None,
             known: RefCell::new(None),
         };
@@ -1616,7 +1335,7 @@ impl ReferenceVehicle {
                 Some((a, delta)) if a.to_bits() == swa.to_bits() => delta,
                 _ => kinematic_angles(&self.params, swa),
             },
-            drive: L4(u.drive_torque),
+            drive: L4::new(u.drive_torque),
             pressure_delayed: L4::default(),
         }
     }
@@ -1660,7 +1379,7 @@ impl ReferenceVehicle {
         while k < n {
             let m = (n - k).min(delayed.len());
             for (j, slot) in delayed.iter_mut().take(m).enumerate() {
-                *slot = L4(self.delayed_command(t0 + (k + j) as f64 * dt));
+                *slot = L4::new(self.delayed_command(t0 + (k + j) as f64 * dt));
             }
             substeps(
                 self.integrator,
@@ -1672,7 +1391,6 @@ impl ReferenceVehicle {
                 dt,
                 &mut self.memory,
                 known.take(),
-                self.force_portable,
             );
             k += m;
         }
@@ -1695,7 +1413,7 @@ impl ReferenceVehicle {
     /// [`ReferenceVehicle::outputs`] written to `out` (no copy of the record).
     pub fn outputs_into(&self, out: &mut RefOutputs) {
         let mut pre = self.prepared();
-        pre.pressure_delayed = L4(self.delayed_command(self.time));
+        pre.pressure_delayed = L4::new(self.delayed_command(self.time));
         let s = &self.state;
         // the next step's first sub-step starts from this state: it needs only the rest
         let mut known = self.known.borrow_mut();
@@ -1714,7 +1432,6 @@ impl ReferenceVehicle {
             s,
             Some(out),
             Some(&mut k.terms),
-            self.force_portable,
         );
     }
 
@@ -1730,7 +1447,7 @@ impl ReferenceVehicle {
             integrator: self.integrator,
             max_substep: self.max_substep,
             memory: self.memory.map(|m| (m.f.to_vec(), m.h)),
-            memory_pressure: self.memory.map(|m| m.pressure.0),
+            memory_pressure: self.memory.map(|m| m.pressure.to_array()),
             memory_state: self.memory.map(|m| m.x.to_vec()),
             memory_stale: self.memory.is_some_and(|m| m.stale),
         }
@@ -1763,7 +1480,7 @@ impl ReferenceVehicle {
                 f: f.as_slice().try_into().ok()?,
                 h: *h,
                 x: s.memory_state.as_ref()?.as_slice().try_into().ok()?,
-                pressure: L4(s.memory_pressure?),
+                pressure: L4::new(s.memory_pressure?),
                 terms: StateTerms::default(),
                 has_terms: false,
                 stale: s.memory_stale,
@@ -1787,7 +1504,7 @@ pub fn equilibrium_straight(p: &RefParams, d: &Derived, vx0: f64) -> [f64; REF_N
             - (lanes::atan(rho * p.breff()) * p.dreff() + rho * p.freff()) * (p.tyre_fz0() / d.kt)
     };
     for i in 0..4 {
-        s[OMEGA + i] = vx0 / re0.0[i];
+        s[OMEGA + i] = vx0 / re0.as_array()[i];
     }
     // unknowns: ZS, PHI, THETA, ZU x4, OMEGA x4, KAPPA x4; residuals: their accelerations
     let unknowns: [usize; 15] = [
@@ -1833,7 +1550,7 @@ pub fn equilibrium_straight(p: &RefParams, d: &Derived, vx0: f64) -> [f64; REF_N
         pressure_delayed: L4::default(),
     };
     let res = |s: &[f64; REF_NX]| -> [f64; 15] {
-        let dx = evaluate_once(p, d, &pre, s, None, None, false);
+        let dx = evaluate_once(p, d, &pre, s, None, None);
         std::array::from_fn(|k| dx[residual_of[k]])
     };
     for _ in 0..8 {
@@ -1922,18 +1639,18 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
     let (tf, tr) = (p.track_front(), p.track_rear());
     let ksf = p.spring_rate_front() * tf * tf * 0.5 + p.anti_roll_front();
     let ksr = p.spring_rate_rear() * tr * tr * 0.5 + p.anti_roll_rear();
-    let fz_front = d.fz_static.0[0];
+    let fz_front = d.fz_static.as_array()[0];
     let dfz = fz_front / p.tyre_fz0() - 1.0;
     let trail = fz_front * (p.qdz1() + p.qdz2() * dfz) * p.tyre_r0() / p.tyre_fz0();
     let rho = fz_front / p.tyre_fz0();
     let re = p.tyre_r0()
-        - (lanes::atan(L4::splat(rho * p.breff())).0[0] * p.dreff() + rho * p.freff())
+        - (lanes::atan(L4::splat(rho * p.breff())).as_array()[0] * p.dreff() + rho * p.freff())
             * (p.tyre_fz0() / d.kt);
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
-        ("lf", d.x.0[0]),
-        ("lr", -d.x.0[2]),
+        ("lf", d.x.as_array()[0]),
+        ("lr", -d.x.as_array()[2]),
         ("track_front", tf),
         ("track_rear", tr),
         ("cg_height", h_cg),

@@ -49,9 +49,9 @@ fn static_wheel_loads_sum_to_weight() {
     assert!((sum - m * GRAVITY).abs() < 1e-9 * m * GRAVITY, "{sum}");
     // axle split from the CG position: front share = lr / L of the whole car
     let d = v.derived().clone();
-    let l = d.x.0[0] - d.x.0[2];
+    let l = d.x.as_array()[0] - d.x.as_array()[2];
     let front = o.fz[0] + o.fz[1];
-    let expect = m * GRAVITY * (-d.x.0[2]) / l;
+    let expect = m * GRAVITY * (-d.x.as_array()[2]) / l;
     // (to 1e-5: the PAC2002 set's ply-steer and conicity shifts leave small tyre forces at
     // rest, left and right mirrored)
     assert!(
@@ -310,12 +310,11 @@ fn mirrored_steering_gives_mirrored_motion() {
 }
 
 /// A 9 s sine-with-dwell-like run (0.7 Hz, 90 deg, dwell 0.5 s, some braking); yaw rates.
-fn sine_dwell(integrator: Integrator, max_substep: f64, portable: bool) -> Vec<f64> {
+fn sine_dwell(integrator: Integrator, max_substep: f64) -> Vec<f64> {
     let p = RefParams::escort();
     let mut v = ReferenceVehicle::new(p);
     v.integrator = integrator;
     v.max_substep = max_substep;
-    v.force_portable = portable;
     v.reset_straight(80.0 / 3.6, 0.0);
     let amp = 90f64.to_radians();
     let w = 2.0 * std::f64::consts::PI * 0.7;
@@ -352,10 +351,10 @@ fn halving_the_internal_step_changes_little() {
             .map(|(x, y)| (x - y).abs())
             .fold(0.0, f64::max)
     };
-    let ab2 = sine_dwell(Integrator::Ab2, 0.5e-3, false);
-    let ab2_half = sine_dwell(Integrator::Ab2, 0.25e-3, false);
-    let heun = sine_dwell(Integrator::Heun, 0.5e-3, false);
-    let rk4 = sine_dwell(Integrator::Rk4, 0.125e-3, false);
+    let ab2 = sine_dwell(Integrator::Ab2, 0.5e-3);
+    let ab2_half = sine_dwell(Integrator::Ab2, 0.25e-3);
+    let heun = sine_dwell(Integrator::Heun, 0.5e-3);
+    let rk4 = sine_dwell(Integrator::Rk4, 0.125e-3);
     let peak = ab2.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let (e1, e2) = (max_diff(&ab2, &rk4), max_diff(&ab2_half, &rk4));
     println!(
@@ -370,10 +369,7 @@ fn halving_the_internal_step_changes_little() {
 }
 
 #[test]
-fn backends_and_save_restore_are_bit_identical() {
-    let a = sine_dwell(Integrator::Ab2, 0.5e-3, false);
-    let b = sine_dwell(Integrator::Ab2, 0.5e-3, true);
-    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+fn save_restore_is_bit_identical() {
     // save in the middle of a braking manoeuvre, restore, continue: same trajectory
     let p = RefParams::escort();
     let mut v = ReferenceVehicle::new(p);
