@@ -33,9 +33,9 @@
 //! are least-squares fits on Chebyshev nodes made by `dynamics/tools/fit_fast_math.py`
 //! (numpy).
 //!
-//! Domains: `sin` and `cos` reduce by multiples of pi with a three-part pi whose first two
-//! parts have 26 significant bits (exact products for |x| < 2^26 pi; the model's arguments
-//! stay below 10 rad); `atan` and `exp` take any finite argument (`exp` is 0 below -708 and
+//! Domains: `sin` and `cos` reduce by multiples of pi with a two-part pi whose first part has
+//! 26 significant bits (exact products for |x| < 2^26 pi; the model's arguments stay below
+//! 10 rad); `atan` and `exp` take any finite argument (`exp` is 0 below -708 and
 //! saturates above 709).
 
 use std::f64::consts::FRAC_PI_2;
@@ -69,6 +69,12 @@ pub fn select(m: L4, a: L4, b: L4) -> L4 {
 #[inline(always)]
 pub fn masked(m: L4, v: L4) -> L4 {
     m & v
+}
+
+/// `v` where the mask `m` is clear, +0.0 elsewhere (one and-not).
+#[inline(always)]
+pub fn masked_not(m: L4, v: L4) -> L4 {
+    !m & v
 }
 
 /// `x` with its sign flipped where `s` has its sign bit set.
@@ -168,15 +174,14 @@ const FRAC_PI_2_LO: f64 = 6.123_233_995_736_766e-17;
 /// 1.5 * 2^52: adding it rounds a double to an integer held in the low mantissa bits.
 const SHIFT: f64 = 6_755_399_441_055_744.0;
 
-/// pi = PI_A + PI_B + PI_C (+ 3e-33): PI_A and PI_B have 26 significant bits, so k PI_A and
-/// k PI_B are exact for |k| < 2^27 with or without a fused multiply-add, and x - k PI_A is
-/// exact for k the nearest integer to x / pi (the two are close); PI_C is the double nearest
-/// to the rest (Cody and Waite's reduction).
+/// pi = PI_A + PI_B (+ 1.3e-24): PI_A has 26 significant bits, so k PI_A is exact for
+/// |k| < 2^27 with or without a fused multiply-add, and so is x - k PI_A for k the nearest
+/// integer to x / pi (the two are close); PI_B is the double nearest to the rest, whose
+/// product with k rounds by less than 1e-21 for the model's arguments (Cody and Waite's
+/// reduction).
 const PI_A: f64 = 3.141_592_681_407_928_5;
-/// The second part of pi (26 bits).
-const PI_B: f64 = -2.781_813_535_079_891e-8;
 /// The rest of pi.
-const PI_C: f64 = 1.224_646_799_147_353_2e-16;
+const PI_B: f64 = -2.781_813_522_833_423_3e-8;
 
 /// The polynomial c\[0\] + c\[1\] s + ... + c\[N-1\] s^(N-1) by Horner's scheme with
 /// multiply-adds: N - 1 dependent steps. For the sine Horner stays the fastest in
@@ -318,7 +323,6 @@ fn reduce_pi(x: L4) -> (L4, L4) {
     let k = kf - SHIFT;
     let y = k.mul_neg_add(L4::splat(PI_A), x);
     let y = k.mul_neg_add(L4::splat(PI_B), y);
-    let y = k.mul_neg_add(L4::splat(PI_C), y);
     (y, parity_sign(kf))
 }
 

@@ -160,7 +160,7 @@ impl MfNum for Jet4 {
         let m = lanes::lt(L4::splat(c), self.v);
         Jet4 {
             v: lanes::select(m, L4::splat(c), self.v),
-            d: self.d.map(|d| lanes::select(m, L4::ZERO, d)),
+            d: self.d.map(|d| lanes::masked_not(m, d)),
         }
     }
     #[inline(always)]
@@ -168,7 +168,7 @@ impl MfNum for Jet4 {
         let m = lanes::lt(self.v, L4::splat(c));
         Jet4 {
             v: lanes::select(m, L4::splat(c), self.v),
-            d: self.d.map(|d| lanes::select(m, L4::ZERO, d)),
+            d: self.d.map(|d| lanes::masked_not(m, d)),
         }
     }
     #[inline(always)]
