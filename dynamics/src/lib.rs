@@ -3,7 +3,9 @@
 //! physical subsystem and generic over the scalar type, so the same code runs with `f64` and
 //! with num-dual dual numbers for exact Jacobians.
 //!
-//! - [`tyre`]: Pacejka Magic Formula (Fx, Fy, Mz; load dependence, combined slip);
+//! - [`tyre`]: Pacejka Magic Formula (Fx, Fy, Mz; load dependence, combined slip), its
+//!   coefficients, and the four tyres in one SIMD evaluation;
+//! - [`lanes`]: the four-lane f64 type (`wide`) and its math kernels;
 //! - [`steering`]: ratio, Ackermann, compliance steer;
 //! - [`wheel`]: spin dynamics, brake torque, regularised slips;
 //! - [`load_transfer`]: static + quasi-static longitudinal/lateral transfer;
@@ -57,7 +59,6 @@ pub mod reference;
 pub mod scalar;
 pub mod steering;
 pub mod tyre;
-pub mod tyre4;
 pub mod vehicle;
 pub mod wheel;
 

@@ -6,18 +6,12 @@
 
 use num_dual::{Derivative, Dual64, DualNum, DualSVec64};
 
-use crate::tyre::{mf_core, TyreForces, TyreModel};
-use crate::tyre4::{chain4, forces4};
-
 /// A real number type the model can run with: `f64`, [`Dual64`], or [`DualSVec64<N>`].
 ///
-/// A thin layer over [`num_dual::DualNum`] (always `Copy`, primitive `f64`) plus what the model
-/// needs for exact shortcuts: whether a value carries derivatives, and the tyre evaluation,
-/// of all four tyres at once ([`Scalar::tyre_forces4`]: SIMD lanes, see [`crate::tyre4`]).
+/// A thin layer over [`num_dual::DualNum`] (always `Copy`, primitive `f64`) plus two
+/// questions the model asks for exact shortcuts: whether a value and its derivative parts are
+/// all zero, and whether it carries derivatives at all.
 pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {
-    /// True for dual-number types (worth the tyre chain-rule shortcut).
-    const IS_DUAL: bool;
-
     /// True when the value and all its derivative parts are exactly zero, so a term
     /// multiplied by it can be skipped without changing the value or any derivative.
     fn is_exact_zero(&self) -> bool;
@@ -30,93 +24,9 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {
     fn c(v: f64) -> Self {
         Self::from(v)
     }
-
-    /// Arctangent (model code calls the free function [`atan`]).
-    #[inline(always)]
-    fn s_atan(self) -> Self {
-        DualNum::atan(&self)
-    }
-    /// Sine.
-    #[inline(always)]
-    fn s_sin(self) -> Self {
-        DualNum::sin(&self)
-    }
-    /// Cosine.
-    #[inline(always)]
-    fn s_cos(self) -> Self {
-        DualNum::cos(&self)
-    }
-    /// Sine and cosine.
-    #[inline(always)]
-    fn s_sin_cos(self) -> (Self, Self) {
-        DualNum::sin_cos(&self)
-    }
-    /// Exponential.
-    #[inline(always)]
-    fn s_exp(self) -> Self {
-        DualNum::exp(&self)
-    }
-    /// Square root.
-    #[inline(always)]
-    fn s_sqrt(self) -> Self {
-        DualNum::sqrt(&self)
-    }
-
-    /// Magic Formula forces of one tyre (see [`crate::tyre`]).
-    #[inline(always)]
-    fn tyre_forces(
-        m: &TyreModel<Self>,
-        fz: Self,
-        tan_alpha: Self,
-        kappa: Self,
-    ) -> TyreForces<Self> {
-        mf_core(&m.consts, fz, tan_alpha, kappa)
-    }
-
-    /// Magic Formula forces of the four tyres (FL, FR, RL, RR) in one lane evaluation
-    /// ([`crate::tyre4`]): dual types with constant tyre coefficients take the local
-    /// derivatives from lanes and apply the chain rule; otherwise the formula runs per tyre.
-    #[inline(always)]
-    fn tyre_forces4(
-        m: &TyreModel<Self>,
-        fz: [Self; 4],
-        tan_alpha: [Self; 4],
-        kappa: [Self; 4],
-    ) -> [TyreForces<Self>; 4] {
-        match &m.const_re {
-            Some(k) => chain4(k, fz, tan_alpha, kappa),
-            None => std::array::from_fn(|i| mf_core(&m.consts, fz[i], tan_alpha[i], kappa[i])),
-        }
-    }
 }
 
 impl Scalar for f64 {
-    const IS_DUAL: bool = false;
-    // The f64 path calls std directly (inlined libm calls / sqrt instruction).
-    #[inline(always)]
-    fn s_atan(self) -> Self {
-        f64::atan(self)
-    }
-    #[inline(always)]
-    fn s_sin(self) -> Self {
-        f64::sin(self)
-    }
-    #[inline(always)]
-    fn s_cos(self) -> Self {
-        f64::cos(self)
-    }
-    #[inline(always)]
-    fn s_sin_cos(self) -> (Self, Self) {
-        f64::sin_cos(self)
-    }
-    #[inline(always)]
-    fn s_exp(self) -> Self {
-        f64::exp(self)
-    }
-    #[inline(always)]
-    fn s_sqrt(self) -> Self {
-        f64::sqrt(self)
-    }
     #[inline(always)]
     fn is_exact_zero(&self) -> bool {
         *self == 0.0
@@ -125,19 +35,9 @@ impl Scalar for f64 {
     fn is_constant(&self) -> bool {
         true
     }
-    #[inline(always)]
-    fn tyre_forces4(
-        m: &TyreModel<Self>,
-        fz: [Self; 4],
-        tan_alpha: [Self; 4],
-        kappa: [Self; 4],
-    ) -> [TyreForces<Self>; 4] {
-        forces4(&m.consts, fz, tan_alpha, kappa)
-    }
 }
 
 impl Scalar for Dual64 {
-    const IS_DUAL: bool = true;
     #[inline]
     fn is_exact_zero(&self) -> bool {
         self.re == 0.0 && self.eps == 0.0
@@ -149,7 +49,6 @@ impl Scalar for Dual64 {
 }
 
 impl<const N: usize> Scalar for DualSVec64<N> {
-    const IS_DUAL: bool = true;
     #[inline]
     fn is_exact_zero(&self) -> bool {
         self.re == 0.0 && self.is_constant()
@@ -166,37 +65,37 @@ impl<const N: usize> Scalar for DualSVec64<N> {
 /// Arctangent.
 #[inline(always)]
 pub fn atan<T: Scalar>(x: T) -> T {
-    x.s_atan()
+    DualNum::atan(&x)
 }
 
 /// Sine.
 #[inline(always)]
 pub fn sin<T: Scalar>(x: T) -> T {
-    x.s_sin()
+    DualNum::sin(&x)
 }
 
 /// Cosine.
 #[inline(always)]
 pub fn cos<T: Scalar>(x: T) -> T {
-    x.s_cos()
+    DualNum::cos(&x)
 }
 
 /// Sine and cosine.
 #[inline(always)]
 pub fn sin_cos<T: Scalar>(x: T) -> (T, T) {
-    x.s_sin_cos()
+    DualNum::sin_cos(&x)
 }
 
 /// Exponential.
 #[inline(always)]
 pub fn exp<T: Scalar>(x: T) -> T {
-    x.s_exp()
+    DualNum::exp(&x)
 }
 
 /// Square root.
 #[inline(always)]
 pub fn sqrt<T: Scalar>(x: T) -> T {
-    x.s_sqrt()
+    DualNum::sqrt(&x)
 }
 
 /// Smooth sign with exact saturation: the odd quintic x (15 - 10 x^2 + 3 x^4) / 8 for

@@ -336,7 +336,7 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         (kappa[i], tan_alpha[i]) = slips(p, s[6 + i], vxw, vyw);
     }
     // the four tyres in one (SIMD) evaluation of the formula
-    let tyre = T::tyre_forces4(&pre.tyre, fz, tan_alpha, kappa);
+    let tyre = pre.tyre.forces4(fz, tan_alpha, kappa);
     for i in 0..4 {
         let (px, py) = pre.pos[i];
         let f = tyre[i];

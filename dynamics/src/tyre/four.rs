@@ -7,13 +7,55 @@
 //!
 //! For dual numbers (Jacobians) the same lane evaluation runs on [`Jet4`], a value with its
 //! derivatives along the tyre's three local inputs (load, tan alpha, kappa); the vehicle's
-//! directions then follow by the chain rule ([`chain4`]).
+//! directions then follow by the chain rule ([`chain4`]). [`TyreModel::forces4`] chooses.
 
 use std::ops::{Add, Mul, Neg, Sub};
 
+use super::consts::TyreConsts;
+use super::formula::{mf_core, MfNum, TyreForces};
 use crate::lanes::{self, L4};
+use crate::params::Params;
 use crate::scalar::Scalar;
-use crate::tyre::{mf_core, MfNum, TyreConsts, TyreForces};
+
+/// The tyre model of one step: the constants, and their real parts when they carry no
+/// derivatives (then the four tyres run in lanes, see [`TyreModel::forces4`]).
+#[derive(Clone, Copy, Debug)]
+pub struct TyreModel<T> {
+    /// Constants of the formula.
+    pub consts: TyreConsts<T>,
+    /// Real parts, present when `consts` has no derivative parts.
+    pub const_re: Option<TyreConsts<f64>>,
+}
+
+impl<T: Scalar> TyreModel<T> {
+    /// Prepare the tyre model for parameters `p`.
+    pub fn new(p: &Params<T>) -> Self {
+        let consts = TyreConsts::new(p);
+        let const_re = consts.is_constant().then(|| consts.re());
+        TyreModel { consts, const_re }
+    }
+
+    /// Magic Formula forces of the four tyres (FL, FR, RL, RR): with constant tyre
+    /// coefficients one lane evaluation ([`forces4`]; for inputs with derivative parts on
+    /// [`Jet4`], then the chain rule, [`chain4`]); the generic formula per tyre otherwise
+    /// (parameter Jacobians).
+    #[inline(always)]
+    pub fn forces4(&self, fz: [T; 4], tan_alpha: [T; 4], kappa: [T; 4]) -> [TyreForces<T>; 4] {
+        let constant = |a: &[T; 4]| a.iter().all(|v| v.is_constant());
+        match &self.const_re {
+            Some(k) if constant(&fz) && constant(&tan_alpha) && constant(&kappa) => {
+                let re = |a: [T; 4]| a.map(|v| v.re());
+                forces4(k, re(fz), re(tan_alpha), re(kappa)).map(|f| TyreForces {
+                    fx: T::c(f.fx),
+                    fy: T::c(f.fy),
+                    mz: T::c(f.mz),
+                })
+            }
+            Some(k) => chain4(k, fz, tan_alpha, kappa),
+            None => std::array::from_fn(|i| mf_core(&self.consts, fz[i], tan_alpha[i], kappa[i])),
+        }
+    }
+}
 
 /// Value and partial derivatives along (load, tan alpha, kappa) of (Fx, Fy, Mz), per tyre.
 pub type LocalJet = [[f64; 4]; 3];
@@ -241,9 +283,8 @@ pub fn local_jets4(
     })
 }
 
-/// Four tyres' forces for any scalar: lanes for `f64` and for dual numbers whose tyre
-/// constants carry no derivatives (chain rule through [`local_jets4`]); the generic formula
-/// per tyre otherwise (parameter Jacobians).
+/// Four tyres' forces for dual numbers whose tyre constants carry no derivatives: values and
+/// local derivatives from [`local_jets4`], the vehicle's directions by the chain rule.
 #[inline(always)]
 pub fn chain4<T: Scalar>(
     k: &TyreConsts<f64>,
@@ -270,8 +311,6 @@ pub fn chain4<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::Params;
-    use crate::tyre::TyreConsts;
     use num_dual::DualSVec64;
 
     /// Loads, tan(slip angle) and slip ratios over the range the model sees, high slip
