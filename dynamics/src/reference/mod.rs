@@ -21,6 +21,7 @@ pub mod params;
 mod tests;
 
 pub use model::{
-    Integrator, RefOutputs, ReferenceVehicle, SavedReference, MAX_SUBSTEP, REF_NX, REF_STATE_NAMES,
+    nominal_vehicle7, Integrator, RefOutputs, ReferenceVehicle, SavedReference, MAX_SUBSTEP,
+    REF_NX, REF_STATE_NAMES,
 };
 pub use params::{RefGroup, RefParamInfo, RefParams, N_REF_PARAMS, REF_PARAM_INFO, REF_VEHICLE};

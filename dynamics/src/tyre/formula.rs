@@ -329,7 +329,7 @@ pub trait MfNum:
     fn mf_within(self, bound: f64) -> bool;
     /// Arctangents of `N` independent values, each the same as [`MfNum::mf_atan`] (the lane
     /// types compute them side by side, stage by stage). A loop, not `array::map`: a closure
-    /// or std function would not inherit the caller's target features (AVX2 lanes of jets).
+    /// or std function might not be inlined into the lane code.
     #[inline(always)]
     fn mf_atan_n<const N: usize>(x: [Self; N]) -> [Self; N] {
         let mut out = x;

@@ -1,0 +1,109 @@
+//! The reference car mapped onto Vehicle7's parameters.
+
+use super::super::params::RefParams;
+use super::derived::Derived;
+use crate::lanes::{self, L4};
+
+/// The reference car mapped onto Vehicle7's parameters: what a calibration of plant7 against
+/// the reference traces starts from, and what the model-comparison test uses.
+///
+/// Whole-car mass, yaw inertia and CG position (lf, lr from the whole car's CG), CG height,
+/// tracks, the elastic roll-stiffness split (springs and anti-roll bars), steering ratio and
+/// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
+/// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
+/// rolling radius at the static front load, wheel inertia, brake gains, rolling resistance
+/// (QSY1 R0 / R), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
+/// Vehicle7's sign convention (PDY1, PDY2 negated; shifts, camber and the other PAC2002
+/// terms have no place there), drag. Vehicle7 parameters without a counterpart keep their
+/// defaults; values are clamped into Vehicle7's bounds.
+pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
+    use crate::params::{ParameterSet, PARAM_INFO};
+    let d = Derived::new(p);
+    let mut set = ParameterSet::bmw_320i();
+    set.vehicle = format!(
+        "{} (nominal Vehicle7 mapping)",
+        super::super::params::REF_VEHICLE
+    );
+    let h_cg = (d.ms * p.sprung_cg_height()
+        + (p.unsprung_mass_front() + p.unsprung_mass_rear()) * p.unsprung_cg_height())
+        / d.m;
+    let (tf, tr) = (p.track_front(), p.track_rear());
+    let ksf = p.spring_rate_front() * tf * tf * 0.5 + p.anti_roll_front();
+    let ksr = p.spring_rate_rear() * tr * tr * 0.5 + p.anti_roll_rear();
+    let fz_front = d.fz_static.as_array()[0];
+    let dfz = fz_front / p.tyre_fz0() - 1.0;
+    let trail = fz_front * (p.qdz1() + p.qdz2() * dfz) * p.tyre_r0() / p.tyre_fz0();
+    let rho = fz_front / p.tyre_fz0();
+    let re = p.tyre_r0()
+        - (lanes::atan(L4::splat(rho * p.breff())).as_array()[0] * p.dreff() + rho * p.freff())
+            * (p.tyre_fz0() / d.kt);
+    let values: &[(&str, f64)] = &[
+        ("mass", d.m),
+        ("yaw_inertia", p.yaw_inertia()),
+        ("lf", d.x.as_array()[0]),
+        ("lr", -d.x.as_array()[2]),
+        ("track_front", tf),
+        ("track_rear", tr),
+        ("cg_height", h_cg),
+        ("roll_stiffness_front", ksf / (ksf + ksr)),
+        ("steering_ratio", p.steering_ratio()),
+        ("ackermann", p.ackermann()),
+        (
+            "steering_compliance",
+            (p.mechanical_trail() + trail) / (2.0 * p.kingpin_stiffness()),
+        ),
+        ("wheel_radius", re),
+        ("wheel_inertia", p.wheel_inertia()),
+        ("brake_gain_front", p.brake_gain_front()),
+        ("brake_gain_rear", p.brake_gain_rear()),
+        ("wheel_damping", p.wheel_damping()),
+        ("mu", p.mu()),
+        ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
+        ("tyre_fz0", p.tyre_fz0()),
+        ("tyre_r0", p.tyre_r0()),
+        ("pcx1", p.pcx1()),
+        ("pdx1", p.pdx1()),
+        ("pdx2", p.pdx2()),
+        ("pex1", p.pex1()),
+        ("pex2", p.pex2()),
+        ("pex3", p.pex3()),
+        ("pkx1", p.pkx1()),
+        ("pkx2", p.pkx2()),
+        ("pkx3", p.pkx3()),
+        ("pcy1", p.pcy1()),
+        ("pdy1", -p.pdy1()),
+        ("pdy2", -p.pdy2()),
+        ("pey1", p.pey1()),
+        ("pey2", p.pey2()),
+        ("pky1", p.pky1()),
+        ("pky2", p.pky2()),
+        ("rbx1", p.rbx1()),
+        ("rbx2", p.rbx2()),
+        ("rcx1", p.rcx1()),
+        ("rby1", p.rby1()),
+        ("rby2", p.rby2()),
+        ("rcy1", p.rcy1()),
+        ("qbz1", p.qbz1()),
+        ("qbz2", p.qbz2()),
+        ("qbz3", p.qbz3()),
+        ("qcz1", p.qcz1()),
+        ("qdz1", p.qdz1()),
+        ("qdz2", p.qdz2()),
+        ("qez1", p.qez1()),
+        ("qez2", p.qez2()),
+        ("ssz2", p.ssz2()),
+        ("air_density", p.air_density()),
+        ("frontal_area", p.frontal_area()),
+        ("aero_length", p.wheelbase()),
+        ("drag_coefficient", p.drag_coefficient()),
+        ("side_force_coefficient", 0.0),
+        ("yaw_moment_coefficient", 0.0),
+    ];
+    for &(name, v) in values {
+        if let Some(i) = crate::params::index_of(name) {
+            let info = &PARAM_INFO[i];
+            let _ = set.set(i, v.clamp(info.min, info.max));
+        }
+    }
+    set
+}
