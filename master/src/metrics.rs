@@ -1,14 +1,16 @@
 //! Metrics computed during a run, reported in summary.json.
 //!
 //! Online kinds (`rmse`, `max_abs_error`, `mean`, `mean_abs`, `min`, `max`, `max_abs`,
-//! `final`) fold every sample in as it comes; with several `signals` they fold in every
-//! channel (e.g. the largest |slip ratio| of four wheels). Record kinds (`fmvss126`,
+//! `final`, `steps_over`) fold every sample in as it comes; with several `signals` they fold
+//! in every channel (e.g. the largest |slip ratio| of four wheels; `steps_over` counts the
+//! samples at which any channel is over its limit). Record kinds (`fmvss126`,
 //! `cone_hits`) keep their channels over the window and evaluate at the end with the
 //! criteria code of the `maneuver` crate (never reimplemented here); they write several
 //! keys, `<name>_<what>`.
 
 use maneuver::dlc::{DlcCourse, DlcStandard};
-use maneuver::fmvss126::{evaluate_run, EvalOptions, RunRecord};
+use maneuver::fmvss126::{evaluate_run, sis_angle_at_a_g, EvalOptions, RunRecord, SisConfig};
+use maneuver::Direction;
 use serde::Deserialize;
 use serde_json::Value;
 use toml::Spanned;
@@ -31,8 +33,13 @@ pub enum MetricKind {
     Max,
     /// Maximum of |signal|.
     MaxAbs,
-    /// The signal's value at the end of the run.
+    /// The signal's value at the end of the run (of the window: with `to = 0.0`, the
+    /// initial value).
     Final,
+    /// The number of samples (base steps in the window) at which some channel's |value|
+    /// (scaled) exceeds its limit: option `limit` (one for every channel) or `limits` (one
+    /// per signal, e.g. the safety filter's per-axle slip limits).
+    StepsOver,
     /// FMVSS 126 sine-with-dwell criteria (`maneuver::fmvss126::evaluate_run`):
     /// signals = [steering_wheel_angle \[rad\], yaw_rate [rad/s], ay [m/s^2]]; options
     /// `filter` (default true), `zeroing_end` \[s\], `heavy_vehicle`, `amplitude_in_a`.
@@ -47,6 +54,12 @@ pub enum MetricKind {
     /// lane 1 starts), `cone_radius` \[m\] (0). Writes `<name>` (distinct cones touched) and
     /// `<name>_min_clearance` \[m\] (negative: a corner left a lane).
     ConeHits,
+    /// FMVSS 126 slowly increasing steer, one run (`maneuver::fmvss126::sis_angle_at_a_g`):
+    /// signals = [steering_wheel_angle \[rad\], ay [m/s^2]] of a steering ramp; option
+    /// `filter` (default true). The direction is that of the steering's largest |value|.
+    /// Writes `<name>_angle_at_0_3g` [deg, signed: the steering angle for 0.3 g] and
+    /// `<name>_samples` (in the regression window), or `<name>_error`.
+    Sis,
 }
 
 impl MetricKind {
@@ -55,6 +68,7 @@ impl MetricKind {
         match self {
             MetricKind::Fmvss126 => Some(&["steering_wheel_angle", "yaw_rate", "ay"]),
             MetricKind::ConeHits => Some(&["x", "y", "yaw"]),
+            MetricKind::Sis => Some(&["steering_wheel_angle", "ay"]),
             _ => None,
         }
     }
@@ -92,6 +106,10 @@ pub enum MetricOptions {
     None,
     /// FMVSS 126 evaluation options.
     Fmvss126(EvalOptions),
+    /// The slowly increasing steer's settings (the standard's, with or without filters).
+    Sis(SisConfig),
+    /// The limits of `steps_over`: one per channel, or one for all.
+    Limits(Vec<f64>),
     /// A cone course and the body that drives through it.
     ConeHits {
         /// The course.
@@ -111,6 +129,14 @@ fn take_f64(t: &mut toml::Table, key: &str, default: Option<f64>) -> Result<Opti
         Some(toml::Value::Float(x)) => Ok(Some(x)),
         Some(toml::Value::Integer(x)) => Ok(Some(x as f64)),
         Some(v) => Err(format!("options.{key} must be a number, not {v}")),
+    }
+}
+
+fn toml_number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(x) => Some(*x as f64),
+        _ => None,
     }
 }
 
@@ -166,6 +192,39 @@ pub fn parse_options(
                 width: b,
                 cone_radius,
             }
+        }
+        MetricKind::Sis => MetricOptions::Sis(SisConfig {
+            filter: take_bool(&mut t, "filter", true)?,
+            ..SisConfig::default()
+        }),
+        MetricKind::StepsOver => {
+            let limits = match (t.remove("limit"), t.remove("limits")) {
+                (Some(v), None) => vec![toml_number(&v)
+                    .ok_or_else(|| format!("options.limit must be a number, not {v}"))?],
+                (None, Some(toml::Value::Array(a))) if !a.is_empty() => a
+                    .iter()
+                    .map(|v| {
+                        toml_number(v)
+                            .ok_or_else(|| format!("options.limits must hold numbers, not {v}"))
+                    })
+                    .collect::<Result<_, _>>()?,
+                (None, None) => {
+                    return Err("steps_over needs options.limit or options.limits".into())
+                }
+                _ => {
+                    return Err(
+                        "give options.limit (a number) or options.limits (a non-empty list \
+                         of numbers), not both"
+                            .into(),
+                    )
+                }
+            };
+            if let Some(l) = limits.iter().find(|l| !(l.is_finite() && **l >= 0.0)) {
+                return Err(format!(
+                    "steps_over limit {l}: expected a finite number >= 0"
+                ));
+            }
+            MetricOptions::Limits(limits)
         }
         _ => {
             if !t.is_empty() {
@@ -230,7 +289,12 @@ impl Accumulator {
             MetricKind::Max => self.acc = self.acc.max(signal),
             MetricKind::MaxAbs => self.acc = self.acc.max(signal.abs()),
             MetricKind::Final => {}
-            MetricKind::Fmvss126 | MetricKind::ConeHits => {}
+            MetricKind::StepsOver => {
+                if e.abs() > self.limit(0) {
+                    self.acc += 1.0;
+                }
+            }
+            MetricKind::Fmvss126 | MetricKind::ConeHits | MetricKind::Sis => {}
         }
     }
 
@@ -242,10 +306,30 @@ impl Accumulator {
             self.n += 1;
             self.buf.push(t);
             self.buf.extend_from_slice(channels);
+        } else if self.kind == MetricKind::StepsOver {
+            self.n += 1;
+            self.last = channels.first().copied().unwrap_or(f64::NAN);
+            let over = channels
+                .iter()
+                .enumerate()
+                .any(|(k, &c)| (c - reference).abs() > self.limit(k));
+            if over {
+                self.acc += 1.0;
+            }
         } else {
             for &c in channels {
                 self.add(c, reference);
             }
+        }
+    }
+
+    /// The limit of channel `k` of `steps_over` (the one limit, or the k-th).
+    #[inline]
+    fn limit(&self, k: usize) -> f64 {
+        match &self.options {
+            MetricOptions::Limits(l) if l.len() == 1 => l[0],
+            MetricOptions::Limits(l) => l.get(k).copied().unwrap_or(f64::INFINITY),
+            _ => f64::INFINITY,
         }
     }
 
@@ -259,7 +343,7 @@ impl Accumulator {
             MetricKind::Rmse => (self.acc / self.n as f64).sqrt(),
             MetricKind::Mean | MetricKind::MeanAbs => self.acc / self.n as f64,
             MetricKind::Final => self.last,
-            MetricKind::Fmvss126 | MetricKind::ConeHits => self.n as f64,
+            MetricKind::Fmvss126 | MetricKind::ConeHits | MetricKind::Sis => self.n as f64,
             _ => self.acc,
         })
     }
@@ -322,7 +406,29 @@ impl Accumulator {
                     ),
                 ]
             }
-            MetricOptions::None => vec![(name.to_string(), Value::Null)],
+            MetricOptions::Sis(cfg) => {
+                let (t, swa, ay) = (col(0), col(1), col(2));
+                let peak = swa
+                    .iter()
+                    .copied()
+                    .fold(0.0f64, |m, x| if x.abs() > m.abs() { x } else { m });
+                let step = if t.len() > 1 {
+                    (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64
+                } else {
+                    cfg.step
+                };
+                let cfg = SisConfig { step, ..*cfg };
+                match sis_angle_at_a_g(&swa, &ay, Direction::from_sign(peak), &cfg) {
+                    Ok(r) => vec![
+                        (key("angle_at_0_3g"), num(r.angle_at_a_g.to_degrees())),
+                        (key("samples"), Value::from(r.samples as u64)),
+                    ],
+                    Err(e) => vec![(key("error"), Value::String(e.to_string()))],
+                }
+            }
+            MetricOptions::None | MetricOptions::Limits(_) => {
+                vec![(name.to_string(), Value::Null)]
+            }
         }
     }
 }
@@ -429,6 +535,44 @@ mod tests {
         let c: serde_json::Map<String, Value> = centred.values("c").into_iter().collect();
         assert_eq!(c["c"].as_u64(), Some(0), "{c:?}");
         assert!(c["c_min_clearance"].as_f64().unwrap() > 0.0);
+    }
+
+    /// `steps_over` counts the samples at which any channel is over its own limit, not the
+    /// channels: of three samples, the second has two wheels over, the third none.
+    #[test]
+    fn steps_over_counts_samples_over_per_channel_limits() {
+        let t: toml::Table = toml::from_str("limits = [0.12, 0.12, 0.10, 0.10]").unwrap();
+        let opt = parse_options(MetricKind::StepsOver, Some(&t)).unwrap();
+        let mut a = Accumulator::with_options(MetricKind::StepsOver, opt);
+        a.add_channels(0.0, &[0.0, 0.0, -0.11, 0.0], 0.0); // rear over 0.10
+        a.add_channels(0.001, &[0.13, -0.2, 0.0, 0.0], 0.0); // two fronts over
+        a.add_channels(0.002, &[0.12, 0.11, 0.1, -0.05], 0.0); // at the limits: not over
+        assert_eq!(a.value(), Some(2.0));
+        let one: toml::Table = toml::from_str("limit = 0.5").unwrap();
+        let opt = parse_options(MetricKind::StepsOver, Some(&one)).unwrap();
+        let mut s = Accumulator::with_options(MetricKind::StepsOver, opt);
+        for x in [0.0, 2.0, 1.0, 0.0] {
+            s.add_channels(0.0, &[x], 0.0);
+        }
+        assert_eq!(s.value(), Some(2.0));
+        assert_eq!(
+            Accumulator::with_options(MetricKind::StepsOver, MetricOptions::Limits(vec![1.0]))
+                .value(),
+            None
+        );
+        for bad in [
+            "",
+            "limit = 1\nlimits = [1]",
+            "limits = []",
+            "limit = -1",
+            "limit = \"x\"",
+        ] {
+            let t: toml::Table = toml::from_str(bad).unwrap();
+            assert!(
+                parse_options(MetricKind::StepsOver, Some(&t)).is_err(),
+                "{bad}"
+            );
+        }
     }
 
     #[test]

@@ -105,7 +105,8 @@ fn fit_line(x: &[f64], y: &[f64]) -> (f64, f64) {
 
 /// One SIS run on `plant`: straight for `lead_time`, then the steering ramps at `rate` in
 /// `direction` until |ay| reaches `end_g`; the steering angle for 0.3 g comes from a linear
-/// regression of steering angle on lateral acceleration over `fit_window_g`.
+/// regression of steering angle on lateral acceleration over `fit_window_g`
+/// ([`sis_angle_at_a_g`]).
 pub fn sis_run<P: LateralPlant>(
     plant: &mut P,
     direction: Direction,
@@ -113,7 +114,7 @@ pub fn sis_run<P: LateralPlant>(
 ) -> Result<SisRun, Fmvss126Error> {
     plant.reset(cfg.speed);
     let s = direction.sign();
-    let (mut time, mut swa, mut ay) = (vec![], vec![], vec![]);
+    let (mut swa, mut ay) = (vec![], vec![]);
     let mut n = 0u64;
     let mut reached: f64 = 0.0;
     loop {
@@ -121,7 +122,6 @@ pub fn sis_run<P: LateralPlant>(
         let d = s * (cfg.rate * (t - cfg.lead_time)).max(0.0);
         let a = plant.step(d, cfg.step);
         n += 1;
-        time.push(n as f64 * cfg.step);
         swa.push(d);
         ay.push(a);
         reached = reached.max(s * a);
@@ -135,14 +135,43 @@ pub fn sis_run<P: LateralPlant>(
             });
         }
     }
+    sis_angle_at_a_g(&swa, &ay, direction, cfg)
+}
+
+/// The regression of one SIS run on its record (steering-wheel angle \[rad\] and lateral
+/// acceleration [m/s^2], sampled every `cfg.step`), wherever the record comes from (a
+/// [`LateralPlant`], or a run of plant FMUs in the master): the record is cut where
+/// |ay| first reaches `end_g` (the end of the ramp), filtered as S7.11 says if `cfg.filter`,
+/// and the steering angle is regressed on |ay| over `fit_window_g`; returns the angle at
+/// 0.3 g. `cfg.speed`, `rate`, `lead_time` and `max_angle` are not used here.
+pub fn sis_angle_at_a_g(
+    steering_wheel_angle: &[f64],
+    lateral_acceleration: &[f64],
+    direction: Direction,
+    cfg: &SisConfig,
+) -> Result<SisRun, Fmvss126Error> {
+    if steering_wheel_angle.len() != lateral_acceleration.len() {
+        return Err(Fmvss126Error::BadData(format!(
+            "steering has {} samples, lateral acceleration {}",
+            steering_wheel_angle.len(),
+            lateral_acceleration.len()
+        )));
+    }
+    let s = direction.sign();
+    let end = lateral_acceleration
+        .iter()
+        .position(|a| s * a >= cfg.end_g * G)
+        .map_or(lateral_acceleration.len(), |k| k + 1);
+    let (swa, ay) = (&steering_wheel_angle[..end], &lateral_acceleration[..end]);
+    let reached = ay.iter().fold(0.0f64, |m, a| m.max(s * a));
     let fs = 1.0 / cfg.step;
-    let (swa, ay) = if cfg.filter && time.len() > 2 {
+    let (swa, ay) = if cfg.filter && swa.len() > 2 {
         (
-            phaseless_12_pole(&swa, STEERING_CUTOFF, fs),
-            phaseless_12_pole(&ay, LATERAL_ACCEL_CUTOFF, fs),
+            phaseless_12_pole(swa, STEERING_CUTOFF, fs),
+            phaseless_12_pole(ay, LATERAL_ACCEL_CUTOFF, fs),
         )
     } else {
-        (swa, ay)
+        (swa.to_vec(), ay.to_vec())
     };
     let (lo, hi) = (cfg.fit_window_g.0 * G, cfg.fit_window_g.1 * G);
     let (xs, ys): (Vec<f64>, Vec<f64>) = ay
@@ -166,6 +195,18 @@ pub fn sis_run<P: LateralPlant>(
     })
 }
 
+/// A from the SIS runs (S7.6): the mean of their |angle at 0.3 g|, rounded to 0.1 deg.
+pub fn amplitude_unit(runs: Vec<SisRun>) -> SisResult {
+    let a_unrounded =
+        runs.iter().map(|r| r.angle_at_a_g.abs()).sum::<f64>() / runs.len().max(1) as f64;
+    let a = (a_unrounded / DEG * 10.0).round() / 10.0 * DEG;
+    SisResult {
+        runs,
+        a_unrounded,
+        a,
+    }
+}
+
 /// The slowly increasing steer (S7.6): `runs_per_direction` runs to the left, as many to
 /// the right; A = mean |steering angle at 0.3 g|, rounded to 0.1 deg.
 pub fn slowly_increasing_steer<P: LateralPlant>(
@@ -178,13 +219,7 @@ pub fn slowly_increasing_steer<P: LateralPlant>(
             runs.push(sis_run(plant, direction, cfg)?);
         }
     }
-    let a_unrounded = runs.iter().map(|r| r.angle_at_a_g.abs()).sum::<f64>() / runs.len() as f64;
-    let a = (a_unrounded / DEG * 10.0).round() / 10.0 * DEG;
-    Ok(SisResult {
-        runs,
-        a_unrounded,
-        a,
-    })
+    Ok(amplitude_unit(runs))
 }
 
 /// The steering-wheel angle \[rad, > 0\] for which `plant` settles at lateral acceleration
@@ -280,6 +315,54 @@ mod tests {
         let bis = steady_state_angle_bisection(&mut plant, SIS_A_G * G, TEST_SPEED, 4.0, 1e-3, PI);
         let lag = (sis.a_unrounded - bis) / SIS_RATE;
         assert!(lag > 0.05 && lag < 0.2, "lag {lag} s");
+    }
+
+    /// The regression on a record (as the master records a run of plant FMUs) gives what the
+    /// procedure gives on the plant, also when the record goes on past the end of the ramp
+    /// (here: a spin, the lateral acceleration collapsing), and for a ramp to the right.
+    #[test]
+    fn sis_on_a_record_equals_the_procedure_and_ignores_what_follows_the_ramp() {
+        let cfg = SisConfig::default();
+        for direction in [Direction::Left, Direction::Right] {
+            let mut plant = SingleTrack::new(SingleTrackParams::default(), TEST_SPEED);
+            let run = sis_run(&mut plant, direction, &cfg).unwrap();
+            plant.reset(cfg.speed);
+            let sgn = direction.sign();
+            let (mut swa, mut ay) = (vec![], vec![]);
+            let mut n = 0u64;
+            loop {
+                let d = sgn * (cfg.rate * (n as f64 * cfg.step - cfg.lead_time)).max(0.0);
+                let a = plant.step(d, cfg.step);
+                n += 1;
+                swa.push(d);
+                ay.push(a);
+                if sgn * a >= cfg.end_g * G {
+                    break;
+                }
+            }
+            let cut = sis_angle_at_a_g(&swa, &ay, direction, &cfg).unwrap();
+            assert_eq!(cut, run);
+            let k = swa.len();
+            let last = swa[k - 1];
+            swa.extend((0..2000).map(|i| last + sgn * i as f64 * 1e-3));
+            ay.extend((0..2000).map(|i| sgn * (cfg.end_g * G) * (1.0 - i as f64 / 2000.0)));
+            assert_eq!(sis_angle_at_a_g(&swa, &ay, direction, &cfg).unwrap(), run);
+        }
+        let a = amplitude_unit(vec![
+            SisRun {
+                direction: Direction::Left,
+                angle_at_a_g: 20.04 * DEG,
+                slope: 0.0,
+                samples: 9,
+            },
+            SisRun {
+                direction: Direction::Right,
+                angle_at_a_g: -20.2 * DEG,
+                slope: 0.0,
+                samples: 9,
+            },
+        ]);
+        assert!((a.a / DEG - 20.1).abs() < 1e-9, "{}", a.a / DEG);
     }
 
     #[test]

@@ -800,6 +800,20 @@ pub(super) fn metrics(spec: &SystemFile, scope: &Scope, ctx: &mut Ctx) -> Vec<Me
             }
         }
         let options = match crate::metrics::parse_options(m.kind, m.options.as_ref()) {
+            Ok(crate::metrics::MetricOptions::Limits(l))
+                if l.len() != 1 && l.len() != texts.len() =>
+            {
+                ctx.push(
+                    format!("metric[{mi}].options"),
+                    None,
+                    format!(
+                        "{} limits for {} signals: give one limit, or one per signal",
+                        l.len(),
+                        texts.len()
+                    ),
+                );
+                None
+            }
             Ok(o) => Some(o),
             Err(e) => {
                 ctx.push(format!("metric[{mi}].options"), None, e);
