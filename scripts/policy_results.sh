@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # RESULTS.md section 3 and the policy rows of BENCHMARKS.md: the trained RL policy (the one
 # packaged into dist/policy.fmu, or POLICY=path/to/policy.json) alone, and with the safety
-# filter where scenarios/*_policy_filter.toml and dist/safety_filter.fmu exist, against the
+# filter where scenarios/*_policy_sf.toml and dist/safety_filter.fmu exist, against the
 # baseline, on the four maneuvers; on plant7 with the policy's training vehicle (every
 # Vehicle7 parameter, the driver's target and the baseline's constants from
 # `yawguard-learn flags`) and on the reference plant (`--fmu plant=dist/reference.fmu`).
@@ -32,9 +32,9 @@ for m in fmvss126 jturn dlc free; do
         # shellcheck disable=SC2086
         "$bin/yawguard" run "scenarios/${m}_policy.toml" --out "$out/$p/${m}_policy" \
             "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
-        if [ -f "scenarios/${m}_policy_filter.toml" ] && [ -f dist/safety_filter.fmu ]; then
+        if [ -f "scenarios/${m}_policy_sf.toml" ] && [ -f dist/safety_filter.fmu ]; then
             # shellcheck disable=SC2086
-            "$bin/yawguard" run "scenarios/${m}_policy_filter.toml" \
+            "$bin/yawguard" run "scenarios/${m}_policy_sf.toml" \
                 --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
         fi
     done

@@ -1,13 +1,13 @@
 //! `yawguard batch`: many runs (systems x parameter sweeps) in parallel over
-//! the cores, each in its own run directory, with a progress bar.
+//! the cores (a rayon pool), each in its own run directory, with a progress bar.
+//! `yawguard eval` runs its matrix through the same [`run_all`].
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::sim::{self, RunOptions, Status};
+use crate::sim::{self, InstanceSummary, RunOptions, Status};
 use crate::system::{self, FmuOverride, LoadOptions, Override};
 
 /// `inst.var=a:b:n`: n values evenly spaced from a to b (inclusive).
@@ -63,6 +63,12 @@ pub struct Job {
     pub fmus: Vec<FmuOverride>,
     /// The run directory.
     pub out: PathBuf,
+    /// Write result.csv / result.mcap: None as the system file says.
+    #[serde(skip)]
+    pub csv: Option<bool>,
+    /// See `csv`.
+    #[serde(skip)]
+    pub mcap: Option<bool>,
 }
 
 fn ser_overrides<S: serde::Serializer>(o: &[Override], s: S) -> Result<S::Ok, S::Error> {
@@ -86,6 +92,9 @@ pub struct JobResult {
     pub message: Option<String>,
     /// The metrics.
     pub metrics: serde_json::Map<String, serde_json::Value>,
+    /// Per instance: FMU, step multiple, doStep statistics (as in summary.json).
+    #[serde(skip)]
+    pub instances: Vec<InstanceSummary>,
 }
 
 /// Expands systems x sweeps (cartesian product) into jobs under `out`.
@@ -130,6 +139,8 @@ pub fn plan(
                 overrides,
                 fmus: fmus.to_vec(),
                 out: dir,
+                csv: None,
+                mcap: None,
             });
         }
     }
@@ -150,6 +161,7 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
             status: Status::Failed,
             message: Some(format!("{}: {e}", job.out.display())),
             metrics: Default::default(),
+            instances: Vec::new(),
         };
     }
     match system::load(&job.system, &job.out, &opts) {
@@ -158,8 +170,11 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
             status: Status::Failed,
             message: Some(e.to_string()),
             metrics: Default::default(),
+            instances: Vec::new(),
         },
-        Ok(sys) => {
+        Ok(mut sys) => {
+            sys.csv = job.csv.unwrap_or(sys.csv);
+            sys.mcap = job.mcap.unwrap_or(sys.mcap);
             let out = sim::run(
                 sys,
                 &RunOptions {
@@ -172,13 +187,15 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
                 job: job.clone(),
                 status: out.summary.status.clone(),
                 message: out.summary.message.clone(),
-                metrics: out.summary.metrics.clone(),
+                metrics: out.summary.metrics,
+                instances: out.summary.instances,
             }
         }
     }
 }
 
-/// Runs the jobs on `workers` threads; `progress` shows a bar on stderr.
+/// Runs the jobs on a rayon pool of `workers` threads (each run steps serially on its
+/// thread); `progress` shows a bar on stderr. The results are in the order of `jobs`.
 pub fn run_all(jobs: &[Job], workers: usize, stop: Option<f64>, progress: bool) -> Vec<JobResult> {
     let bar = if progress {
         let b = indicatif::ProgressBar::new(jobs.len() as u64);
@@ -191,36 +208,30 @@ pub fn run_all(jobs: &[Job], workers: usize, stop: Option<f64>, progress: bool) 
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<JobResult>>> = Mutex::new(vec![None; jobs.len()]);
     let workers = workers.clamp(1, jobs.len().max(1));
-    std::thread::scope(|s| {
-        for _ in 0..workers {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= jobs.len() {
-                    break;
-                }
-                let r = run_job(&jobs[i], stop);
+    let run = || -> Vec<JobResult> {
+        jobs.par_iter()
+            .map(|job| {
+                let r = run_job(job, stop);
                 if r.status == Status::Failed {
                     bar.println(format!(
                         "run {} failed: {}",
-                        jobs[i].out.display(),
+                        job.out.display(),
                         r.message.clone().unwrap_or_default()
                     ));
                 }
-                results.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(r);
                 bar.inc(1);
-            });
-        }
-    });
+                r
+            })
+            .collect()
+    };
+    let results = match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
+        Ok(pool) => pool.install(run),
+        // no pool of our own (the OS refused threads): rayon's global one
+        Err(_) => run(),
+    };
     bar.finish_and_clear();
     results
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner())
-        .into_iter()
-        .flatten()
-        .collect()
 }
 
 #[cfg(test)]

@@ -36,9 +36,11 @@
 //! - [`simulate`]: one FMU as a system (the `simulate` command).
 //! - [`sim`]: the stepping engine, recorders, failures, summary.json.
 //! - [`report`]: PNG plots and report.md of a run directory (`yawguard report`).
+//! - [`eval`]: the closed-loop evaluation matrix (`yawguard eval`).
 //! - [`record`], [`input`], [`metrics`], [`batch`], [`validate`], [`util`].
 
 pub mod batch;
+pub mod eval;
 pub mod fmi2;
 pub mod fmu;
 pub mod input;

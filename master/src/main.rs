@@ -122,6 +122,24 @@ enum Command {
         #[arg(long)]
         only: Vec<String>,
     },
+    /// The closed-loop evaluation (issue 16): controllers x maneuvers x plants x road
+    /// friction and the FMVSS 126 amplitude series, run in parallel; writes OUT/eval.json,
+    /// OUT/table.md, OUT/table.csv, OUT/plots/ and the run directories OUT/runs/.
+    Eval {
+        /// The matrix (eval.toml; default: the committed scenarios/eval.toml, run from the
+        /// repository's root).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Parallel runs (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        no_progress: bool,
+    },
     /// Run many systems and parameter sweeps in parallel.
     Batch {
         /// System files.
@@ -182,20 +200,6 @@ fn forward_to_learn(args: &[std::ffi::OsString]) -> ExitCode {
     }
 }
 
-/// The `--set` overrides that set each parameter of the files of `--params inst=FILE`.
-fn params_overrides(params: &[FmuOverride]) -> Result<Vec<Override>, String> {
-    let mut out = Vec::new();
-    for p in params {
-        let entries = dynamics::ParameterSet::load_entries(&p.path)
-            .map_err(|e| format!("--params {}={}: {e}", p.instance, p.path.display()))?;
-        out.extend(entries.into_iter().map(|(name, v)| Override {
-            target: format!("{}.{name}", p.instance),
-            value: format!("{v:?}"),
-        }));
-    }
-    Ok(out)
-}
-
 fn main() -> ExitCode {
     let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
     if args
@@ -219,7 +223,7 @@ fn main() -> ExitCode {
                 eprintln!("error: {}: {e}", out.display());
                 return ExitCode::from(2);
             }
-            let mut overrides = match params_overrides(&params) {
+            let mut overrides = match system::params_overrides(&params) {
                 Ok(o) => o,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -357,6 +361,48 @@ fn main() -> ExitCode {
                 Err(e) => {
                     eprintln!("error: {e}");
                     ExitCode::from(1)
+                }
+            }
+        }
+        Command::Eval {
+            config,
+            out,
+            jobs,
+            no_progress,
+        } => {
+            let cfg = match master::eval::Config::load(config.as_deref()) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let opts = master::eval::EvalOptions {
+                out: out.clone(),
+                jobs,
+                progress: !no_progress,
+            };
+            match master::eval::eval(&cfg, &opts) {
+                Ok(r) => {
+                    let failed = r.rows.iter().filter(|r| r.status == Status::Failed).count();
+                    println!(
+                        "{} runs ({} failed) in {:.0} s; see {}, {} and {}",
+                        r.rows.len(),
+                        failed,
+                        r.wall_time_s,
+                        out.join("table.md").display(),
+                        out.join("table.csv").display(),
+                        out.join("eval.json").display()
+                    );
+                    if failed > 0 {
+                        ExitCode::from(1)
+                    } else {
+                        ExitCode::SUCCESS
+                    }
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
                 }
             }
         }

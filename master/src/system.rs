@@ -34,7 +34,7 @@
 //! [[metric]]
 //! name = "yaw_rate_rmse_degps"
 //! kind = "rmse"                 # rmse, max_abs_error, mean, mean_abs, min, max, max_abs,
-//!                               # final, fmvss126, cone_hits (see metrics::MetricKind)
+//!                               # final, steps_over, fmvss126, cone_hits (see metrics::MetricKind)
 //! signal = "plant.yaw_rate"     # or signals = ["a.x", "a.y", ...]
 //! reference = "driver.yaw_rate_target"
 //! scale = 57.29577951308232
@@ -242,6 +242,22 @@ impl std::str::FromStr for FmuOverride {
             _ => Err(format!("expected INSTANCE=PATH, got '{s}'")),
         }
     }
+}
+
+/// The `--set` overrides that set each parameter a parameter file names (the `dynamics`
+/// format, e.g. a calibration's params.toml) on an instance: `--params inst=FILE`, one
+/// [`FmuOverride`] (instance, file) each, in order.
+pub fn params_overrides(params: &[FmuOverride]) -> Result<Vec<Override>, String> {
+    let mut out = Vec::new();
+    for p in params {
+        let entries = dynamics::ParameterSet::load_entries(&p.path)
+            .map_err(|e| format!("--params {}={}: {e}", p.instance, p.path.display()))?;
+        out.extend(entries.into_iter().map(|(name, v)| Override {
+            target: format!("{}.{name}", p.instance),
+            value: format!("{v:?}"),
+        }));
+    }
+    Ok(out)
 }
 
 /// One problem found in a system file.

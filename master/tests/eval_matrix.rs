@@ -1,15 +1,19 @@
 //! Issue 16 on the packaged FMUs (dist/*.fmu, `cargo run --release -p packaging`): the RL +
-//! safety filter systems run in both filter modes with the filter in charge. Skipped with a
-//! note when dist/ lacks the FMUs.
+//! safety filter systems run in both filter modes with the filter in charge, and
+//! `yawguard eval` on a small matrix writes eval.json in the issue's schema, with rows equal
+//! to direct `yawguard run`s of the same system files. Skipped with a note when dist/ lacks
+//! the FMUs.
 
 mod common;
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use common::*;
 use master::metrics::MetricOptions;
 use master::sim::{self, RunOptions, Status};
 use master::system::{self, LoadOptions, Override};
+use serde_json::Value;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -129,5 +133,204 @@ fn rl_safety_filter_systems_run_with_the_filter_in_charge() {
                 }
             }
         }
+    }
+}
+
+fn yawguard() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_yawguard"));
+    c.current_dir(root());
+    c
+}
+
+fn read_json(p: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// A small matrix through `yawguard eval`: eval.json has the issue's schema and ids, the
+/// open-loop and baseline rows are exactly what `yawguard run` gives for the same system
+/// file and flags, the change in % is against the baseline, the low-friction road reaches
+/// the plant, the series' run at 100 deg to the left is the fmvss126 row, A comes from the
+/// slowly increasing steer, and table.md, table.csv and the plots are written.
+#[test]
+fn eval_small_matrix_schema_and_known_relations() {
+    if !have_dist() {
+        return;
+    }
+    let dir = fresh_dir("eval");
+    let vehicle = root().join("scenarios/calibrated/params.toml");
+    let cfg = dir.join("eval.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "systems = \"{}\"\nvehicle = \"{}\"\ncontrollers = [\"open\", \"baseline\", \"rl_sf_gd\"]\n\
+             maneuvers = [\"fmvss126\"]\nmu = [1.0, 0.5]\nstop = 6.0\n\
+             [[plant]]\nid = \"plant7\"\n\
+             [series]\nplants = [\"plant7\"]\ncontrollers = [\"open\", \"baseline\"]\n\
+             amplitudes_deg = [100.0, 250.0]\n\
+             [plots]\nplant = \"plant7\"\n",
+            root().join("scenarios").display(),
+            vehicle.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let st = yawguard()
+        .args(["eval", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .args(["--no-progress", "--jobs", "2"])
+        .status()
+        .unwrap();
+    assert!(st.success(), "yawguard eval failed");
+    let j = read_json(&out.join("eval.json"));
+    let rows = j["rows"].as_array().unwrap();
+    // 3 controllers x 2 friction values + 2 amplitudes x 2 directions x 2 controllers
+    assert_eq!(rows.len(), 6 + 8);
+    let keys = [
+        "plant",
+        "maneuver",
+        "controller",
+        "mu",
+        "yaw_rate_rmse",
+        "beta_max_abs",
+        "slip_ratio_max_abs",
+        "slip_violation_steps",
+        "fmvss126_pass",
+        "step_time_mean_us",
+        "step_time_p99_us",
+    ];
+    for r in rows {
+        for k in keys {
+            assert!(r.get(k).is_some(), "row without {k}: {r}");
+        }
+        assert_eq!(r["plant"], "plant7");
+        let m = r["maneuver"].as_str().unwrap();
+        assert!(m == "fmvss126" || m.starts_with("fmvss126_series_"), "{m}");
+        assert!(["open", "baseline", "rl_sf_gd"].contains(&r["controller"].as_str().unwrap()));
+        assert!(r["mu"].is_f64());
+        for k in [
+            "yaw_rate_rmse",
+            "beta_max_abs",
+            "slip_ratio_max_abs",
+            "slip_violation_steps",
+        ] {
+            assert!(r[k].as_f64().unwrap().is_finite(), "{k}: {r}");
+        }
+        assert!(r["fmvss126_pass"].is_boolean(), "{r}");
+        if r["controller"] == "open" {
+            assert!(r["step_time_mean_us"].is_null());
+        } else {
+            // (the mean can exceed the p99 on a loaded machine: a few preempted steps)
+            let (a, b) = (
+                r["step_time_mean_us"].as_f64().unwrap(),
+                r["step_time_p99_us"].as_f64().unwrap(),
+            );
+            assert!(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite(), "{r}");
+        }
+    }
+    let find = |m: &str, c: &str, mu: f64, d: Option<&str>| -> &Value {
+        rows.iter()
+            .find(|r| {
+                r["maneuver"] == m
+                    && r["controller"] == c
+                    && r["mu"].as_f64() == Some(mu)
+                    && r["direction"].as_str() == d
+            })
+            .unwrap_or_else(|| panic!("no row {m} {c} {mu} {d:?}"))
+    };
+    // the rows equal direct runs with the flags a user would give
+    let set = dynamics::ParameterSet::load(&vehicle).unwrap();
+    let lin = dynamics::linear_handling(set.params());
+    for (c, file) in [("open", "fmvss126_open"), ("baseline", "fmvss126_baseline")] {
+        let direct = dir.join(format!("direct_{c}"));
+        let mut cmd = yawguard();
+        cmd.args(["run", &format!("scenarios/{file}.toml"), "--out"])
+            .arg(&direct)
+            .args([
+                "--stop",
+                "6",
+                "--set",
+                "plant.mu=1.0",
+                "--set",
+                "driver.mu=1.0",
+            ])
+            .arg(format!(
+                "--set=driver.steering_ratio={:?}",
+                lin.steering_ratio
+            ))
+            .arg(format!("--set=driver.wheelbase={:?}", lin.wheelbase))
+            .arg(format!(
+                "--set=driver.understeer_gradient={:?}",
+                lin.understeer_gradient.max(0.0)
+            ));
+        if c == "baseline" {
+            cmd.arg(format!("--set=baseline.vehicle_file={}", vehicle.display()));
+        }
+        assert!(cmd.output().unwrap().status.success());
+        let s = read_json(&direct.join("summary.json"));
+        let row = find("fmvss126", c, 1.0, None);
+        assert_eq!(
+            row["metrics"], s["metrics"],
+            "{c}: eval row vs yawguard run"
+        );
+        assert_eq!(row["yaw_rate_rmse"], s["metrics"]["yaw_rate_rmse"]);
+        assert_eq!(row["fmvss126_pass"], s["metrics"]["fmvss126_pass"]);
+    }
+    // the change against the baseline
+    let open = find("fmvss126", "open", 1.0, None);
+    let base = find("fmvss126", "baseline", 1.0, None);
+    let rmse = |r: &Value| r["yaw_rate_rmse"].as_f64().unwrap();
+    assert_eq!(base["yaw_rate_rmse_change_pct"].as_f64(), Some(0.0));
+    let pct = open["yaw_rate_rmse_change_pct"].as_f64().unwrap();
+    assert!((pct - 100.0 * (rmse(open) / rmse(base) - 1.0)).abs() < 1e-9);
+    // the filter's step time is the policy's plus the filter's
+    let sf = find("fmvss126", "rl_sf_gd", 1.0, None);
+    let t = &sf["step_times"];
+    let sum =
+        t["policy"]["mean_us"].as_f64().unwrap() + t["safety_filter"]["mean_us"].as_f64().unwrap();
+    assert!((sf["step_time_mean_us"].as_f64().unwrap() - sum).abs() < 1e-9);
+    // the low-friction road reached the plant
+    let low = find("fmvss126", "open", 0.5, None);
+    assert_ne!(low["yaw_rate_rmse"], open["yaw_rate_rmse"]);
+    // A from the slowly increasing steer; the series' 100 deg left run is the fmvss126 row
+    let u = &j["amplitude_unit"][0];
+    let a = u["a_deg"].as_f64().unwrap();
+    assert!(a > 5.0 && a < 90.0, "A = {a} deg");
+    let (l, r) = (
+        u["runs_deg"][0].as_f64().unwrap(),
+        u["runs_deg"][1].as_f64().unwrap(),
+    );
+    assert!(l > 0.0 && r < 0.0 && ((l.abs() + r.abs()) / 2.0 - a).abs() <= 0.05 + 1e-9);
+    for c in ["open", "baseline"] {
+        let s = find("fmvss126_series_100", c, 1.0, Some("left"));
+        assert_eq!(
+            s["metrics"],
+            find("fmvss126", c, 1.0, None)["metrics"],
+            "{c}"
+        );
+        assert!((s["amplitude_in_a"].as_f64().unwrap() - 100.0 / a).abs() < 1e-9);
+        let s250 = find("fmvss126_series_250", c, 1.0, Some("right"));
+        // the displacement criterion applies from 5A only
+        assert_eq!(
+            s250["fmvss126_pass_displacement"].is_null(),
+            250.0 / a < 5.0,
+            "{s250}"
+        );
+    }
+    let verdicts = j["series"].as_array().unwrap();
+    assert_eq!(verdicts.len(), 2);
+    for v in verdicts {
+        assert_eq!(v["runs"], 4);
+    }
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(md.contains("## plant7, mu = 1"), "{md}");
+    assert!(md.contains("FMVSS 126 amplitude series"));
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    assert_eq!(csv.lines().count(), rows.len() + 1);
+    assert!(csv.starts_with("plant,maneuver,controller,mu,"));
+    for p in ["fmvss126_yaw_rate.png", "fmvss126_pressures.png"] {
+        let b = std::fs::read(out.join("plots").join(p)).unwrap();
+        assert_eq!(&b[1..4], b"PNG", "{p}");
     }
 }
