@@ -61,6 +61,9 @@ pub struct Job {
     /// `--fmu` replacements.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub fmus: Vec<FmuOverride>,
+    /// `--map` variable maps.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub maps: Vec<FmuOverride>,
     /// The run directory.
     pub out: PathBuf,
 }
@@ -129,6 +132,7 @@ pub fn plan(
                 system: sys.clone(),
                 overrides,
                 fmus: fmus.to_vec(),
+                maps: Vec::new(),
                 out: dir,
             });
         }
@@ -142,6 +146,7 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
         overrides: job.overrides.clone(),
         stop,
         fmus: job.fmus.clone(),
+        maps: job.maps.clone(),
         ..Default::default()
     };
     if let Err(e) = std::fs::create_dir_all(&job.out) {

@@ -201,6 +201,7 @@ struct Api {
     set_string: unsafe extern "C" fn(Component, *const u32, usize, *const *const c_char) -> c_int,
     do_step: unsafe extern "C" fn(Component, f64, f64, c_int) -> c_int,
     get_boolean_status: Option<unsafe extern "C" fn(Component, c_int, *mut c_int) -> c_int>,
+    get_real_status: Option<unsafe extern "C" fn(Component, c_int, *mut f64) -> c_int>,
     get_version: unsafe extern "C" fn() -> *const c_char,
     get_types_platform: unsafe extern "C" fn() -> *const c_char,
 }
@@ -210,6 +211,38 @@ pub struct Binary {
     path: PathBuf,
     api: Api,
     lib: libloading::Library,
+}
+
+/// An error with its sources ("dlopen failed: <what dlerror said>"): libloading keeps the
+/// loader's own words in the source.
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut src = e.source();
+    while let Some(s) = src {
+        let part = s.to_string();
+        if !text.contains(&part) {
+            text = format!("{text}: {part}");
+        }
+        src = s.source();
+    }
+    text
+}
+
+/// The dynamic loader's reason, without the path it starts with (dlerror says
+/// "PATH: reason"; the error names the path already).
+fn loader_reason(path: &Path, message: &str) -> String {
+    let p = path.display().to_string();
+    let m = message.trim();
+    for prefix in [format!("{p}: "), format!("{p}:")] {
+        if let Some(rest) = m.strip_prefix(&prefix) {
+            return rest.trim().to_string();
+        }
+    }
+    // libloading may prefix its own words; cut at the path if it appears
+    match m.find(&format!("{p}: ")) {
+        Some(i) => format!("{}{}", &m[..i], &m[i + p.len() + 2..]),
+        None => m.to_string(),
+    }
 }
 
 /// Resolves one function; its type comes from the field it is assigned to.
@@ -244,10 +277,11 @@ impl Binary {
         }
         .map_err(|e| LoadError::Open {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message: loader_reason(path, &error_chain(&e)),
         })?;
         let lib: libloading::Library = lib.into();
         let get_boolean_status = load(&lib, path, "fmi2GetBooleanStatus").ok();
+        let get_real_status = load(&lib, path, "fmi2GetRealStatus").ok();
         let api = Api {
             instantiate: sym!(lib, path, "fmi2Instantiate"),
             free_instance: sym!(lib, path, "fmi2FreeInstance"),
@@ -266,6 +300,7 @@ impl Binary {
             set_string: sym!(lib, path, "fmi2SetString"),
             do_step: sym!(lib, path, "fmi2DoStep"),
             get_boolean_status,
+            get_real_status,
             get_version: sym!(lib, path, "fmi2GetVersion"),
             get_types_platform: sym!(lib, path, "fmi2GetTypesPlatform"),
         };
@@ -540,6 +575,15 @@ impl Instance {
         // SAFETY: valid component and output pointer; 3 = fmi2Terminated.
         let status = unsafe { f(self.comp, 3, &mut v) };
         (status <= WARNING).then_some(v != 0)
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`, if the FMU exports it and answers.
+    pub fn last_successful_time(&mut self) -> Option<f64> {
+        let f = self.api.get_real_status?;
+        let mut v = f64::NAN;
+        // SAFETY: valid component and output pointer; 2 = fmi2LastSuccessfulTime.
+        let status = unsafe { f(self.comp, 2, &mut v) };
+        (status <= WARNING && v.is_finite()).then_some(v)
     }
 }
 

@@ -10,9 +10,19 @@ use fmi_rs::model_description::fmi2 as md;
 use thiserror::Error;
 
 use crate::fmi2::{Binary, Instance, LoadError};
+use crate::map::VarMap;
+use crate::units::{Affine, UnitDef};
 
 /// Default cap on the total uncompressed size of an FMU archive (1 GiB).
 pub const DEFAULT_MAX_UNCOMPRESSED: u64 = 1 << 30;
+
+/// Default cap on an entry's compression ratio (uncompressed / compressed size): zip
+/// bombs reach 1000 (200 MiB of zeros in 240 KB); binaries and data compress 2 to 20.
+pub const DEFAULT_MAX_RATIO: f64 = 100.0;
+
+/// Entries (and archives) smaller than this are not held to the ratio: a ratio means
+/// nothing for a few kilobytes of XML.
+pub const RATIO_FLOOR: u64 = 1 << 20;
 
 /// The platform folder whose binary this master loads.
 pub const PLATFORM: &str = "linux64";
@@ -85,6 +95,30 @@ pub enum ImportError {
         total: u64,
         /// The cap.
         cap: u64,
+    },
+    /// An entry (or the whole archive) inflates far beyond its compressed size: a zip bomb.
+    #[error("{path}: refused {what}: {size} bytes from {compressed} compressed (ratio {ratio:.0}, the limit is {limit:.0}); this looks like a compression bomb")]
+    CompressionRatio {
+        /// The FMU file.
+        path: PathBuf,
+        /// `entry 'name'` or `archive`.
+        what: String,
+        /// Uncompressed bytes (declared or inflated so far).
+        size: u64,
+        /// Compressed bytes.
+        compressed: u64,
+        /// size / compressed.
+        ratio: f64,
+        /// The limit.
+        limit: f64,
+    },
+    /// The modelDescription says another FMI version.
+    #[error("{path}: FMI {version} is not supported by this master (FMI 2.0)")]
+    UnsupportedVersion {
+        /// The FMU file.
+        path: PathBuf,
+        /// The fmiVersion attribute.
+        version: String,
     },
     /// Writing the extracted files failed.
     #[error("{path}: cannot extract into {dir}: {source}")]
@@ -215,6 +249,16 @@ pub struct Variable {
     pub unit: Option<String>,
     /// Description.
     pub description: Option<String>,
+    /// The definition of `unit` from the modelDescription's `UnitDefinitions`, if any.
+    pub unit_def: Option<UnitDef>,
+    /// The name in the FMU's modelDescription (differs from `name` when a `--map` renamed
+    /// the variable; FMI calls use the value reference, messages both names).
+    pub fmu_name: String,
+    /// The master's view of the variable differs from the FMU's by this map:
+    /// `seen = conv(fmu value)` (outputs on reading, inverted for inputs and start values).
+    /// Set when a replacement FMU declares other units than the one its system file names,
+    /// or a map gives a gain/offset.
+    pub conv: Option<Affine>,
 }
 
 impl Variable {
@@ -249,17 +293,67 @@ pub struct Model {
     by_name: HashMap<String, usize>,
 }
 
+/// Why a modelDescription.xml text is not an FMI 2.0 model.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ModelError {
+    /// `fmiVersion` is not 2.0 (the attribute's value).
+    Version(String),
+    /// Not well-formed XML (with line and column), or not a valid FMI 2.0 description.
+    Malformed(String),
+}
+
+/// Checks that `text` is well-formed XML whose root says `fmiVersion="2.0"`; a syntax
+/// error is reported with its line and column.
+fn check_xml(text: &str) -> Result<Vec<UnitDef>, ModelError> {
+    let opt = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..roxmltree::ParsingOptions::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(text, opt).map_err(|e| {
+        let pos = e.pos();
+        let msg = e.to_string();
+        let suffix = format!(" at {}:{}", pos.row, pos.col);
+        let msg = msg.strip_suffix(&suffix).unwrap_or(&msg).to_string();
+        ModelError::Malformed(format!("line {}, column {}: {msg}", pos.row, pos.col))
+    })?;
+    match doc.root_element().attribute("fmiVersion") {
+        Some("2.0") | None => Ok(UnitDef::from_tree(&doc)),
+        Some(v) => Err(ModelError::Version(v.to_string())),
+    }
+}
+
 impl Model {
-    /// Parses a modelDescription.xml text.
+    /// Parses a modelDescription.xml text (see [`Model::parse_fmi2`]; the error as text).
     pub fn parse(text: &str) -> Result<Model, String> {
-        let raw = md::ModelDescription::from_string(text).map_err(|e| e.to_string())?;
+        Self::parse_fmi2(text).map_err(|e| match e {
+            ModelError::Version(v) => {
+                format!("FMI {v} is not supported by this master (FMI 2.0)")
+            }
+            ModelError::Malformed(m) => m,
+        })
+    }
+
+    /// Parses a modelDescription.xml text: well-formed XML (else the line and column of
+    /// the error), `fmiVersion="2.0"` (else [`ModelError::Version`]), read by fmi-rs.
+    pub fn parse_fmi2(text: &str) -> Result<Model, ModelError> {
+        let unit_defs = check_xml(text)?;
+        let raw = md::ModelDescription::from_string(text)
+            .map_err(|e| ModelError::Malformed(e.to_string()))?;
         let model_identifier = raw
             .coSimulation
             .as_ref()
             .map(|cs| cs.modelIdentifier.clone())
             .unwrap_or_default();
+        let units: HashMap<String, UnitDef> = raw
+            .unitDefintions
+            .iter()
+            .filter_map(UnitDef::from_fmi)
+            .chain(unit_defs)
+            .map(|d| (d.name.clone(), d))
+            .collect();
         let mut variables = Vec::with_capacity(raw.modelVariables.len());
         for v in &raw.modelVariables {
+            let unit = raw.get_unit(v).map(str::to_string);
             let ty = match &v.variableType {
                 md::VariableType::Real { .. } => VarType::Real,
                 md::VariableType::Integer { .. } => VarType::Integer,
@@ -275,8 +369,11 @@ impl Model {
                 variability: v.variability,
                 initial: v.initial,
                 start: v.variableType.start().clone(),
-                unit: raw.get_unit(v).map(str::to_string),
+                unit_def: unit.as_ref().and_then(|u| units.get(u).cloned()),
+                unit,
                 description: v.description.clone(),
+                fmu_name: v.name.clone(),
+                conv: None,
             });
         }
         let by_name = variables
@@ -292,6 +389,51 @@ impl Model {
             by_name,
             raw,
         })
+    }
+
+    /// Renames the variables a map names to the system file's names. Returns a warning for
+    /// each map entry naming a variable the FMU lacks (with a did-you-mean; what the system
+    /// file names by it is then dropped); refused: a new name that another, unmapped
+    /// variable of the FMU already has.
+    pub fn apply_map(&mut self, map: &VarMap) -> Result<Vec<String>, Vec<String>> {
+        let mut warnings = Vec::new();
+        let mut problems = Vec::new();
+        for e in &map.entries {
+            if !self.by_name.contains_key(&e.fmu) {
+                warnings.push(format!(
+                    "{}: variables.{}: the FMU has no variable '{}'{}",
+                    map.file.display(),
+                    e.system,
+                    e.fmu,
+                    crate::util::suggestion(&e.fmu, self.names())
+                ));
+            }
+        }
+        for v in &mut self.variables {
+            if let Some(e) = map.by_fmu_name(&v.name) {
+                v.name = e.system.clone();
+                v.conv = e.explicit;
+            }
+        }
+        let mut by_name: HashMap<String, usize> = HashMap::new();
+        for (i, v) in self.variables.iter().enumerate() {
+            if let Some(&j) = by_name.get(&v.name) {
+                problems.push(format!(
+                    "{}: variables.{}: the FMU already has a variable of that name ('{}' would be renamed onto '{}')",
+                    map.file.display(),
+                    v.name,
+                    if v.fmu_name != v.name { &v.fmu_name } else { &self.variables[j].fmu_name },
+                    v.name
+                ));
+            }
+            by_name.insert(v.name.clone(), i);
+        }
+        self.by_name = by_name;
+        if problems.is_empty() {
+            Ok(warnings)
+        } else {
+            Err(problems)
+        }
     }
 
     /// Looks a variable up by name.
@@ -344,14 +486,40 @@ pub struct Fmu {
 pub struct ExtractOptions {
     /// Cap on the total uncompressed size.
     pub max_uncompressed: u64,
+    /// Cap on the compression ratio of an entry and of the archive (above
+    /// [`RATIO_FLOOR`] bytes).
+    pub max_ratio: f64,
 }
 
 impl Default for ExtractOptions {
     fn default() -> Self {
         ExtractOptions {
             max_uncompressed: DEFAULT_MAX_UNCOMPRESSED,
+            max_ratio: DEFAULT_MAX_RATIO,
         }
     }
+}
+
+/// The ratio check: `Err` when `size` bytes from `compressed` exceed `limit`.
+fn check_ratio(
+    fmu: &Path,
+    what: impl FnOnce() -> String,
+    size: u64,
+    compressed: u64,
+    limit: f64,
+) -> Result<(), ImportError> {
+    let ratio = size as f64 / compressed.max(1) as f64;
+    if size > RATIO_FLOOR && ratio > limit {
+        return Err(ImportError::CompressionRatio {
+            path: fmu.to_path_buf(),
+            what: what(),
+            size,
+            compressed,
+            ratio,
+            limit,
+        });
+    }
+    Ok(())
 }
 
 fn has_windows_drive(name: &str) -> bool {
@@ -402,6 +570,95 @@ fn check_entry_name(fmu: &Path, name: &str) -> Result<PathBuf, ImportError> {
 /// Every entry is checked before anything is written: an archive with one bad
 /// entry writes nothing.
 pub fn extract(fmu: &Path, dir: &Path, opts: ExtractOptions) -> Result<(), ImportError> {
+    let (mut zip, plan) = check_archive(fmu, opts)?;
+    let not_zip = |e: zip::result::ZipError| ImportError::NotZip {
+        path: fmu.to_path_buf(),
+        message: e.to_string(),
+    };
+    // Pass 2: extract, counting the real bytes (a header may lie).
+    let write_err = |source| ImportError::Write {
+        path: fmu.to_path_buf(),
+        dir: dir.to_path_buf(),
+        source,
+    };
+    let mut written: u64 = 0;
+    let mut buf = vec![0u8; 64 * 1024];
+    for Planned {
+        index: i,
+        rel,
+        is_dir,
+        compressed,
+    } in plan
+    {
+        let target = dir.join(&rel);
+        if is_dir {
+            fs::create_dir_all(&target).map_err(write_err)?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            fs::create_dir_all(parent).map_err(write_err)?;
+        }
+        let mut entry = zip.by_index(i).map_err(not_zip)?;
+        let mut out = fs::File::create(&target).map_err(write_err)?;
+        let mut entry_written: u64 = 0;
+        loop {
+            let n = entry.read(&mut buf).map_err(|e| ImportError::NotZip {
+                path: fmu.to_path_buf(),
+                message: format!("{}: {e}", rel.display()),
+            })?;
+            if n == 0 {
+                break;
+            }
+            written += n as u64;
+            entry_written += n as u64;
+            if let Err(e) = check_ratio(
+                fmu,
+                || format!("entry '{}'", rel.display()),
+                entry_written,
+                compressed,
+                opts.max_ratio,
+            ) {
+                drop(out);
+                let _ = fs::remove_file(&target);
+                return Err(e);
+            }
+            if written > opts.max_uncompressed {
+                drop(out);
+                let _ = fs::remove_file(&target);
+                return Err(ImportError::TooLarge {
+                    path: fmu.to_path_buf(),
+                    total: written,
+                    cap: opts.max_uncompressed,
+                });
+            }
+            out.write_all(&buf[..n]).map_err(write_err)?;
+        }
+    }
+    Ok(())
+}
+
+/// One entry that [`check_archive`] accepted.
+pub struct Planned {
+    /// Index in the archive.
+    pub index: usize,
+    /// The relative path it extracts to.
+    pub rel: PathBuf,
+    /// A directory entry.
+    pub is_dir: bool,
+    /// Its compressed size.
+    pub compressed: u64,
+}
+
+/// The open archive of an FMU.
+pub type Archive = zip::ZipArchive<std::io::BufReader<fs::File>>;
+
+/// Checks every entry of an archive without inflating anything: names (no `..`, no
+/// absolute paths, valid), no links, no encryption, the declared sizes against the cap and
+/// the compression ratios of entries and archive against the limit.
+pub fn check_archive(
+    fmu: &Path,
+    opts: ExtractOptions,
+) -> Result<(Archive, Vec<Planned>), ImportError> {
     let file = fs::File::open(fmu).map_err(|source| ImportError::Open {
         path: fmu.to_path_buf(),
         source,
@@ -415,9 +672,9 @@ pub fn extract(fmu: &Path, dir: &Path, opts: ExtractOptions) -> Result<(), Impor
         path: fmu.to_path_buf(),
         message: e.to_string(),
     };
-    // Pass 1: check all names, types and declared sizes.
-    let mut plan: Vec<(usize, PathBuf, bool)> = Vec::with_capacity(zip.len());
+    let mut plan: Vec<Planned> = Vec::with_capacity(zip.len());
     let mut declared: u64 = 0;
+    let mut compressed: u64 = 0;
     for i in 0..zip.len() {
         let entry = zip.by_index_raw(i).map_err(not_zip)?;
         let name = match entry.name() {
@@ -443,6 +700,7 @@ pub fn extract(fmu: &Path, dir: &Path, opts: ExtractOptions) -> Result<(), Impor
             });
         }
         declared = declared.saturating_add(entry.size());
+        compressed = compressed.saturating_add(entry.compressed_size());
         if declared > opts.max_uncompressed {
             return Err(ImportError::TooLarge {
                 path: fmu.to_path_buf(),
@@ -450,49 +708,90 @@ pub fn extract(fmu: &Path, dir: &Path, opts: ExtractOptions) -> Result<(), Impor
                 cap: opts.max_uncompressed,
             });
         }
-        plan.push((i, rel, entry.is_dir()));
+        check_ratio(
+            fmu,
+            || format!("entry '{name}'"),
+            entry.size(),
+            entry.compressed_size(),
+            opts.max_ratio,
+        )?;
+        plan.push(Planned {
+            index: i,
+            rel,
+            is_dir: entry.is_dir(),
+            compressed: entry.compressed_size(),
+        });
     }
-    // Pass 2: extract, counting the real bytes (a header may lie).
-    let write_err = |source| ImportError::Write {
-        path: fmu.to_path_buf(),
-        dir: dir.to_path_buf(),
-        source,
+    check_ratio(
+        fmu,
+        || "archive".to_string(),
+        declared,
+        compressed,
+        opts.max_ratio,
+    )?;
+    Ok((zip, plan))
+}
+
+/// Largest modelDescription.xml read (64 MiB): the XML of a model with a million
+/// variables; anything bigger is refused before it is inflated.
+pub const MAX_MODEL_DESCRIPTION: u64 = 64 << 20;
+
+/// Reads `modelDescription.xml` straight from the archive (nothing is written to disk)
+/// after [`check_archive`] accepted every entry (names, links, sizes, compression ratios):
+/// the entry present, at most [`MAX_MODEL_DESCRIPTION`] bytes inflated, UTF-8,
+/// well-formed FMI 2.0.
+pub fn read_model(path: &Path) -> Result<Model, ImportError> {
+    let (mut zip, _) = check_archive(path, ExtractOptions::default())?;
+    let index = (0..zip.len()).find(|&i| {
+        zip.by_index_raw(i).ok().is_some_and(|e| {
+            e.name()
+                .ok()
+                .is_some_and(|n| n.trim_start_matches("./") == "modelDescription.xml")
+        })
+    });
+    let Some(index) = index else {
+        return Err(ImportError::NoModelDescription {
+            path: path.to_path_buf(),
+        });
     };
-    let mut written: u64 = 0;
-    let mut buf = vec![0u8; 64 * 1024];
-    for (i, rel, is_dir) in plan {
-        let target = dir.join(&rel);
-        if is_dir {
-            fs::create_dir_all(&target).map_err(write_err)?;
-            continue;
-        }
-        if let Some(parent) = target.parent() {
-            fs::create_dir_all(parent).map_err(write_err)?;
-        }
-        let mut entry = zip.by_index(i).map_err(not_zip)?;
-        let mut out = fs::File::create(&target).map_err(write_err)?;
-        loop {
-            let n = entry.read(&mut buf).map_err(|e| ImportError::NotZip {
-                path: fmu.to_path_buf(),
-                message: format!("{}: {e}", rel.display()),
-            })?;
-            if n == 0 {
-                break;
-            }
-            written += n as u64;
-            if written > opts.max_uncompressed {
-                drop(out);
-                let _ = fs::remove_file(&target);
-                return Err(ImportError::TooLarge {
-                    path: fmu.to_path_buf(),
-                    total: written,
-                    cap: opts.max_uncompressed,
-                });
-            }
-            out.write_all(&buf[..n]).map_err(write_err)?;
-        }
+    let entry = zip.by_index(index).map_err(|e| ImportError::NotZip {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let mut bytes = Vec::new();
+    entry
+        .take(MAX_MODEL_DESCRIPTION + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| ImportError::NotZip {
+            path: path.to_path_buf(),
+            message: format!("modelDescription.xml: {e}"),
+        })?;
+    if bytes.len() as u64 > MAX_MODEL_DESCRIPTION {
+        return Err(ImportError::TooLarge {
+            path: path.to_path_buf(),
+            total: bytes.len() as u64,
+            cap: MAX_MODEL_DESCRIPTION,
+        });
     }
-    Ok(())
+    parse_model_bytes(path, bytes)
+}
+
+/// The model of a modelDescription.xml's bytes, with the import errors of `path`.
+fn parse_model_bytes(path: &Path, bytes: Vec<u8>) -> Result<Model, ImportError> {
+    let text = String::from_utf8(bytes).map_err(|_| ImportError::ModelDescription {
+        path: path.to_path_buf(),
+        message: "not UTF-8 text".into(),
+    })?;
+    Model::parse_fmi2(&text).map_err(|e| match e {
+        ModelError::Version(version) => ImportError::UnsupportedVersion {
+            path: path.to_path_buf(),
+            version,
+        },
+        ModelError::Malformed(message) => ImportError::ModelDescription {
+            path: path.to_path_buf(),
+            message,
+        },
+    })
 }
 
 impl Fmu {
@@ -547,21 +846,14 @@ impl Fmu {
     ) -> Result<Fmu, ImportError> {
         extract(path, &dir, opts)?;
         let md_path = dir.join("modelDescription.xml");
-        let text = match fs::read(&md_path) {
-            Ok(bytes) => String::from_utf8(bytes).map_err(|_| ImportError::ModelDescription {
-                path: path.to_path_buf(),
-                message: "not UTF-8 text".into(),
-            })?,
+        let model = match fs::read(&md_path) {
+            Ok(bytes) => parse_model_bytes(path, bytes)?,
             Err(_) => {
                 return Err(ImportError::NoModelDescription {
                     path: path.to_path_buf(),
                 })
             }
         };
-        let model = Model::parse(&text).map_err(|message| ImportError::ModelDescription {
-            path: path.to_path_buf(),
-            message,
-        })?;
         if model.raw.coSimulation.is_none() {
             return Err(ImportError::NoCoSimulation {
                 path: path.to_path_buf(),

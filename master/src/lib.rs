@@ -36,12 +36,15 @@
 //! - [`simulate`]: one FMU as a system (the `simulate` command).
 //! - [`sim`]: the stepping engine, recorders, failures, summary.json.
 //! - [`report`]: PNG plots and report.md of a run directory (`yawguard report`).
+//! - [`map`] (`--map`: a foreign FMU's names), [`units`] (conversions from the
+//!   FMUs' UnitDefinitions).
 //! - [`record`], [`input`], [`metrics`], [`batch`], [`validate`], [`util`].
 
 pub mod batch;
 pub mod fmi2;
 pub mod fmu;
 pub mod input;
+pub mod map;
 pub mod metrics;
 pub mod record;
 pub mod report;
@@ -49,5 +52,6 @@ pub mod sim;
 pub mod simulate;
 pub mod system;
 pub mod traces;
+pub mod units;
 pub mod util;
 pub mod validate;

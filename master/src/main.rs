@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use master::batch::{self, Sweep};
-use master::fmu::{causality_name, variability_name, Fmu};
+use master::fmu::{causality_name, variability_name, Model};
 use master::sim::{self, RunOptions, Status};
 use master::simulate::{self, SimulateOptions};
 use master::system::{self, FmuOverride, LoadOptions, Override};
@@ -40,6 +40,10 @@ enum Command {
         /// Load another FMU for an instance, e.g. plant=dist/reference.fmu (repeatable).
         #[arg(long = "fmu", value_name = "INST=PATH")]
         fmus: Vec<FmuOverride>,
+        /// Rename an instance's FMU variables to the file's names, e.g.
+        /// plant=scenarios/maps/carsim.toml (repeatable; units come from the FMUs).
+        #[arg(long = "map", value_name = "INST=MAP")]
+        maps: Vec<FmuOverride>,
         /// Set every parameter of a parameter file (dynamics format, e.g. a calibration's
         /// params.toml) on an instance: plant=FILE.toml (repeatable; --set wins).
         #[arg(long = "params", value_name = "INST=FILE")]
@@ -95,10 +99,14 @@ enum Command {
         /// The run directory (result.csv, summary.json).
         dir: PathBuf,
     },
-    /// Check an FMU against the FMI 2.0 rules; exit code = number of problems.
+    /// Check an FMU against the FMI 2.0 rules, and instantiate, initialise and free it
+    /// once; exit code = number of problems.
     Validate {
         /// The FMU.
         fmu: PathBuf,
+        /// Only the archive, the modelDescription and the binary's exports: load nothing.
+        #[arg(long)]
+        no_load: bool,
     },
     /// Write the trace sets of the reference plant: DIR/train/ (12 maneuvers) and
     /// DIR/validation/, each with CSV traces, system files and manifest.json.
@@ -139,6 +147,9 @@ enum Command {
         /// Load another FMU for an instance in every run, e.g. plant=dist/reference.fmu.
         #[arg(long = "fmu", value_name = "INST=PATH")]
         fmus: Vec<FmuOverride>,
+        /// Rename an instance's FMU variables to the files' names in every run (see `run`).
+        #[arg(long = "map", value_name = "INST=MAP")]
+        maps: Vec<FmuOverride>,
         /// Override the stop time (s).
         #[arg(long)]
         stop: Option<f64>,
@@ -211,6 +222,7 @@ fn main() -> ExitCode {
             out,
             sets,
             fmus,
+            maps,
             params,
             stop,
             threads,
@@ -231,6 +243,7 @@ fn main() -> ExitCode {
                 overrides,
                 stop,
                 fmus,
+                maps,
                 ..Default::default()
             };
             let sys = match system::load(&system, &out, &opts) {
@@ -299,13 +312,13 @@ fn main() -> ExitCode {
                 &out,
             )
         }
-        Command::Info { fmu, json } => match Fmu::open(&fmu) {
+        Command::Info { fmu, json } => match master::fmu::read_model(&fmu) {
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
             }
-            Ok(f) => {
-                print_info(&f, json);
+            Ok(m) => {
+                print_info(&fmu, &m, json);
                 ExitCode::SUCCESS
             }
         },
@@ -321,8 +334,12 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Command::Validate { fmu } => {
-            let problems = master::validate::validate(&fmu);
+        Command::Validate { fmu, no_load } => {
+            let report = master::validate::validate_with(&fmu, !no_load);
+            for m in &report.messages {
+                println!("{}: the FMU logged: {m}", fmu.display());
+            }
+            let problems = report.problems;
             if problems.is_empty() {
                 println!("{}: no problems found", fmu.display());
             } else {
@@ -366,11 +383,15 @@ fn main() -> ExitCode {
             sweep,
             sets,
             fmus,
+            maps,
             stop,
             jobs,
             no_progress,
         } => {
-            let planned = batch::plan(&systems, &sweep, &sets, &fmus, &out);
+            let mut planned = batch::plan(&systems, &sweep, &sets, &fmus, &out);
+            for job in &mut planned {
+                job.maps.clone_from(&maps);
+            }
             let workers =
                 jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
             let results = batch::run_all(&planned, workers, stop, !no_progress);
@@ -408,6 +429,12 @@ fn main() -> ExitCode {
 fn finish_run(outcome: sim::Outcome, out: &std::path::Path) -> ExitCode {
     let s = &outcome.summary;
     match (&outcome.error, &s.status) {
+        (Some(e), _) if s.rows == 0 => {
+            // refused before anything ran (dlopen, fmi2Instantiate, initialisation)
+            eprintln!("error: {e}");
+            eprintln!("nothing ran; summary.json in {} says why", out.display());
+            ExitCode::from(2)
+        }
         (Some(e), _) => {
             eprintln!("error: {e}");
             eprintln!(
@@ -445,8 +472,7 @@ fn finish_run(outcome: sim::Outcome, out: &std::path::Path) -> ExitCode {
     }
 }
 
-fn print_info(f: &Fmu, json: bool) {
-    let m = &f.model;
+fn print_info(path: &std::path::Path, m: &Model, json: bool) {
     let cs = m.raw.coSimulation.as_ref();
     let (ds, dst, dh) = m.default_experiment();
     if json {
@@ -463,7 +489,7 @@ fn print_info(f: &Fmu, json: bool) {
             })
             .collect();
         let j = serde_json::json!({
-            "fmu": f.path.display().to_string(),
+            "fmu": path.display().to_string(),
             "modelName": m.model_name, "guid": m.guid, "modelIdentifier": m.model_identifier,
             "fmiVersion": "2.0", "generationTool": m.generation_tool(), "version": m.version(),
             "description": m.raw.description, "author": m.raw.author,

@@ -186,6 +186,8 @@ pub struct Summary {
     pub instances: Vec<InstanceSummary>,
     /// Check warnings.
     pub warnings: Vec<String>,
+    /// What the master did on its own: unit conversions, explicit gains that won.
+    pub notes: Vec<String>,
     /// This master's version.
     pub master_version: String,
     /// Rows written to the recorders.
@@ -230,6 +232,7 @@ pub fn run(sys: System, opts: &RunOptions) -> Outcome {
         metrics: serde_json::Map::new(),
         instances: Vec::new(),
         warnings: sys.warnings.clone(),
+        notes: sys.notes.clone(),
         master_version: env!("CARGO_PKG_VERSION").to_string(),
         rows: 0,
         parallel_steps: 0,
@@ -271,6 +274,7 @@ fn execute(sys: &System, opts: &RunOptions, summary: &mut Summary) -> Result<(),
         store: vec![0.0; layout.len],
         ext: External::new(sys),
         parallel_steps: 0,
+        final_time: None,
     };
     let mut rts = plan::instantiate(sys, &layout, &st.ext)?;
     summary.instances = instance_summaries(sys, &rts);
@@ -287,7 +291,9 @@ fn execute(sys: &System, opts: &RunOptions, summary: &mut Summary) -> Result<(),
         });
 
     let closed = sampler.close();
-    for rt in rts.iter_mut().filter(|rt| !rt.failed) {
+    // fmi2Terminate only where the state machine allows it (after initialisation, no
+    // error); every instance is freed when `rts` drops.
+    for rt in rts.iter_mut().filter(|rt| !rt.failed && rt.initialized) {
         rt.inst.terminate();
     }
     fill_summary(summary, sys, &rts, &st, &sampler, &clock);
@@ -383,6 +389,7 @@ fn initialize(sys: &System, rts: &mut [Rt], st: &mut State) -> Result<(), RunErr
     for rt in rts.iter_mut() {
         let status = rt.inst.exit_initialization_mode();
         rt.check(status, "fmi2ExitInitializationMode", start)?;
+        rt.initialized = true;
     }
     for rt in rts.iter_mut() {
         rt.read_outputs(&mut st.store)
@@ -414,7 +421,9 @@ fn fill_summary(
             .unwrap_or_default();
     }
     summary.steps = st.tick;
-    summary.final_time = time_of(sys.start, sys.step, st.tick);
+    summary.final_time = st
+        .final_time
+        .unwrap_or_else(|| time_of(sys.start, sys.step, st.tick));
     summary.rows = sampler.rows;
     summary.parallel_steps = st.parallel_steps;
     for (key, v) in sampler.metric_values() {
@@ -426,6 +435,9 @@ fn fill_summary(
 pub fn print_warnings(sys: &System) {
     for w in &sys.warnings {
         eprintln!("warning: {w}");
+    }
+    for n in &sys.notes {
+        eprintln!("note: {n}");
     }
 }
 

@@ -222,5 +222,6 @@ pub fn build(opts: &SimulateOptions, work_dir: &Path) -> Result<System, LoadErro
         mcap: opts.mcap,
         metrics: Vec::new(),
         warnings,
+        notes: Vec::new(),
     })
 }

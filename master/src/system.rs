@@ -418,6 +418,8 @@ pub struct System {
     pub metrics: Vec<Metric>,
     /// Warnings found while checking.
     pub warnings: Vec<String>,
+    /// What the master does on its own (unit conversions, explicit gains that win).
+    pub notes: Vec<String>,
 }
 
 impl System {
@@ -532,6 +534,9 @@ pub struct LoadOptions {
     pub fmus: Vec<FmuOverride>,
     /// Extraction options.
     pub extract: ExtractOptions,
+    /// `--map inst=MAP.toml`: rename the variables of an instance's FMU to the file's names
+    /// (the last one for an instance wins).
+    pub maps: Vec<FmuOverride>,
 }
 
 /// Reads, imports and checks a system file. FMUs are extracted into fresh
@@ -546,16 +551,22 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
     // Before any FMU is touched: the time grid, the `--fmu` names, the instance names.
     let grid = stages::time_grid(&spec, opts.stop, &mut ctx);
     stages::check_fmu_overrides(file, &spec, &opts.fmus)?;
+    let maps = stages::load_maps(file, &spec, &opts.maps)?;
     let (names, every) = stages::instance_names(&spec, &mut ctx);
 
-    // The model descriptions (extraction and XML; no binary is loaded).
+    // The model descriptions (extraction and XML; no binary is loaded), renamed by the
+    // maps, replacements seen in the units of the FMUs the file names.
     let paths = stages::fmu_paths(&spec, base, &opts.fmus);
-    let fmus = stages::import_fmus(file, &paths, work_dir, opts.extract)?;
+    let mut fmus = stages::import_fmus(file, &paths, work_dir, opts.extract)?;
+    stages::apply_maps(file, &maps, &names, &mut fmus, &mut ctx)?;
+    let replaced =
+        stages::present_replacements(&spec, base, &opts.fmus, &maps, &mut fmus, &mut ctx);
 
     // Everything that names variables, against those descriptions.
     let scope = stages::Scope {
         names: &names,
         models: fmus.iter().map(|f| &f.model).collect(),
+        replaced,
     };
     let mut settings = stages::instance_settings(&spec, &scope, &mut ctx);
     stages::apply_overrides(&opts.overrides, &scope, &mut settings, &mut ctx);
@@ -568,7 +579,17 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
     warnings.extend(record_warnings);
     let record_every = stages::record_every(spec.record_every, &mut ctx);
     let metrics = stages::metrics(&spec, &scope, &mut ctx);
+    let notes = std::mem::take(&mut ctx.notes);
+    warnings.append(&mut ctx.warnings);
     ctx.finish(file)?;
+    // Start values of converted variables, in the FMU's units.
+    for (settings, fmu) in settings.iter_mut().zip(&fmus) {
+        for (vi, val) in settings.iter_mut() {
+            if let (Value::Real(x), Some(a)) = (&mut *val, fmu.model.variables[*vi].conv) {
+                *x = a.inverse().apply(*x);
+            }
+        }
+    }
 
     // The checked system.
     let instances: Vec<InstanceDef> = names
@@ -616,6 +637,7 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
         mcap: spec.mcap.unwrap_or(true),
         metrics,
         warnings,
+        notes,
     })
 }
 

@@ -153,6 +153,115 @@ fn malformed_xml_is_reported() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("modelDescription.xml is malformed"), "{err}");
     assert_eq!(before, after);
+    // with its line and column, from `info` and `validate` as well
+    let mut e = good_entries("cfmu");
+    e[0] = Entry::File(
+        "modelDescription.xml".into(),
+        b"<?xml version=\"1.0\"?>\n<fmiModelDescription fmiVersion=\"2.0\">\n  <ModelVariables>\n  </ModelVariable>\n</fmiModelDescription>\n".to_vec(),
+    );
+    let fmu = bad_fmu(&dir, "cfmu2", e);
+    let (code, err, ..) = run_with(&dir, &fmu);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("modelDescription.xml is malformed: line 4, column"),
+        "{err}"
+    );
+    for cmd in ["info", "validate"] {
+        let r = Command::new(yawguard())
+            .arg(cmd)
+            .arg(&fmu)
+            .output()
+            .unwrap();
+        let text =
+            String::from_utf8_lossy(&r.stdout).into_owned() + &String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{cmd}: {text}");
+        assert!(text.contains("line 4, column"), "{cmd}: {text}");
+    }
+}
+
+#[test]
+fn fmi3_is_named_not_malformed() {
+    let dir = fresh_dir("fmi3");
+    let mut e = good_entries("cfmu");
+    let xml = model_description("cfmu").replace("fmiVersion=\"2.0\"", "fmiVersion=\"3.0\"");
+    e[0] = Entry::File("modelDescription.xml".into(), xml.into_bytes());
+    let fmu = bad_fmu(&dir, "cfmu", e);
+    let (code, err, ..) = run_with(&dir, &fmu);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("FMI 3.0 is not supported by this master (FMI 2.0)"),
+        "{err}"
+    );
+    assert!(!err.contains("malformed"), "{err}");
+    let r = Command::new(yawguard())
+        .arg("info")
+        .arg(&fmu)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("FMI 3.0 is not supported by this master (FMI 2.0)"),
+        "{err}"
+    );
+}
+
+/// 200 MiB of zeros deflate to about 200 KB: refused by its compression ratio before
+/// anything is written, by `run`, `info` and `validate` alike (`info` and `validate` read
+/// modelDescription.xml straight from the archive and inflate nothing else).
+#[test]
+fn compression_bombs_are_refused_before_anything_is_written() {
+    let dir = fresh_dir("bomb");
+    let mut e = good_entries("cfmu");
+    e.push(Entry::File(
+        "resources/zeros.bin".into(),
+        vec![0u8; 200 << 20],
+    ));
+    let fmu = bad_fmu(&dir, "cfmu", e);
+    assert!(std::fs::metadata(&fmu).unwrap().len() < 1 << 20);
+    let (code, err, before, after, _) = run_with(&dir, &fmu);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("refused entry 'resources/zeros.bin': 209715200 bytes from")
+            && err.contains("compression bomb"),
+        "{err}"
+    );
+    assert_eq!(before, after);
+    let into = dir.join("x");
+    std::fs::create_dir_all(&into).unwrap();
+    assert!(matches!(
+        extract(&fmu, &into, ExtractOptions::default()),
+        Err(ImportError::CompressionRatio { .. })
+    ));
+    assert_eq!(tree(&into), Vec::<String>::new());
+    for cmd in ["info", "validate"] {
+        let t0 = std::time::Instant::now();
+        let r = Command::new(yawguard())
+            .arg(cmd)
+            .arg(&fmu)
+            .output()
+            .unwrap();
+        let text =
+            String::from_utf8_lossy(&r.stdout).into_owned() + &String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success(), "{cmd}: {text}");
+        assert!(text.contains("compression bomb"), "{cmd}: {text}");
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{cmd} inflated the bomb?");
+    }
+    // A lying header (declared small, inflates large) is caught while inflating: covered
+    // by the same ratio check on the bytes actually written (extract's second pass).
+}
+
+#[test]
+fn info_reads_the_model_description_without_extracting() {
+    let dir = fresh_dir("info");
+    let fmu = build_fmu(&dir, "cfmu");
+    let r = Command::new(yawguard())
+        .arg("info")
+        .arg(&fmu)
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+    let out = String::from_utf8_lossy(&r.stdout);
+    assert!(out.contains("Model identifier cfmu"), "{out}");
 }
 
 #[test]
@@ -181,7 +290,17 @@ fn missing_model_description_and_not_a_zip() {
 fn size_cap_is_enforced() {
     let dir = fresh_dir("cap");
     let mut e = good_entries("cfmu");
-    e.push(Entry::File("resources/big.bin".into(), vec![0u8; 4 << 20]));
+    // incompressible (the ratio limit is for zeros): xorshift bytes
+    let mut x: u64 = 0x9E3779B97F4A7C15;
+    let noise: Vec<u8> = (0..4 << 20)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x as u8
+        })
+        .collect();
+    e.push(Entry::File("resources/big.bin".into(), noise));
     let fmu = bad_fmu(&dir, "cfmu", e);
     let into = dir.join("x");
     std::fs::create_dir_all(&into).unwrap();
@@ -190,6 +309,7 @@ fn size_cap_is_enforced() {
         &into,
         ExtractOptions {
             max_uncompressed: 1 << 20,
+            ..ExtractOptions::default()
         },
     );
     match r {
@@ -203,6 +323,7 @@ fn size_cap_is_enforced() {
         &into,
         ExtractOptions {
             max_uncompressed: 64 << 20,
+            ..ExtractOptions::default()
         },
     )
     .unwrap();

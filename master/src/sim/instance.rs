@@ -14,7 +14,11 @@ pub(super) enum Src {
     /// A slot of the value store (another instance's output), as `gain * v + offset`.
     Slot { slot: usize, gain: f64, offset: f64 },
     /// An external input value (CSV column), by index.
-    Ext(usize),
+    Ext {
+        index: usize,
+        gain: f64,
+        offset: f64,
+    },
 }
 
 impl Src {
@@ -23,7 +27,11 @@ impl Src {
     fn value(self, store: &[f64], ext: &[f64]) -> f64 {
         match self {
             Src::Slot { slot, gain, offset } => gain * store[slot] + offset,
-            Src::Ext(i) => ext[i],
+            Src::Ext {
+                index,
+                gain,
+                offset,
+            } => gain * ext[index] + offset,
         }
     }
 }
@@ -74,6 +82,8 @@ pub(super) struct Rt {
     pub in_bool: Port<i32>,
     pub out_real_vr: Vec<u32>,
     pub out_real_names: Vec<String>,
+    /// (index among the Real outputs read, map): outputs converted into the system's units.
+    pub out_real_conv: Vec<(usize, crate::units::Affine)>,
     pub out_int_vr: Vec<u32>,
     pub out_int_val: Vec<i32>,
     pub out_bool_vr: Vec<u32>,
@@ -88,6 +98,9 @@ pub(super) struct Rt {
     window: (u64, u64),
     /// A call failed: no more calls except as FMI allows after an error.
     pub failed: bool,
+    /// fmi2ExitInitializationMode succeeded: the FMI 2.0 state machine allows
+    /// fmi2Terminate only from here on (before, an instance is only freed).
+    pub initialized: bool,
 }
 
 impl Rt {
@@ -103,6 +116,7 @@ impl Rt {
             in_bool: Port::default(),
             out_real_vr: Vec::new(),
             out_real_names: Vec::new(),
+            out_real_conv: Vec::new(),
             out_int_vr: Vec::new(),
             out_int_val: Vec::new(),
             out_bool_vr: Vec::new(),
@@ -112,6 +126,7 @@ impl Rt {
             hist: Histogram::new(),
             window: (0, 0),
             failed: false,
+            initialized: false,
         }
     }
 
@@ -163,6 +178,9 @@ impl Rt {
         let (reals, rest) = block.split_at_mut(nr);
         if nr > 0 {
             status("fmi2GetReal", self.inst.get_real(&self.out_real_vr, reals))?;
+            for &(k, a) in &self.out_real_conv {
+                reals[k] = a.apply(reals[k]);
+            }
             if let Some(k) = reals.iter().position(|v| !v.is_finite()) {
                 return Err(Fail::NotFinite {
                     variable: self.out_real_names[k].clone(),
@@ -284,6 +302,19 @@ impl Rt {
     }
 
     /// What the run says when this instance returned fmi2Discard at `t`.
+    /// After fmi2Discard from the step that started at `t`: the time FMPy records the
+    /// outputs at (`fmi2LastSuccessfulTime`, when the FMU says it terminated and the time
+    /// lies after `t` within the step), else `None`. (At `t` itself FMPy records the row of
+    /// `t` a second time; the master keeps it once.)
+    pub fn discard_sample_time(&mut self, t: f64, t_end: f64) -> Option<f64> {
+        if self.inst.terminated() != Some(true) {
+            return None;
+        }
+        self.inst
+            .last_successful_time()
+            .filter(|&lst| lst > t && lst <= t_end + 1e-9 * t_end.abs().max(1.0))
+    }
+
     pub fn discard_message(&mut self, t: f64) -> String {
         let terminated = match self.inst.terminated() {
             Some(true) => " and asks to terminate",

@@ -9,6 +9,7 @@ use super::RunError;
 use crate::fmu::VarType;
 use crate::input::Source;
 use crate::system::{System, VarRef};
+use crate::units::Affine;
 
 /// The value store's layout: per instance one contiguous block of the variables it reads
 /// after a step (Real first, then Integer/Enumeration, then Boolean, each as f64), and
@@ -162,6 +163,9 @@ pub(super) fn instantiate(
             let var = &def.fmu.model.variables[v];
             match var.ty {
                 VarType::Real => {
+                    if let Some(a) = var.conv {
+                        rt.out_real_conv.push((rt.out_real_vr.len(), a));
+                    }
                     rt.out_real_vr.push(var.vr);
                     rt.out_real_names.push(var.name.clone());
                 }
@@ -180,6 +184,33 @@ pub(super) fn instantiate(
     }
     let add_input = |rts: &mut Vec<Rt>, to: VarRef, src: Src| {
         let var = sys.var(to);
+        // An input the system sees in other units than the FMU: give the FMU its own.
+        let src = match (var.conv.map(|a| a.inverse()), src) {
+            (None, s) => s,
+            (Some(inv), Src::Slot { slot, gain, offset }) => {
+                let a = inv.after(Affine { gain, offset });
+                Src::Slot {
+                    slot,
+                    gain: a.gain,
+                    offset: a.offset,
+                }
+            }
+            (
+                Some(inv),
+                Src::Ext {
+                    index,
+                    gain,
+                    offset,
+                },
+            ) => {
+                let a = inv.after(Affine { gain, offset });
+                Src::Ext {
+                    index,
+                    gain: a.gain,
+                    offset: a.offset,
+                }
+            }
+        };
         let rt = &mut rts[to.inst];
         match var.ty {
             VarType::Real => rt.in_real.push(var.vr, src),
@@ -198,7 +229,12 @@ pub(super) fn instantiate(
     }
     for (k, inp) in sys.inputs.iter().enumerate() {
         for &(col, to) in &inp.targets {
-            add_input(&mut rts, to, Src::Ext(ext.index(k, col)));
+            let src = Src::Ext {
+                index: ext.index(k, col),
+                gain: 1.0,
+                offset: 0.0,
+            };
+            add_input(&mut rts, to, src);
         }
     }
     Ok(rts)

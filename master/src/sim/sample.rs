@@ -88,6 +88,19 @@ impl<'a> Sampler<'a> {
     pub fn sample(&mut self, tick: u64, store: &[f64]) -> Result<(), RunError> {
         let sys = self.sys;
         let t = time_of(sys.start, sys.step, tick);
+        let row = tick.is_multiple_of(sys.record_every) || tick == sys.n_stop;
+        self.sample_time(t, store, row)
+    }
+
+    /// Samples time `t` (off the grid: the last successful time of a step that ended with
+    /// fmi2Discard) and records it as a row.
+    pub fn sample_at(&mut self, t: f64, store: &[f64]) -> Result<(), RunError> {
+        self.sample_time(t, store, true)
+    }
+
+    #[inline]
+    fn sample_time(&mut self, t: f64, store: &[f64], row: bool) -> Result<(), RunError> {
+        let sys = self.sys;
         for (k, m) in sys.metrics.iter().enumerate() {
             if t >= m.from && t <= m.to {
                 let (s, r) = &self.metric_slots[k];
@@ -101,7 +114,7 @@ impl<'a> Sampler<'a> {
                 }
             }
         }
-        if tick.is_multiple_of(sys.record_every) || tick == sys.n_stop {
+        if row {
             for (v, &s) in self.row.iter_mut().zip(&self.record_slots) {
                 *v = store[s];
             }

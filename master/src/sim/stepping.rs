@@ -32,6 +32,25 @@ pub(super) struct State {
     pub ext: External,
     /// Base steps taken on the thread pool.
     pub parallel_steps: u64,
+    /// The time of the last row when it is off the grid (fmi2Discard, see [`discarded`]).
+    pub final_time: Option<f64>,
+}
+
+/// fmi2Discard from `rt`'s step from `t` to `t_end`. As FMPy does, when the FMU says it
+/// terminated and gives its last successful time, its outputs are read there and recorded
+/// as the last row (the Reference-FMUs' Stair: counter 10 at 9 s).
+fn discarded(rt: &mut Rt, t: f64, t_end: f64, st: &mut State, sampler: &mut Sampler) -> Stepped {
+    let mut msg = rt.discard_message(t);
+    if let Some(lst) = rt.discard_sample_time(t, t_end) {
+        rt.read_outputs(&mut st.store)
+            .map_err(|f| rt.make_error(f, t, t_end))?;
+        sampler.sample_at(lst, &st.store)?;
+        st.final_time = Some(lst);
+        msg = format!(
+            "{msg}; its outputs at its last successful time t = {lst} are the last row (as FMPy records them)"
+        );
+    }
+    Ok(Some(msg))
 }
 
 /// How the Jacobi scheme may use threads.
@@ -84,7 +103,7 @@ pub(super) fn gauss_seidel(
                     Ok(discard)
                 });
             match stepped {
-                Ok(true) => return Ok(Some(rt.discard_message(t))),
+                Ok(true) => return discarded(rt, t, t_end, st, sampler),
                 Ok(false) => {}
                 Err(f) => return Err(rt.make_error(f, t, t_end)),
             }

@@ -14,13 +14,20 @@ use super::{
 };
 use crate::fmu::{causality_name, Causality, ExtractOptions, Fmu, Model, VarType, Variability};
 use crate::input::{Interpolation, Source, Table};
+use crate::map::VarMap;
 use crate::metrics::MetricKind;
+use crate::units::{self, Affine, Conversion};
 use crate::util::{glob_match, suggestion};
 
 /// The problems found so far, with the file text to turn spans into line numbers.
 pub(super) struct Ctx<'a> {
     text: &'a str,
     problems: Vec<Problem>,
+    /// Warnings (the run goes on): dropped connections and metrics, unresolvable units.
+    pub warnings: Vec<String>,
+    /// What the master does on its own and says so: unit conversions, explicit gains that
+    /// win over them.
+    pub notes: Vec<String>,
 }
 
 impl<'a> Ctx<'a> {
@@ -29,6 +36,8 @@ impl<'a> Ctx<'a> {
         Ctx {
             text,
             problems: Vec::new(),
+            warnings: Vec::new(),
+            notes: Vec::new(),
         }
     }
 
@@ -76,12 +85,46 @@ pub(super) struct Scope<'a> {
     pub names: &'a [String],
     /// Their model descriptions, in the same order.
     pub models: Vec<&'a Model>,
+    /// Per instance, when its FMU replaces the file's (`--fmu`) or is renamed (`--map`):
+    /// the FMU loaded, for messages. Variables such an FMU lacks drop what names them (a
+    /// warning each) instead of refusing the file.
+    pub replaced: Vec<Option<String>>,
+}
+
+/// What a lenient lookup found.
+enum Lookup {
+    /// The variable.
+    Found(VarRef),
+    /// A replaced instance's FMU lacks the variable: the message says which.
+    Dropped(String),
+    /// A problem was recorded.
+    Bad,
 }
 
 impl Scope<'_> {
     /// The variable behind a reference.
     fn var(&self, r: VarRef) -> &crate::fmu::Variable {
         &self.models[r.inst].variables[r.var]
+    }
+
+    /// Like [`Scope::resolve`], but a variable that a replaced instance's FMU lacks is
+    /// [`Lookup::Dropped`] (no problem recorded).
+    fn lookup(&self, ctx: &mut Ctx, key: &str, s: &Spanned<String>) -> Lookup {
+        if let Some((inst, var)) = s.get_ref().split_once('.') {
+            if let Some(ii) = self.names.iter().position(|n| n == inst) {
+                if let Some(fmu) = &self.replaced[ii] {
+                    if self.models[ii].variable(var).is_none() {
+                        return Lookup::Dropped(format!(
+                            "the FMU loaded for '{inst}' ({fmu}) has no variable '{var}'"
+                        ));
+                    }
+                }
+            }
+        }
+        match self.resolve(ctx, key, s) {
+            Some(r) => Lookup::Found(r),
+            None => Lookup::Bad,
+        }
     }
 
     /// Resolves `instance.variable` (the instance name has no dots; the variable name may),
@@ -216,6 +259,212 @@ pub(super) fn check_fmu_overrides(
     Ok(())
 }
 
+/// Reads the `--map inst=FILE` maps (the last one for an instance wins); each must name an
+/// instance of the file. Returns the map of each instance, in file order.
+pub(super) fn load_maps(
+    file: &Path,
+    spec: &SystemFile,
+    maps: &[FmuOverride],
+) -> Result<Vec<Option<VarMap>>, LoadError> {
+    let problem = |key: String, message: String| {
+        LoadError::Check(CheckError {
+            file: file.to_path_buf(),
+            problems: vec![Problem {
+                key,
+                line: None,
+                message,
+            }],
+        })
+    };
+    let names: Vec<&str> = spec
+        .instances
+        .iter()
+        .map(|is| is.name.get_ref().as_str())
+        .collect();
+    let mut out: Vec<Option<VarMap>> = vec![None; names.len()];
+    for o in maps {
+        let key = format!("--map {}", o.instance);
+        let Some(i) = names.iter().position(|n| *n == o.instance) else {
+            return Err(problem(
+                key,
+                format!(
+                    "the system has no instance '{}'{}",
+                    o.instance,
+                    suggestion(&o.instance, names.iter().copied())
+                ),
+            ));
+        };
+        out[i] = Some(VarMap::load(&o.path).map_err(|m| problem(key, m))?);
+    }
+    Ok(out)
+}
+
+/// Renames the variables of each instance's FMU that its map names (a warning for each
+/// entry naming a variable the FMU lacks); the first instance whose map renames a variable
+/// onto a name the FMU already has is an error.
+pub(super) fn apply_maps(
+    file: &Path,
+    maps: &[Option<VarMap>],
+    names: &[String],
+    fmus: &mut [Fmu],
+    ctx: &mut Ctx,
+) -> Result<(), LoadError> {
+    for ((map, fmu), name) in maps.iter().zip(fmus.iter_mut()).zip(names) {
+        if let Some(map) = map {
+            let warnings = fmu.model.apply_map(map).map_err(|msgs| {
+                LoadError::Check(CheckError {
+                    file: file.to_path_buf(),
+                    problems: msgs
+                        .into_iter()
+                        .map(|message| Problem {
+                            key: format!("--map {name}"),
+                            line: None,
+                            message,
+                        })
+                        .collect(),
+                })
+            })?;
+            ctx.warnings
+                .extend(warnings.into_iter().map(|w| format!("--map {name}: {w}")));
+        }
+    }
+    Ok(())
+}
+
+/// For each instance whose FMU replaces the one the file names (`--fmu`): compares the
+/// units of every Real variable with those of the file's FMU (read straight from its
+/// archive), so that the rest of the system sees the file's units. A unit of the same
+/// dimension is converted at the FMU's boundary (outputs on reading, inputs and start
+/// values on writing: [`crate::fmu::Variable::conv`]); a map's explicit gain/offset wins and
+/// is reported; other dimensions are refused; unresolvable units are warnings. Returns per
+/// instance what it loads when replaced or renamed (for the messages of dropped variables).
+pub(super) fn present_replacements(
+    spec: &SystemFile,
+    base: &Path,
+    overrides: &[FmuOverride],
+    maps: &[Option<VarMap>],
+    fmus: &mut [Fmu],
+    ctx: &mut Ctx,
+) -> Vec<Option<String>> {
+    let mut replaced = Vec::with_capacity(fmus.len());
+    for (i, (is, fmu)) in spec.instances.iter().zip(fmus.iter_mut()).enumerate() {
+        let name = is.name.get_ref();
+        let over = overrides.iter().rev().find(|o| &o.instance == name);
+        replaced
+            .push((over.is_some() || maps[i].is_some()).then(|| fmu.path.display().to_string()));
+        let key = format!("--fmu {name}");
+        let Some(over) = over else {
+            if maps[i].is_some() {
+                explicit_only(name, &mut fmu.model, ctx);
+            }
+            continue;
+        };
+        let original_path = base.join(is.fmu.get_ref());
+        let original = match crate::fmu::read_model(&original_path) {
+            Ok(m) => m,
+            Err(e) => {
+                ctx.warnings.push(format!(
+                    "{key}: the units of {} are compared at its connections only: cannot read the FMU the file names ({e})",
+                    over.path.display()
+                ));
+                explicit_only(name, &mut fmu.model, ctx);
+                continue;
+            }
+        };
+        for v in fmu.model.variables.iter_mut() {
+            if v.ty != VarType::Real {
+                continue;
+            }
+            let Some(ov) = original.variable(&v.name) else {
+                continue;
+            };
+            let what = if v.fmu_name != v.name {
+                format!("{name}.{} (the FMU's '{}')", v.name, v.fmu_name)
+            } else {
+                format!("{name}.{}", v.name)
+            };
+            let fu = v.unit.clone().unwrap_or_else(|| "-".into());
+            let ou = ov.unit.clone().unwrap_or_else(|| "-".into());
+            let conversion = units::compare(
+                v.unit.as_deref(),
+                v.unit_def.as_ref(),
+                ov.unit.as_deref(),
+                ov.unit_def.as_ref(),
+            );
+            if let Some(a) = v.conv {
+                let units = match &conversion {
+                    Conversion::Convert(u) => {
+                        format!(
+                            " instead of the units' conversion {fu} -> {ou} (gain {}, offset {})",
+                            u.gain, u.offset
+                        )
+                    }
+                    Conversion::Incompatible { from, to } => {
+                        format!(" although the units differ in dimension ({from} vs {to})")
+                    }
+                    _ => String::new(),
+                };
+                ctx.notes.push(format!(
+                    "{what}: the map's gain {} and offset {} are used{units}",
+                    a.gain, a.offset
+                ));
+            } else {
+                match conversion {
+                    Conversion::Same => {
+                        if v.unit.is_none() && ov.unit.is_some() {
+                            ctx.warnings.push(format!(
+                                "{what}: the FMU declares no unit; taken to be {ou} as in the file's FMU"
+                            ));
+                        }
+                    }
+                    Conversion::Convert(a) => {
+                        ctx.notes.push(format!(
+                            "{what}: the FMU's {fu} is converted to the system's {ou} (x {} + {})",
+                            a.gain, a.offset
+                        ));
+                        v.conv = Some(a);
+                    }
+                    Conversion::Incompatible { from, to } => {
+                        ctx.push(
+                            &key,
+                            None,
+                            format!(
+                                "{what}: incompatible units: the FMU declares {from}, the file's FMU {to}; fix the map or give gain/offset in it"
+                            ),
+                        );
+                        continue;
+                    }
+                    Conversion::Unresolved { names } => {
+                        ctx.warnings.push(format!(
+                            "{what}: the unit(s) {} have no BaseUnit in the UnitDefinitions; used without conversion",
+                            names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and ")
+                        ));
+                        continue;
+                    }
+                }
+            }
+            v.unit = ov.unit.clone();
+            v.unit_def = ov.unit_def.clone();
+        }
+    }
+    replaced
+}
+
+/// Reports the explicit gains of a map when there is no file FMU to compare units with.
+fn explicit_only(name: &str, model: &mut Model, ctx: &mut Ctx) {
+    for v in &mut model.variables {
+        if let Some(a) = v.conv {
+            // converted into the system's unit, which only the map's author knows
+            v.unit = None;
+            v.unit_def = None;
+            ctx.notes.push(format!(
+                "{name}.{} (the FMU's '{}'): the map's gain {} and offset {} are used",
+                v.name, v.fmu_name, a.gain, a.offset
+            ));
+        }
+    }
+}
+
 /// Checks the instance names (not empty, no dots or slashes, unique) and step multiples
 /// (at least 1); returns the names and the multiples (0 read as 1 after the problem).
 pub(super) fn instance_names(spec: &SystemFile, ctx: &mut Ctx) -> (Vec<String>, Vec<u64>) {
@@ -315,6 +564,13 @@ pub(super) fn instance_settings(
                 let key = format!("instance[{i}].{section}.{k}");
                 let model = scope.models[i];
                 let Some(var) = model.variable(k) else {
+                    if let Some(fmu) = &scope.replaced[i] {
+                        ctx.warnings.push(format!(
+                            "{key}: not set: the FMU loaded for '{}' ({fmu}) has no variable '{k}'",
+                            scope.names[i]
+                        ));
+                        continue;
+                    }
                     ctx.push(
                         &key,
                         None,
@@ -397,10 +653,19 @@ pub(super) fn connections(
     for (ci, c) in spec.connections.iter().enumerate() {
         let kf = format!("connection[{ci}].from");
         let kt = format!("connection[{ci}].to");
-        let from = scope.resolve(ctx, &kf, &c.from);
-        let to = scope.resolve(ctx, &kt, &c.to);
-        let (Some(from), Some(to)) = (from, to) else {
-            continue;
+        let from = scope.lookup(ctx, &kf, &c.from);
+        let to = scope.lookup(ctx, &kt, &c.to);
+        let (from, to) = match (from, to) {
+            (Lookup::Found(f), Lookup::Found(t)) => (f, t),
+            (Lookup::Dropped(m), _) | (_, Lookup::Dropped(m)) => {
+                ctx.warnings.push(format!(
+                    "connection[{ci}] ({} -> {}) dropped: {m}",
+                    c.from.get_ref(),
+                    c.to.get_ref()
+                ));
+                continue;
+            }
+            _ => continue,
         };
         let vf = scope.var(from);
         let vt = scope.var(to);
@@ -506,12 +771,68 @@ pub(super) fn connections(
             ok = false;
         }
         driven.insert(to, kt.clone());
+        let mut map = Affine {
+            gain: c.gain.unwrap_or(1.0),
+            offset: c.offset.unwrap_or(0.0),
+        };
+        if ok && vt.ty == VarType::Real {
+            let explicit = c.gain.is_some() || c.offset.is_some();
+            let what = format!(
+                "connection[{ci}] ({} [{}] -> {} [{}])",
+                c.from.get_ref(),
+                vf.unit.as_deref().unwrap_or("-"),
+                c.to.get_ref(),
+                vt.unit.as_deref().unwrap_or("-")
+            );
+            match units::compare(
+                vf.unit.as_deref(),
+                vf.unit_def.as_ref(),
+                vt.unit.as_deref(),
+                vt.unit_def.as_ref(),
+            ) {
+                Conversion::Same => {}
+                Conversion::Convert(a) if explicit => ctx.notes.push(format!(
+                    "{what}: the file's gain {} and offset {} are used instead of the units' conversion (gain {}, offset {})",
+                    map.gain, map.offset, a.gain, a.offset
+                )),
+                Conversion::Convert(a) => {
+                    map = a;
+                    ctx.notes.push(format!(
+                        "{what}: converted, to = {} * from + {}",
+                        a.gain, a.offset
+                    ));
+                }
+                Conversion::Incompatible { from: uf, to: ut } if explicit => ctx.notes.push(
+                    format!(
+                        "{what}: the units {uf} and {ut} differ in dimension; the file's gain {} and offset {} are used as written",
+                        map.gain, map.offset
+                    ),
+                ),
+                Conversion::Incompatible { from: uf, to: ut } => {
+                    ctx.push(
+                        &kt,
+                        Some(c.to.span()),
+                        format!(
+                            "incompatible units: '{}' is in {uf} but '{}' in {ut}; give gain and offset to connect them anyway",
+                            c.from.get_ref(),
+                            c.to.get_ref()
+                        ),
+                    );
+                    ok = false;
+                }
+                Conversion::Unresolved { names } if !explicit => ctx.warnings.push(format!(
+                    "{what}: the unit(s) {} have no BaseUnit in their FMU's UnitDefinitions; connected without conversion",
+                    names.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(" and ")
+                )),
+                Conversion::Unresolved { .. } => {}
+            }
+        }
         if ok {
             out.push(Connection {
                 from,
                 to,
-                gain: c.gain.unwrap_or(1.0),
-                offset: c.offset.unwrap_or(0.0),
+                gain: map.gain,
+                offset: map.offset,
             });
         }
     }
@@ -567,8 +888,16 @@ pub(super) fn external_inputs(
                 continue;
             };
             for target in &tlist {
-                let Some(r) = scope.resolve(ctx, &key, target) else {
-                    continue;
+                let r = match scope.lookup(ctx, &key, target) {
+                    Lookup::Found(r) => r,
+                    Lookup::Dropped(m) => {
+                        ctx.warnings.push(format!(
+                            "{key}: the column no longer drives '{}': {m}",
+                            target.get_ref()
+                        ));
+                        continue;
+                    }
+                    Lookup::Bad => continue,
                 };
                 let v = scope.var(r);
                 if v.causality != Causality::Input {
@@ -759,6 +1088,16 @@ pub(super) fn metrics(spec: &SystemFile, scope: &Scope, ctx: &mut Ctx) -> Vec<Me
                 continue;
             }
         };
+        let mut dropped = None;
+        let mut found =
+            |ctx: &mut Ctx, key: &str, t: &Spanned<String>| match scope.lookup(ctx, key, t) {
+                Lookup::Found(r) => Some(r),
+                Lookup::Dropped(msg) => {
+                    dropped.get_or_insert(msg);
+                    None
+                }
+                Lookup::Bad => None,
+            };
         let signals: Vec<Option<VarRef>> = texts
             .iter()
             .enumerate()
@@ -768,13 +1107,18 @@ pub(super) fn metrics(spec: &SystemFile, scope: &Scope, ctx: &mut Ctx) -> Vec<Me
                 } else {
                     format!("metric[{mi}].signals[{k}]")
                 };
-                scope.resolve(ctx, &key, t)
+                found(ctx, &key, t)
             })
             .collect();
         let reference = m
             .reference
             .as_ref()
-            .and_then(|r| scope.resolve(ctx, &format!("metric[{mi}].reference"), r));
+            .and_then(|r| found(ctx, &format!("metric[{mi}].reference"), r));
+        if let Some(msg) = dropped {
+            ctx.warnings
+                .push(format!("metric[{mi}] '{}' dropped: {msg}", m.name));
+            continue;
+        }
         if m.kind == MetricKind::MaxAbsError && m.reference.is_none() {
             ctx.push(
                 format!("metric[{mi}].reference"),
@@ -956,6 +1300,7 @@ to = "xyz.u"
         let scope = Scope {
             names: &names,
             models: vec![&m1, &m2],
+            replaced: vec![None, None],
         };
         let mut ctx = Ctx::new(text);
         let mut driven = Driven::new();
@@ -1011,6 +1356,7 @@ to = "xyz.u"
         let scope = Scope {
             names: &names,
             models: vec![&m1, &m2],
+            replaced: vec![None, None],
         };
         // Default: every non-String output (y, n) of every instance.
         let (r, w) = record(None, &scope);

@@ -81,6 +81,8 @@ pub fn model_description(model_identifier: &str) -> String {
     <ScalarVariable name="flag_out" valueReference="1" causality="output" variability="discrete" initial="calculated"><Boolean/></ScalarVariable>
     <ScalarVariable name="fatal_at" valueReference="10" causality="parameter" variability="fixed" initial="exact"><Real start="-1" unit="s"/></ScalarVariable>
     <ScalarVariable name="busy_us" valueReference="11" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="discard_after" valueReference="12" causality="parameter" variability="fixed" initial="exact"><Real start="-1" unit="s"/></ScalarVariable>
+    <ScalarVariable name="init_fail" valueReference="13" causality="parameter" variability="fixed" initial="exact"><Real start="0"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

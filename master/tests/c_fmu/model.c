@@ -23,6 +23,12 @@
  *  11 busy_us    parameter  start 0: every doStep spins for this many microseconds of the
  *                          calling thread's CPU time (a stand-in for an expensive plant, e.g.
  *                          a commercial export, in the master's benchmark)
+ *  12 discard_after parameter start -1: like the Reference-FMUs' Stair, the step that reaches
+ *                          t + h >= discard_after >= 0 is computed, then the FMU terminates and
+ *                          returns fmi2Discard (fmi2LastSuccessfulTime = t + h)
+ *  13 init_fail  parameter  start 0: fmi2ExitInitializationMode returns fmi2Error when > 0
+ * Calls the FMI 2.0 state machine forbids (fmi2Terminate before initialisation ended) are
+ * appended to the file named by CFMU_BAD_CALLS, so a test can check that none is made.
  * Integer: 0 steps (output, number of doStep calls), 1 n_in (input), 2 n_out = 2 * n_in (output)
  * Boolean: 0 flag (input), 1 flag_out = flag (output)
  */
@@ -64,11 +70,11 @@ typedef struct {
 
 #define EXPORT __attribute__((visibility("default")))
 
-#define NR 12
+#define NR 14
 #define NI 3
 #define NB 2
 
-enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT, FATAL_AT, BUSY_US };
+enum { U, Y, X, K, B, X0, DISCARD_AT, ERROR_AT, NAN_AT, TIME_OUT, FATAL_AT, BUSY_US, DISCARD_AFTER, INIT_FAIL };
 enum { STEPS, N_IN, N_OUT };
 enum { FLAG, FLAG_OUT };
 enum { S_INSTANTIATED, S_INIT, S_STEP, S_TERMINATED, S_ERROR };
@@ -154,6 +160,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     m->r[ERROR_AT] = -1.0;
     m->r[NAN_AT] = -1.0;
     m->r[FATAL_AT] = -1.0;
+    m->r[DISCARD_AFTER] = -1.0;
     m->state = S_INSTANTIATED;
     return m;
 }
@@ -178,6 +185,11 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Model *m = (Model *)c;
+    if (m->r[INIT_FAIL] > 0) {
+        say(m, fmi2Error, "logStatusError", "init_fail = %g: refusing to leave initialisation", m->r[INIT_FAIL]);
+        m->state = S_ERROR;
+        return fmi2Error;
+    }
     m->r[X] = m->r[X0];
     m->r[TIME_OUT] = m->time;
     outputs(m);
@@ -185,7 +197,19 @@ EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) { after_fatal(c, "fmi2Terminate"); ((Model *)c)->state = S_TERMINATED; return fmi2OK; }
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
+    Model *m = (Model *)c;
+    after_fatal(c, "fmi2Terminate");
+    if (m->state == S_INSTANTIATED || m->state == S_INIT) {
+        const char *path = getenv("CFMU_BAD_CALLS");
+        FILE *f = path ? fopen(path, "a") : NULL;
+        say(m, fmi2Error, "logStatusError", "fmi2Terminate is not allowed in state %g", (double)m->state);
+        if (f) { fprintf(f, "%s: fmi2Terminate in state %d\n", m->name, m->state); fclose(f); }
+        return fmi2Error;
+    }
+    m->state = S_TERMINATED;
+    return fmi2OK;
+}
 EXPORT fmi2Status fmi2Reset(fmi2Component c) { (void)c; return fmi2Error; }
 
 #define CHECK_VR(vr, n) if ((vr) >= (n)) { say(m, fmi2Error, "logStatusError", "unknown value reference %g", (double)(vr)); return fmi2Error; }
@@ -272,6 +296,10 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     m->r[TIME_OUT] = t + h;
     m->i[STEPS] += 1;
     outputs(m);
+    if (m->r[DISCARD_AFTER] >= 0 && t + h >= m->r[DISCARD_AFTER] - 1e-12) {
+        m->terminated = 1;
+        return fmi2Discard;
+    }
     return fmi2OK;
 }
 

@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 mod c_fmu;
 pub use c_fmu::*;
 
+pub mod foreign;
+
 /// A fresh directory under the scratch directory.
 pub fn fresh_dir(label: &str) -> PathBuf {
     let d = tempfile::Builder::new()
