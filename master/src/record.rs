@@ -59,6 +59,31 @@ pub struct Cells {
     bits: Vec<u64>,
     /// No row yet: every channel must be formatted.
     fresh: bool,
+    /// Per channel, what it holds (empty: every channel Real).
+    kinds: Vec<Kind>,
+}
+
+/// What a recorded channel holds, for its text: Integer and Boolean values are written as
+/// integers (`97`, not `97.0`), as FMPy writes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// fmi2Real.
+    Real,
+    /// fmi2Integer or Enumeration.
+    Integer,
+    /// fmi2Boolean (0 or 1).
+    Boolean,
+}
+
+/// Formats an integral value (an Integer or Boolean channel) into `cell`.
+#[inline]
+fn format_integer_cell(cell: &mut [u8; CELL], v: f64) -> usize {
+    if !v.is_finite() {
+        return format_cell(cell, v);
+    }
+    let text = (v as i64).to_string();
+    copy_short(cell, text.as_bytes());
+    text.len()
 }
 
 /// Formats `v` into `cell` (shortest round trip; `nan`, `inf`, `-inf` when not finite);
@@ -119,7 +144,14 @@ impl Cells {
             len: vec![0; n],
             bits: vec![0; n],
             fresh: true,
+            kinds: Vec::new(),
         }
+    }
+
+    /// Sets what each channel holds (default: Real).
+    pub fn set_kinds(&mut self, kinds: Vec<Kind>) {
+        self.kinds = kinds;
+        self.fresh = true;
     }
 
     /// Formats the row `values` at `time` (only the channels that changed).
@@ -131,7 +163,12 @@ impl Cells {
             let bits = v.to_bits();
             if fresh || bits != self.bits[k] {
                 self.bits[k] = bits;
-                self.len[k] = format_cell(&mut self.text[k], v) as u8;
+                self.len[k] = match self.kinds.get(k) {
+                    Some(Kind::Integer | Kind::Boolean) => {
+                        format_integer_cell(&mut self.text[k], v) as u8
+                    }
+                    _ => format_cell(&mut self.text[k], v) as u8,
+                };
             }
         }
     }
@@ -166,6 +203,8 @@ pub struct CsvRecorder {
     buf: Vec<u8>,
     /// The cells of [`CsvRecorder::row`] (a [`Recorders`] brings its own).
     cells: Cells,
+    /// Write Boolean channels as `True`/`False` (FMPy's CSV, for `simulate`).
+    bool_words: bool,
 }
 
 impl CsvRecorder {
@@ -187,7 +226,15 @@ impl CsvRecorder {
             file,
             buf,
             cells: Cells::new(names.len()),
+            bool_words: false,
         })
+    }
+
+    /// Writes Boolean channels (see [`Cells::set_kinds`]) as `True`/`False`, as FMPy's
+    /// `write_csv` does.
+    pub fn with_bool_words(mut self, on: bool) -> CsvRecorder {
+        self.bool_words = on;
+        self
     }
 
     /// Appends one row.
@@ -207,7 +254,13 @@ impl CsvRecorder {
         cells.push_time(&mut self.buf);
         for k in 0..cells.text.len() {
             self.buf.push(b',');
-            cells.push_csv(&mut self.buf, k);
+            if self.bool_words && cells.kinds.get(k) == Some(&Kind::Boolean) {
+                let on = f64::from_bits(cells.bits[k]) != 0.0;
+                self.buf
+                    .extend_from_slice(if on { b"True" } else { b"False" });
+            } else {
+                cells.push_csv(&mut self.buf, k);
+            }
         }
         self.buf.push(b'\n');
         if self.buf.len() >= FLUSH_AT {
@@ -253,6 +306,12 @@ impl Recorders {
             mcap,
             cells: Cells::new(n),
         }
+    }
+
+    /// Sets what each channel holds (Integer and Boolean values written as integers).
+    pub fn with_kinds(mut self, kinds: Vec<Kind>) -> Recorders {
+        self.cells.set_kinds(kinds);
+        self
     }
 
     /// Writes the row `values` at `time` to each recorder.

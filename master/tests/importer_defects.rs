@@ -180,13 +180,53 @@ fn validate_loads_the_fmu_once_unless_told_not_to() {
     write_zip(&bad, &entries);
     let (code, out, err) = yawguard_cmd(&["validate".as_ref(), bad.as_os_str()], &[]);
     assert_eq!(code, Some(1), "{out}{err}");
-    assert!(out.contains("loading it once: fmi2Instantiate returned NULL"), "{out}");
-    assert!(out.contains("wrong GUID"), "the FMU's message is passed on: {out}");
+    assert!(
+        out.contains("loading it once: fmi2Instantiate returned NULL"),
+        "{out}"
+    );
+    assert!(
+        out.contains("wrong GUID"),
+        "the FMU's message is passed on: {out}"
+    );
     let (code, out, err) = yawguard_cmd(
         &["validate".as_ref(), bad.as_os_str(), "--no-load".as_ref()],
         &[],
     );
     assert_eq!(code, Some(0), "{out}{err}");
     let line = out.lines().next().unwrap();
-    assert_eq!(line.matches("wrongguid.fmu").count(), 1, "the path once: {line}");
+    assert_eq!(
+        line.matches("wrongguid.fmu").count(),
+        1,
+        "the path once: {line}"
+    );
+}
+
+/// Defect 7: `simulate` writes Integer outputs as integers and Booleans as FMPy does
+/// (`97`, `False`), not as floats (`97.0`, `0.0`); `run` writes integers too.
+#[test]
+fn simulate_writes_integers_and_booleans_like_fmpy() {
+    let dir = fresh_dir("intbool");
+    let fmu = build_fmu(&dir, "cfmu");
+    let out = dir.join("sim");
+    let (code, _, err) = yawguard_cmd(
+        &[
+            "simulate".as_ref(),
+            fmu.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--stop".as_ref(),
+            "0.01".as_ref(),
+        ],
+        &[],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let text = std::fs::read_to_string(out.join("result.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let last: Vec<&str> = text.lines().last().unwrap().split(',').collect();
+    let at = |n: &str| last[header.iter().position(|h| *h == n).unwrap()];
+    assert_eq!(at("steps"), "10", "{text}");
+    assert_eq!(at("n_out"), "0", "{text}");
+    assert_eq!(at("flag_out"), "False", "{text}");
+    assert_eq!(at("time_out"), "0.01", "{text}");
 }

@@ -123,14 +123,14 @@ impl FmuModel for BaselineFmu {
         let d = BaselineParams::default();
         vec![
             Variable::real("yaw_rate", 1, |m: &Self| m.input.yaw_rate).set_real(|m, v| m.input.yaw_rate = v)
-                .input(0.0.into()).unit("rad/s").display_unit("deg/s").describe("Measured yaw rate, positive to the left"),
+                .input(0.0.into()).signal_range().unit("rad/s").display_unit("deg/s").describe("Measured yaw rate, positive to the left"),
             Variable::real("yaw_rate_target", 2, |m: &Self| m.input.yaw_rate_target).set_real(|m, v| m.input.yaw_rate_target = v)
-                .input(0.0.into()).unit("rad/s").display_unit("deg/s").describe("Target yaw rate (driver FMU)"),
+                .input(0.0.into()).signal_range().unit("rad/s").display_unit("deg/s").describe("Target yaw rate (driver FMU)"),
             Variable::real("vx", 3, |m: &Self| m.input.vx).set_real(|m, v| m.input.vx = v)
                 .input(0.0.into()).unit("m/s").display_unit("km/h").range(-100.0, 100.0)
                 .describe("Longitudinal speed of the CG, body frame (no braking below min_speed)"),
             Variable::real("ay", 4, |m: &Self| m.input.ay).set_real(|m, v| m.input.ay = v)
-                .input(0.0.into()).unit("m/s2").describe("Lateral acceleration of the CG (side-slip rate ay/vx - r; used when beta_rate_gain > 0)"),
+                .input(0.0.into()).signal_range().unit("m/s2").describe("Lateral acceleration of the CG (side-slip rate ay/vx - r; used when beta_rate_gain > 0)"),
             pressure_out("brake_pressure_ai_fl", 10, 0, "front left"),
             pressure_out("brake_pressure_ai_fr", 11, 1, "front right"),
             pressure_out("brake_pressure_ai_rl", 12, 2, "rear left"),

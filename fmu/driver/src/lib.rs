@@ -228,11 +228,11 @@ impl FmuModel for DriverFmu {
         vec![
             // Inputs.
             Variable::real("x", 1, |m: &Self| m.pose.x).set_real(|m, v| m.pose.x = v)
-                .input(0.0.into()).unit("m").describe("Ground-frame x of the CG (path follower)"),
+                .input(0.0.into()).signal_range().unit("m").describe("Ground-frame x of the CG (path follower)"),
             Variable::real("y", 2, |m: &Self| m.pose.y).set_real(|m, v| m.pose.y = v)
-                .input(0.0.into()).unit("m").describe("Ground-frame y of the CG, positive to the left (path follower)"),
+                .input(0.0.into()).signal_range().unit("m").describe("Ground-frame y of the CG, positive to the left (path follower)"),
             Variable::real("yaw", 3, |m: &Self| m.pose.yaw).set_real(|m, v| m.pose.yaw = v)
-                .input(0.0.into()).unit("rad").display_unit("deg").describe("Yaw angle (path follower)"),
+                .input(0.0.into()).signal_range().unit("rad").display_unit("deg").describe("Yaw angle (path follower)"),
             Variable::real("vx", 4, |m: &Self| m.pose.vx).set_real(|m, v| m.pose.vx = v)
                 .input(0.0.into()).unit("m/s").display_unit("km/h").range(-100.0, 100.0)
                 .describe("Longitudinal speed of the CG, body frame (target yaw rate, preview)"),

@@ -525,11 +525,15 @@ impl<M: FmuModel> Instance<M> {
                 let hi = a.max.unwrap_or(f64::INFINITY);
                 if *x < lo || *x > hi {
                     let unit = a.unit.as_deref().unwrap_or("");
+                    let c = crate::ranges::compact;
                     return Err(self.fail(
                         Fmi2Status::Error,
                         format!(
-                            "fmi2SetReal: value {x} {unit} for '{}' refused: outside [{lo}, {hi}] {unit}",
-                            v.desc.name
+                            "fmi2SetReal: value {} {unit} for '{}' refused: outside [{}, {}] {unit}",
+                            c(*x),
+                            v.desc.name,
+                            c(lo),
+                            c(hi)
                         ),
                     ));
                 }

@@ -20,6 +20,7 @@ pub mod ffi;
 pub mod instance;
 pub mod log;
 pub mod model;
+pub mod ranges;
 pub mod table;
 pub mod uri;
 

@@ -317,6 +317,16 @@ impl<M> Variable<M> {
         self.min(min).max(max)
     }
 
+    /// The physical range of the interface signal of this variable's name
+    /// ([`crate::ranges::signal_range`]); unchanged when the name is not one (the
+    /// modelDescription check then asks for an explicit [`Variable::range`] on an input).
+    pub fn signal_range(self) -> Self {
+        match crate::ranges::signal_range(&self.desc.name) {
+            Some((lo, hi)) => self.range(lo, hi),
+            None => self,
+        }
+    }
+
     /// Nominal value (for scaling in tools).
     pub fn nominal(mut self, nominal: f64) -> Self {
         self.real_attrs().nominal = Some(nominal);

@@ -70,6 +70,7 @@ impl FmuModel for FaultFmu {
                 )
                 .set_real(move |m, x| m.input[w] = x)
                 .input(0.0.into())
+                .signal_range()
                 .unit("bar")
                 .describe(&format!("Proposed brake pressure, {which} wheel")),
             );

@@ -49,7 +49,8 @@ pub fn input_variables<M: 'static>(
                 a[i] = x;
                 *u = Input::from_array(&a);
             })
-            .input(0.0.into());
+            .input(0.0.into())
+            .signal_range();
             if name == "steering_wheel_angle" {
                 v.unit("rad")
                     .display_unit("deg")

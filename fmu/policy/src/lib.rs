@@ -42,6 +42,7 @@ fn input(
     Variable::real(name, vr, move |m: &PolicyFmu| get(&m.obs))
         .set_real(move |m, v| set(&mut m.obs, v))
         .input(0.0.into())
+        .signal_range()
         .unit(unit)
         .describe(text)
 }

@@ -78,6 +78,7 @@ fn real_in(
     Variable::real(name, vr, move |m: &SafetyFilterFmu| get(&m.input))
         .set_real(move |m, v| set(&mut m.input, v))
         .input(0.0.into())
+        .signal_range()
         .unit(unit)
         .describe(text)
 }
@@ -192,12 +193,12 @@ impl FmuModel for SafetyFilterFmu {
         ];
         for (w, (s, which)) in WHEELS.iter().enumerate() {
             v.push(Variable::real(&format!("wheel_speed_{s}"), 6 + w as u32, move |m: &Self| m.input.wheel_speed[w])
-                .set_real(move |m, x| m.input.wheel_speed[w] = x).input(0.0.into()).unit("rad/s")
+                .set_real(move |m, x| m.input.wheel_speed[w] = x).input(0.0.into()).signal_range().unit("rad/s")
                 .describe(&format!("Measured wheel spin speed, {which}")));
         }
         for (w, (s, which)) in WHEELS.iter().enumerate() {
             v.push(Variable::real(&format!("brake_pressure_ai_{s}"), 12 + w as u32, move |m: &Self| m.input.ai[w])
-                .set_real(move |m, x| m.input.ai[w] = x).input(0.0.into()).unit("bar")
+                .set_real(move |m, x| m.input.ai[w] = x).input(0.0.into()).signal_range().unit("bar")
                 .describe(&format!("The AI's proposed brake pressure, {which} wheel")));
         }
         for (w, (s, which)) in WHEELS.iter().enumerate() {

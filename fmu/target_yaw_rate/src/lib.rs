@@ -40,12 +40,14 @@ impl FmuModel for TargetFmu {
             Variable::real("steering_wheel_angle", 1, |m: &Self| m.steering_wheel_angle)
                 .set_real(|m, v| m.steering_wheel_angle = v)
                 .input(0.0.into())
+                .signal_range()
                 .unit("rad")
                 .display_unit("deg")
                 .describe("Driver steering-wheel angle, positive to the left"),
             Variable::real("vx", 2, |m: &Self| m.vx)
                 .set_real(|m, v| m.vx = v)
                 .input(0.0.into())
+                .signal_range()
                 .unit("m/s")
                 .display_unit("km/h")
                 .describe("Longitudinal velocity of the centre of gravity, body frame"),

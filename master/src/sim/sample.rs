@@ -3,9 +3,10 @@
 //! the recording thread, [`RecordThread`]).
 
 use super::{time_of, RunError, RunOptions};
+use crate::fmu::VarType;
 use crate::metrics::Accumulator;
 use crate::record::{
-    ChannelGroup, CsvRecorder, McapRecorder, RecordError, RecordThread, Recorders,
+    ChannelGroup, CsvRecorder, Kind, McapRecorder, RecordError, RecordThread, Recorders,
 };
 use crate::system::{Metric, System};
 
@@ -41,10 +42,22 @@ impl<'a> Sampler<'a> {
             sys.record_names.clone()
         };
         let csv = if sys.csv {
-            Some(CsvRecorder::create(&out.join("result.csv"), &names)?)
+            Some(
+                CsvRecorder::create(&out.join("result.csv"), &names)?
+                    .with_bool_words(opts.bare_names),
+            )
         } else {
             None
         };
+        let kinds: Vec<Kind> = sys
+            .record
+            .iter()
+            .map(|&r| match sys.var(r).ty {
+                VarType::Integer | VarType::Enumeration => Kind::Integer,
+                VarType::Boolean => Kind::Boolean,
+                _ => Kind::Real,
+            })
+            .collect();
         let mcap = if sys.mcap {
             Some(McapRecorder::create(
                 &out.join("result.mcap"),
@@ -58,7 +71,10 @@ impl<'a> Sampler<'a> {
             row: vec![0.0; record_slots.len()],
             recorders: if csv.is_some() || mcap.is_some() {
                 let n = record_slots.len();
-                Some(RecordThread::spawn(Recorders::new(csv, mcap, n), n)?)
+                Some(RecordThread::spawn(
+                    Recorders::new(csv, mcap, n).with_kinds(kinds),
+                    n,
+                )?)
             } else {
                 None
             },

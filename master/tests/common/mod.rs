@@ -18,7 +18,7 @@ pub fn fresh_dir(label: &str) -> PathBuf {
     d.keep()
 }
 
-/// Reads a result.csv: header and rows.
+/// Reads a result.csv: header and rows (`True`/`False` read as 1/0).
 pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
@@ -29,7 +29,16 @@ pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
         .map(str::to_string)
         .collect();
     let rows = lines
-        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|v| match v {
+                    // `simulate` writes Booleans as FMPy does
+                    "True" => 1.0,
+                    "False" => 0.0,
+                    v => v.parse::<f64>().unwrap(),
+                })
+                .collect()
+        })
         .collect();
     (header, rows)
 }

@@ -118,6 +118,10 @@ pub const RULES: &[(&str, &str)] = &[
     ("start-range", "min <= start <= max"),
     ("nominal-positive", "nominal > 0"),
     (
+        "input-range",
+        "a Real input declares min and max (yawguard: inputs refuse values outside their physical range)",
+    ),
+    (
         "unit-declared",
         "a Real's unit is declared in UnitDefinitions",
     ),

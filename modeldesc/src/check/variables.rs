@@ -325,5 +325,16 @@ impl<'a> Checker<'a> {
                 }
             }
         }
+        if v.causality == Causality::Input && (min.is_none() || max.is_none()) {
+            self.var(
+                n,
+                "input-range",
+                format!(
+                    "a Real input declares its physical range (min {}, max {}): values outside are refused",
+                    fmt_f(min),
+                    fmt_f(max)
+                ),
+            );
+        }
     }
 }

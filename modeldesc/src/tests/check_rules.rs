@@ -148,6 +148,9 @@ rule_tests! {
     nominal_positive: "nominal-positive", Some("wheelbase"), |md| {
         ra(var(md, "wheelbase")).nominal = Some(0.0);
     }
+    real_input_declares_its_range: "input-range", Some("vx"), |md| {
+        ra(var(md, "vx")).max = None;
+    }
     unit_must_be_declared: "unit-declared", Some("vx"), |md| {
         ra(var(md, "vx")).unit = Some("km/h".into());
     }

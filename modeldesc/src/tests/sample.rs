@@ -43,12 +43,15 @@ pub fn sample() -> ModelDescription {
     ra(&mut v).unit = Some("rad".into());
     ra(&mut v).display_unit = Some("deg".into());
     ra(&mut v).start = Some(0.0);
+    ra(&mut v).min = Some(-20.0);
+    ra(&mut v).max = Some(20.0);
     vars.push(v);
 
     let mut v = real("vx", 1, C::Input, V::Continuous);
     ra(&mut v).unit = Some("m/s".into());
     ra(&mut v).start = Some(20.0);
     ra(&mut v).min = Some(0.0);
+    ra(&mut v).max = Some(100.0);
     vars.push(v);
 
     let mut v = real("wheelbase", 2, C::Parameter, V::Fixed);

@@ -14,6 +14,8 @@ use crate::write::{format_real, to_xml, WriteError};
 fn tiny() -> ModelDescription {
     let mut u = real("u", 1, Causality::Input, Variability::Continuous);
     ra(&mut u).start = Some(1e-5);
+    ra(&mut u).min = Some(-1.0);
+    ra(&mut u).max = Some(1.0);
     let y = real("y", 2, Causality::Output, Variability::Continuous);
     ModelDescription {
         fmi_version: "2.0".into(),
@@ -51,7 +53,7 @@ fn tiny_description_exact_text() {
   <ModelVariables>
     <!-- Index of variable = "1" -->
     <ScalarVariable name="u" valueReference="1" causality="input" variability="continuous">
-      <Real start="0.00001"/>
+      <Real min="-1" max="1" start="0.00001"/>
     </ScalarVariable>
     <!-- Index of variable = "2" -->
     <ScalarVariable name="y" valueReference="2" causality="output" variability="continuous">
