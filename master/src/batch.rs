@@ -61,6 +61,9 @@ pub struct Job {
     /// `--fmu` replacements.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub fmus: Vec<FmuOverride>,
+    /// `--map` variable maps.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub maps: Vec<FmuOverride>,
     /// The run directory.
     pub out: PathBuf,
     /// Write result.csv / result.mcap: None as the system file says.
@@ -138,6 +141,7 @@ pub fn plan(
                 system: sys.clone(),
                 overrides,
                 fmus: fmus.to_vec(),
+                maps: Vec::new(),
                 out: dir,
                 csv: None,
                 mcap: None,
@@ -153,6 +157,7 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
         overrides: job.overrides.clone(),
         stop,
         fmus: job.fmus.clone(),
+        maps: job.maps.clone(),
         ..Default::default()
     };
     if let Err(e) = std::fs::create_dir_all(&job.out) {

@@ -37,6 +37,8 @@
 //! - [`sim`]: the stepping engine, recorders, failures, summary.json.
 //! - [`report`]: PNG plots and report.md of a run directory (`yawguard report`).
 //! - [`eval`]: the closed-loop evaluation matrix (`yawguard eval`).
+//! - [`map`] (`--map`: a foreign FMU's names), [`units`] (conversions from the
+//!   FMUs' UnitDefinitions).
 //! - [`record`], [`input`], [`metrics`], [`batch`], [`validate`], [`util`].
 
 pub mod batch;
@@ -44,6 +46,7 @@ pub mod eval;
 pub mod fmi2;
 pub mod fmu;
 pub mod input;
+pub mod map;
 pub mod metrics;
 pub mod record;
 pub mod report;
@@ -51,5 +54,6 @@ pub mod sim;
 pub mod simulate;
 pub mod system;
 pub mod traces;
+pub mod units;
 pub mod util;
 pub mod validate;
