@@ -266,6 +266,7 @@ impl Planner<'_> {
             system,
             overrides,
             fmus: fmus.clone(),
+            maps: Vec::new(),
             out: self.out.join("runs").join(dir),
             csv: Some(record),
             mcap: Some(false),
