@@ -1,4 +1,4 @@
-"""Coefficients of the polynomial kernels in dynamics/src/reference/lanes.rs.
+"""Coefficients of the polynomial kernels in dynamics/src/lanes.rs.
 
 Each kernel is a least-squares fit on Chebyshev nodes (numpy), converted to the power basis:
 - atan(t) = t + t s A(s), s = t^2, on |t| <= tan(pi/8) (after the argument reduction in
@@ -15,7 +15,7 @@ first) and the largest relative error of each kernel against numpy.
 
 Degrees: exp 10 coefficients (2e-16; 9 would give 7e-14); atan keeps 10 (3e-16; 9 gives
 4e-15) and sin 8 (2e-16; 7 gives 9e-16, cos(0) 4 ulp from 1): the kernels serve Vehicle7 too
-(`crate::tyre4`), whose documentation promises 1e-15.
+(`crate::tyre::four`), whose documentation promises 1e-15.
 
 atan's middle range is centred on C_MID, the double just above 1 whose arctangent
 ATAN_C_MID is a double to within np.longdouble's precision (see atan_middle_base), so the
