@@ -176,3 +176,14 @@ def test_render_draws_yaw_rate_and_target():
     # the curves move: they span many rows
     assert np.ptp(np.nonzero(red)[0]) > 20 and np.ptp(np.nonzero(blue)[0]) > 20
     assert yawguard.YawEnv().render() is None
+
+
+def test_vector_render_is_environment_0():
+    env = yawguard.YawVectorEnv(num_envs=2, scenario="jturn", render_mode="rgb_array")
+    env.reset(seed=2)
+    for _ in range(250):
+        env.step(np.zeros((2, 4)))
+    frame = env.render()
+    assert frame.shape == (200, 320, 3) and frame.dtype == np.uint8
+    assert np.all(frame == [31, 119, 180], axis=-1).sum() > 100
+    assert yawguard.YawVectorEnv(num_envs=2).render() is None
