@@ -174,15 +174,19 @@ fn eval_small_matrix_schema_and_known_relations() {
     )
     .unwrap();
     let out = dir.join("out");
-    let st = yawguard()
+    let o = yawguard()
         .args(["eval", "--config"])
         .arg(&cfg)
         .arg("--out")
         .arg(&out)
         .args(["--no-progress", "--jobs", "2"])
-        .status()
+        .output()
         .unwrap();
-    assert!(st.success(), "yawguard eval failed");
+    assert!(
+        o.status.success(),
+        "yawguard eval failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let j = read_json(&out.join("eval.json"));
     let rows = j["rows"].as_array().unwrap();
     // 3 controllers x 2 friction values + 2 amplitudes x 2 directions x 2 controllers
