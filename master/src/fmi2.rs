@@ -213,6 +213,98 @@ pub struct Binary {
     lib: libloading::Library,
 }
 
+/// Whether the loader's reason is a missing Python C API symbol (`Py_*`, `_Py*`).
+fn needs_python(reason: &str) -> bool {
+    reason.contains("undefined symbol: Py") || reason.contains("undefined symbol: _Py")
+}
+
+/// libpython for Python-based FMUs, loaded once per process with RTLD_GLOBAL.
+mod python {
+    use std::path::{Path, PathBuf};
+    use std::sync::{Mutex, OnceLock};
+
+    /// `Ok(what was loaded)` or `Err(what was tried)`, decided once.
+    static LOADED: OnceLock<Result<String, String>> = OnceLock::new();
+    /// The binaries already told about.
+    static ANNOUNCED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+    /// Candidates: $YAWGUARD_LIBPYTHON alone when set; else the library of the `python3`
+    /// on PATH (sysconfig LIBDIR/INSTSONAME, with its prefix for PYTHONHOME), then the
+    /// loader's own search for libpython3.13 .. 3.8.
+    fn candidates() -> Vec<(String, Option<String>)> {
+        if let Ok(p) = std::env::var("YAWGUARD_LIBPYTHON") {
+            return vec![(p, None)];
+        }
+        let mut out = Vec::new();
+        let probe = std::process::Command::new("python3")
+            .args([
+                "-c",
+                "import sys, sysconfig; print(sysconfig.get_config_var('LIBDIR')); print(sysconfig.get_config_var('INSTSONAME')); print(sys.base_prefix)",
+            ])
+            .output();
+        if let Ok(o) = probe {
+            let text = String::from_utf8_lossy(&o.stdout).into_owned();
+            let lines: Vec<&str> = text.lines().collect();
+            if let [dir, so, prefix, ..] = lines[..] {
+                out.push((format!("{dir}/{so}"), Some(prefix.to_string())));
+            }
+        }
+        for minor in (8..=13).rev() {
+            out.push((format!("libpython3.{minor}.so.1.0"), None));
+        }
+        out
+    }
+
+    /// Loads libpython globally (once); sets PYTHONHOME to the prefix of the `python3`
+    /// it came from when PYTHONHOME is not set, so that an embedded interpreter finds its
+    /// standard library.
+    pub(super) fn load_libpython() -> Result<String, String> {
+        LOADED
+            .get_or_init(|| {
+                let mut tried = Vec::new();
+                for (lib, prefix) in candidates() {
+                    // SAFETY: loading libpython runs its initialisers, nothing else.
+                    match unsafe {
+                        libloading::os::unix::Library::open(
+                            Some(&lib),
+                            libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_GLOBAL,
+                        )
+                    } {
+                        Ok(l) => {
+                            // stays loaded for the process: the FMU's code refers to it
+                            std::mem::forget(l);
+                            let mut note = format!("{lib} with RTLD_GLOBAL");
+                            if let Some(prefix) = prefix {
+                                if std::env::var_os("PYTHONHOME").is_none() {
+                                    // SAFETY: set before any instance of the FMU exists;
+                                    // the master's other threads read no environment here.
+                                    unsafe { std::env::set_var("PYTHONHOME", &prefix) };
+                                    note += &format!(" and PYTHONHOME={prefix}");
+                                }
+                            }
+                            return Ok(note);
+                        }
+                        Err(e) => tried.push(format!("{lib}: {e}")),
+                    }
+                }
+                Err(tried.join("; "))
+            })
+            .clone()
+    }
+
+    /// Says once per binary what was loaded for it.
+    pub(super) fn announce(path: &Path, note: &str) {
+        let mut seen = ANNOUNCED.lock().unwrap_or_else(|p| p.into_inner());
+        if !seen.iter().any(|p| p == path) {
+            seen.push(path.to_path_buf());
+            eprintln!(
+                "note: {} is a Python-based FMU (it needs the Python C API): loaded {note}",
+                path.display()
+            );
+        }
+    }
+}
+
 /// An error with its sources ("dlopen failed: <what dlerror said>"): libloading keeps the
 /// loader's own words in the source.
 fn error_chain(e: &dyn std::error::Error) -> String {
@@ -275,9 +367,42 @@ impl Binary {
                 libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL,
             )
         }
-        .map_err(|e| LoadError::Open {
-            path: path.to_path_buf(),
-            message: loader_reason(path, &error_chain(&e)),
+        .or_else(|e| {
+            let reason = loader_reason(path, &error_chain(&e));
+            if !needs_python(&reason) {
+                return Err(LoadError::Open {
+                    path: path.to_path_buf(),
+                    message: reason,
+                });
+            }
+            // A Python-based FMU (pythonfmu: needsExecutionTool="true") expects the host
+            // to provide the Python C API: load libpython globally, then try again.
+            match python::load_libpython() {
+                Ok(note) => {
+                    // SAFETY: as above.
+                    let lib = unsafe {
+                        libloading::os::unix::Library::open(
+                            Some(path),
+                            libloading::os::unix::RTLD_NOW | libloading::os::unix::RTLD_LOCAL,
+                        )
+                    }
+                    .map_err(|e| LoadError::Open {
+                        path: path.to_path_buf(),
+                        message: format!(
+                            "{} (after loading {note})",
+                            loader_reason(path, &error_chain(&e))
+                        ),
+                    })?;
+                    python::announce(path, &note);
+                    Ok(lib)
+                }
+                Err(tried) => Err(LoadError::Open {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "{reason}; it is a Python-based FMU and needs libpython loaded globally before it, which failed ({tried}); set YAWGUARD_LIBPYTHON=/path/to/libpython3.X.so.1.0 (the library of the Python its export was made with) and PYTHONHOME to that Python's prefix (plus PYTHONPATH for its packages), or start with LD_PRELOAD=/path/to/libpython3.X.so.1.0"
+                    ),
+                }),
+            }
         })?;
         let lib: libloading::Library = lib.into();
         let get_boolean_status = load(&lib, path, "fmi2GetBooleanStatus").ok();

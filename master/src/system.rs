@@ -579,6 +579,20 @@ pub fn load(file: &Path, work_dir: &Path, opts: &LoadOptions) -> Result<System, 
     warnings.extend(record_warnings);
     let record_every = stages::record_every(spec.record_every, &mut ctx);
     let metrics = stages::metrics(&spec, &scope, &mut ctx);
+    for (name, fmu) in names.iter().zip(&fmus) {
+        if fmu
+            .model
+            .raw
+            .coSimulation
+            .as_ref()
+            .is_some_and(|c| c.needsExecutionTool)
+        {
+            ctx.notes.push(format!(
+                "instance '{name}': {} says needsExecutionTool=\"true\"; a Python-based export gets the libpython of YAWGUARD_LIBPYTHON or of the python3 on PATH, loaded globally when its binary asks for the Python C API",
+                fmu.path.display()
+            ));
+        }
+    }
     let notes = std::mem::take(&mut ctx.notes);
     warnings.append(&mut ctx.warnings);
     ctx.finish(file)?;

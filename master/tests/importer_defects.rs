@@ -230,3 +230,84 @@ fn simulate_writes_integers_and_booleans_like_fmpy() {
     assert_eq!(at("flag_out"), "False", "{text}");
     assert_eq!(at("time_out"), "0.01", "{text}");
 }
+
+/// The C test FMU linked with a reference to the Python C API (as a pythonfmu export is):
+/// `dlopen` alone refuses it with "undefined symbol: Py_IsInitialized".
+fn build_python_like(dir: &Path) -> PathBuf {
+    let probe = dir.join("probe.c");
+    std::fs::write(
+        &probe,
+        "extern int Py_IsInitialized(void);\nint yawguard_python_probe(void) { return Py_IsInitialized(); }\n",
+    )
+    .unwrap();
+    let so = dir.join("pyfmu.so");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c_fmu/model.c");
+    let status = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
+        .args(["-shared", "-fPIC", "-O2", "-std=c99", "-o"])
+        .arg(&so)
+        .arg(&src)
+        .arg(&probe)
+        .arg("-lm")
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut entries = good_entries("pyfmu");
+    entries[0] = Entry::File(
+        "modelDescription.xml".into(),
+        model_description("pyfmu")
+            .replace(
+                r#"<CoSimulation modelIdentifier="pyfmu""#,
+                r#"<CoSimulation modelIdentifier="pyfmu" needsExecutionTool="true""#,
+            )
+            .into_bytes(),
+    );
+    entries[1] = Entry::File(
+        "binaries/linux64/pyfmu.so".into(),
+        std::fs::read(&so).unwrap(),
+    );
+    let path = dir.join("pyfmu.fmu");
+    write_zip(&path, &entries);
+    path
+}
+
+/// Issue 18, Python-based FMUs: the master sees the undefined Py* symbols, loads the
+/// libpython of the `python3` on PATH globally and runs the FMU; when the library cannot
+/// be loaded it says exactly what to set, with the loader's reason.
+#[test]
+fn python_based_fmus_get_libpython_or_say_what_to_set() {
+    let dir = fresh_dir("pyfmu");
+    build_python_like(&dir);
+    let python_there = Command::new("python3")
+        .args([
+            "-c",
+            "import sysconfig; print(sysconfig.get_config_var('INSTSONAME'))",
+        ])
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).contains("libpython"));
+    if python_there {
+        let (code, stderr, _) = run_instances(&dir, "pyfmu.fmu", &[("p", "{ k = 2.0 }")], &[]);
+        assert_eq!(code, Some(0), "{stderr}");
+        assert!(
+            stderr.contains("is a Python-based FMU (it needs the Python C API): loaded"),
+            "{stderr}"
+        );
+        assert!(stderr.contains("RTLD_GLOBAL"), "{stderr}");
+    }
+    let nowhere = dir.join("no-libpython.so");
+    let (code, stderr, _) = run_instances(
+        &dir,
+        "pyfmu.fmu",
+        &[("p", "{}")],
+        &[("YAWGUARD_LIBPYTHON", &nowhere)],
+    );
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("undefined symbol: Py_IsInitialized"),
+        "the loader's reason: {stderr}"
+    );
+    assert!(stderr.contains("set YAWGUARD_LIBPYTHON="), "{stderr}");
+    assert!(
+        stderr.contains("no-libpython.so"),
+        "what was tried: {stderr}"
+    );
+}
