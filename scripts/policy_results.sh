@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# RESULTS.md section 3 and the policy rows of BENCHMARKS.md: the trained RL policy (the one
+# RESULTS.md section 4 and the policy rows of BENCHMARKS.md: the trained RL policy (the one
 # packaged into dist/policy.fmu, or POLICY=path/to/policy.json) alone, and with the safety
 # filter where scenarios/*_policy_filter.toml and dist/safety_filter.fmu exist, against the
-# baseline, on the four maneuvers; on plant7 with the policy's training vehicle (every
+# baseline, on the four maneuvers (the policy + filter systems: scenarios/<m>_policy_filter.toml,
+# or written by scripts/policy_filter_systems.py where those are missing); on plant7 with the policy's training vehicle (every
 # Vehicle7 parameter, the driver's target and the baseline's constants from
 # `yawguard-learn flags`) and on the reference plant (`--fmu plant=dist/reference.fmu`).
 # Runs go to runs/policy_results/<plant>/<system>/; prints the Markdown rows.
@@ -19,6 +20,8 @@ rm -rf "$out"
 mkdir -p "$out"
 base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline \
     --vehicle-file "$out/vehicle.toml")
+python scripts/policy_filter_systems.py "$out/systems"
+SF_PLANT7=${SF_PLANT7---set safety_filter.brake_lag=0 --set safety_filter.brake_dead_time=0 --set safety_filter.horizon=6}
 pol=()
 if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 for m in fmvss126 jturn dlc free; do
@@ -32,11 +35,14 @@ for m in fmvss126 jturn dlc free; do
         # shellcheck disable=SC2086
         "$bin/yawguard" run "scenarios/${m}_policy.toml" --out "$out/$p/${m}_policy" \
             "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
-        if [ -f "scenarios/${m}_policy_filter.toml" ] && [ -f dist/safety_filter.fmu ]; then
-            # shellcheck disable=SC2086
-            "$bin/yawguard" run "scenarios/${m}_policy_filter.toml" \
-                --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
-        fi
+        sys="scenarios/${m}_policy_filter.toml"
+        [ -f "$sys" ] || sys="$out/systems/${m}_policy_filter.toml"
+        # on plant7 (no brake hydraulics) the filter predicts without them (SF_PLANT7)
+        sf=()
+        if [ "$p" = plant7 ]; then read -r -a sf <<< "${SF_PLANT7:-}"; fi
+        # shellcheck disable=SC2086
+        "$bin/yawguard" run "$sys" \
+            --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" "${sf[@]}" > /dev/null
     done
 done
 python - <<'PY'

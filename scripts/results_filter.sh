@@ -20,7 +20,10 @@ base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline
 for plant in plant7 reference; do
     fmu=()
     extra=""
+    # plant7 has no brake hydraulics: the filter predicts without them there
+    sf="--set safety_filter.brake_lag=0 --set safety_filter.brake_dead_time=0 --set safety_filter.horizon=6"
     if [ "$plant" = reference ]; then
+        sf=
         fmu=(--fmu plant=dist/reference.fmu)
         extra="$drv $base"
     fi
@@ -30,7 +33,7 @@ for plant in plant7 reference; do
     for mode in 0 1; do
         # shellcheck disable=SC2086
         "$yawguard" batch scenarios/{fmvss126,jturn}_{faulty,baseline}_sf.toml \
-            --out "$out/$plant/mode$mode" "${fmu[@]}" $extra \
+            --out "$out/$plant/mode$mode" "${fmu[@]}" $extra $sf \
             --set safety_filter.mode=$mode --jobs 1 --no-progress
     done
 done

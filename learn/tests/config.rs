@@ -35,6 +35,13 @@ fn bad_configurations_are_refused_with_the_key() {
         "[[stages]]\nname = \"x\"\nmin_iterations = 1\nmax_iterations = 3\npromote_rmse_deg_s = 1.0\nscenarios = [{ kind = \"drifting\" }]\n",
         "drifting",
     );
+    check("[env.randomize]\nyaw_inertia = [1.2, 0.8]\n", "yaw_inertia");
+    check("[env.randomize]\nyaw_inertai = [0.9, 1.1]\n", "yaw_inertai");
+    check(
+        "[env]\nplant = \"reference\"\n[env.randomize]\nbrake_gain = [0.9, 1.1]\n",
+        "brake_gain",
+    );
+    check("[env]\nbrake_lag = -0.01\n", "brake_lag");
     let missing = dir.path().join("none.toml");
     let e = format!("{:#}", TrainConfig::load(&missing).unwrap_err());
     assert!(e.contains("none.toml"), "{e}");

@@ -3,8 +3,11 @@
 //!
 //! Adjoint: lambda_N = dJ/dx_N, lambda_k = dJ/dx_k + A_k^T lambda_{k+1}, and
 //! dJ/dP_k = (dJ/dP_k)_direct + B_k^T lambda_{k+1}, with A_k, B_k the exact Jacobians of
-//! interval k (`dynamics::step_jacobian` chained over the sub-steps). One roll-out with
-//! Jacobians per iteration; the cost is that of N x substeps step Jacobians.
+//! interval k (`dynamics::step_jacobian` chained over the sub-steps). With brake hydraulics
+//! in the prediction ([`super::actuator`]) the model is driven by the wheel pressures
+//! Q(P) = Q0 + L P, so the dynamics' part becomes dJ/dP_j = sum_k L_kj B_k^T lambda_{k+1}.
+//! One roll-out with Jacobians per iteration; the cost is that of N x substeps step
+//! Jacobians.
 
 use dynamics::{State, NX};
 
@@ -21,18 +24,39 @@ pub fn value_and_gradient(
     x0: &State<f64>,
     p: &[[f64; 4]],
 ) -> (Value, Vec<[f64; 4]>) {
-    let lin = m.linearise(x0, &h.swa, p);
+    let q = h.actuator.wheel_pressures(p);
+    let lin = m.linearise(x0, &h.swa, &q);
     let v = evaluate(w, h, &m.layout, &prep.p4, &lin.x, p, true);
     let n = p.len();
-    let mut g = v.dp.clone();
+    // dJ/dQ_k through the dynamics
+    let mut gq = vec![[0.0; 4]; n];
     let mut lambda = Vx::from_column_slice(&v.dx[n]);
     for k in (0..n).rev() {
         let gb = lin.b[k].transpose() * lambda;
-        for (o, d) in g[k].iter_mut().zip(gb.iter()) {
+        for (o, d) in gq[k].iter_mut().zip(gb.iter()) {
             *o += d;
         }
         let dxk: &[f64; NX] = &v.dx[k];
         lambda = Vx::from_column_slice(dxk) + lin.a[k].transpose() * lambda;
+    }
+    let mut g = v.dp.clone();
+    if h.actuator.is_identity() {
+        for (o, d) in g.iter_mut().zip(&gq) {
+            for w in 0..4 {
+                o[w] += d[w];
+            }
+        }
+    } else {
+        let l = h.actuator.sensitivity(n);
+        for (k, row) in l.iter().enumerate() {
+            for (j, &c) in row.iter().enumerate() {
+                if c != 0.0 {
+                    for w in 0..4 {
+                        g[j][w] += c * gq[k][w];
+                    }
+                }
+            }
+        }
     }
     (v, g)
 }

@@ -22,6 +22,7 @@ use dynamics::{Params, NX};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
+use super::actuator::Actuator;
 use super::predict::{slip_ratios, Layout};
 
 /// Yaw-rate error scale [rad/s] (about 0.57 deg/s).
@@ -96,6 +97,8 @@ pub struct Horizon {
     pub previous: [f64; 4],
     /// Interval length \[s\].
     pub interval: f64,
+    /// Brake hydraulics between the commands P and the model's wheel pressures.
+    pub actuator: Actuator,
 }
 
 /// The loss at one roll-out, with its partial derivatives when asked for.

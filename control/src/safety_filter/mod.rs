@@ -18,13 +18,25 @@
 //!    start. If the optimisation fails (non-finite values, solver failure) the output is the
 //!    AI proposal clipped to the bounds, with [`Status::Fallback`].
 //!
+//! Brake hydraulics ([`actuator`]): with `brake_lag` and `brake_dead_time` set, the model
+//! is driven by the wheel pressures the commands produce after a dead time (whole intervals)
+//! and a first-order lag, from the filter's own estimate of the pressure at the wheels (the
+//! same hydraulics run on the commands it issued); the horizon must then be longer than the
+//! dead time, or no command on it acts within it.
+//!
+//! The defaults are those of the car the filter is for, the reference plant (the stand-in
+//! for the real one; REFERENCE-DATA.md's typical hydraulics): 30 ms lag, 40 ms dead time, so
+//! a horizon of N = 16 intervals (80 ms: 8 of them after the dead time). On a plant without
+//! hydraulics (plant7) set both to 0 (a horizon of 6 then suffices).
+//!
 //! Prediction grid: intervals of `interval` (the execution length) with `substeps` Heun
-//! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms, N = 6: 30 ms) are stable from
+//! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms) are stable from
 //! `min_speed` = 10 m/s up (wheel spin is stiff at low speed: at 5 ms steps the nominal
 //! reference vehicle's wheels go unstable below about 15 m/s, at 2.5 ms below about 8 m/s;
 //! `predict::tests::prediction_grid_is_stable_above_min_speed`). Below `min_speed` the filter
 //! passes the clipped proposal through ([`Status::Passive`]).
 
+pub mod actuator;
 pub mod gradient;
 pub mod horizon;
 pub mod loss;
@@ -39,6 +51,7 @@ use dynamics::{init_state, Measurement, ParameterSet, Params, State};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
+pub use actuator::Actuator;
 pub use horizon::Extrapolation;
 pub use loss::Weights;
 pub use qp::QpSettings;
@@ -127,13 +140,20 @@ pub struct Config {
     pub weights: Weights,
     /// QP mode settings.
     pub qp: QpSettings,
+    /// Time constant of the brake hydraulics' first-order lag in the prediction \[s\] (0: none).
+    #[serde(default)]
+    pub brake_lag: f64,
+    /// Dead time of the brake hydraulics in the prediction \[s\], rounded to whole intervals
+    /// (0: none).
+    #[serde(default)]
+    pub brake_dead_time: f64,
 }
 
 impl Default for Config {
     fn default() -> Self {
         Config {
             mode: Mode::Gradient,
-            horizon: 6,
+            horizon: 16,
             substeps: 2,
             interval: 0.005,
             extrapolation: Extrapolation::Linear,
@@ -144,11 +164,22 @@ impl Default for Config {
             min_speed: 10.0,
             weights: Weights::default(),
             qp: QpSettings::default(),
+            brake_lag: 0.03,
+            brake_dead_time: 0.04,
         }
     }
 }
 
 impl Config {
+    /// The dead time in whole intervals.
+    pub fn delay_intervals(&self) -> usize {
+        if self.interval > 0.0 && self.brake_dead_time.is_finite() {
+            (self.brake_dead_time / self.interval).round().max(0.0) as usize
+        } else {
+            0
+        }
+    }
+
     /// Checks the settings; the message names the setting and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
         let pos = |name: &str, v: f64| {
@@ -196,6 +227,22 @@ impl Config {
         pos("slip_limit_rear", w.slip_limit_rear)?;
         pos("ax_limit", w.ax_limit)?;
         pos("pressure_rate_limit", self.qp.rate_limit)?;
+        nonneg("brake_lag", self.brake_lag)?;
+        nonneg("brake_dead_time", self.brake_dead_time)?;
+        if self.brake_dead_time > 1.0 {
+            return Err(format!(
+                "brake_dead_time = {} s: must be in [0, 1]",
+                self.brake_dead_time
+            ));
+        }
+        let d = self.delay_intervals();
+        if d >= self.horizon {
+            return Err(format!(
+                "brake_dead_time = {} s is {d} intervals of {} s: the horizon ({}) must be \
+                 longer, or no command on it acts within it",
+                self.brake_dead_time, self.interval, self.horizon
+            ));
+        }
         if self.qp.max_iterations == 0 {
             return Err("qp_max_iterations = 0: must be >= 1".into());
         }
@@ -251,6 +298,12 @@ pub struct SafetyFilter {
     solution: Vec<[f64; 4]>,
     /// The pressures applied last.
     applied: [f64; 4],
+    /// The commands issued, most recent first (as many as the dead time needs).
+    #[serde(default)]
+    issued: Vec<[f64; 4]>,
+    /// Estimated pressure at the wheels (the hydraulics run on the issued commands) \[bar\].
+    #[serde(default)]
+    wheel_pressure: [f64; 4],
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -287,6 +340,8 @@ impl SafetyFilter {
             params: set.params().v.to_vec(),
             solution: Vec::new(),
             applied: [0.0; 4],
+            issued: Vec::new(),
+            wheel_pressure: [0.0; 4],
             steer_history: History::default(),
             target_history: History::default(),
             output: FilterOutput {
@@ -310,6 +365,8 @@ impl SafetyFilter {
     pub fn reset(&mut self) {
         self.solution.clear();
         self.applied = [0.0; 4];
+        self.issued.clear();
+        self.wheel_pressure = [0.0; 4];
         self.steer_history.clear();
         self.target_history.clear();
         self.output = FilterOutput {
@@ -345,16 +402,26 @@ impl SafetyFilter {
         let swa = horizon::extend(how, inp.steering_wheel_angle, s_slope, dt, 0.5, n);
         let target = horizon::extend(how, inp.yaw_rate_target, r_slope, dt, 1.0, n);
         let ai = clip(inp.ai_pressure, c.max_pressure);
+        // the hydraulics: the pressure at the wheels now, after the command that was in force
+        // over the last interval (issued d + 1 intervals ago), and the commands on their way
+        let d = c.delay_intervals();
+        let (decay, _) = actuator::coefficients(c.brake_lag, dt);
+        let in_force = self.issued.get(d).copied().unwrap_or([0.0; 4]);
+        self.wheel_pressure = Actuator::advance(decay, self.wheel_pressure, in_force);
+        let pending = (0..d)
+            .map(|k| self.issued.get(d - 1 - k).copied().unwrap_or([0.0; 4]))
+            .collect();
         let h = Horizon {
             swa,
             target,
             ai,
             previous: self.applied,
             interval: dt,
+            actuator: Actuator::new(c.brake_lag, d, dt, self.wheel_pressure, pending),
         };
-        // InitState with the pressures acting now (those applied last): what a model with
-        // brake-hydraulics states would start its pressure states from
-        let u = predict::input(inp.steering_wheel_angle, self.applied);
+        // InitState with the pressures acting at the wheels now (without hydraulics in the
+        // prediction: those applied last)
+        let u = predict::input(inp.steering_wheel_angle, self.wheel_pressure);
         let (x0, _) = init_state(&self.params(), &u, &inp.measurement);
         (h, x0)
     }
@@ -426,14 +493,14 @@ impl SafetyFilter {
                 }
             }
         };
-        let x = model.rollout(&x0, &h.swa, &p);
+        let x = model.rollout(&x0, &h.swa, &h.actuator.wheel_pressures(&p));
         let v = evaluate(&c.weights, &h, &model.layout, &prep.p4, &x, &p, false);
         if !v.cost.is_finite() || p.iter().flatten().any(|q| !q.is_finite()) {
             return self.finish_passthrough(ai, Status::Fallback);
         }
         let applied = p[0];
         self.solution = p;
-        self.applied = applied;
+        self.record(applied);
         self.output = FilterOutput {
             pressure: applied,
             intervention: norm(applied, ai),
@@ -445,9 +512,16 @@ impl SafetyFilter {
         self.output
     }
 
+    /// Keeps the command issued now (warm start, smoothness, the hydraulics' history).
+    fn record(&mut self, applied: [f64; 4]) {
+        self.applied = applied;
+        self.issued.insert(0, applied);
+        self.issued.truncate(self.config.delay_intervals() + 1);
+    }
+
     fn finish_passthrough(&mut self, ai: [f64; 4], status: Status) -> FilterOutput {
         self.solution.clear();
-        self.applied = ai;
+        self.record(ai);
         self.output = FilterOutput {
             pressure: ai,
             intervention: 0.0,

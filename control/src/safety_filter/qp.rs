@@ -188,9 +188,29 @@ pub fn solve_cached(
     let n = pbar.len();
     let nb = qs.blocks.clamp(1, n);
     let l = &m.layout;
-    let lin = m.linearise(x0, &h.swa, pbar);
-    // block sensitivities G[k][b] = sum over intervals j < k of block b of d x_k / d P_j,
-    // from S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j}; and the offsets sum_j S_{k,j} P_bar_j
+    // the model is driven by the wheel pressures Q = Q0 + L P (brake hydraulics,
+    // super::actuator; L = identity without them)
+    let qbar = h.actuator.wheel_pressures(pbar);
+    let lin = m.linearise(x0, &h.swa, &qbar);
+    let lm = h.actuator.sensitivity(n);
+    // mult[j][b] = sum over the intervals i of block b of L_ji; lp[j] = (L P_bar)_j
+    let mult: Vec<Vec<f64>> = lm
+        .iter()
+        .map(|row| {
+            let mut v = vec![0.0; nb];
+            for (i, c) in row.iter().enumerate() {
+                v[block_of(i, nb)] += c;
+            }
+            v
+        })
+        .collect();
+    let lp: Vec<[f64; 4]> = lm
+        .iter()
+        .map(|row| std::array::from_fn(|w| row.iter().zip(pbar).map(|(c, p)| c * p[w]).sum()))
+        .collect();
+    // block sensitivities G[k][b] = sum over intervals j < k of d x_k / d Q_j mult[j][b], with
+    // S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j} (S = d x / d Q); and the offsets
+    // sum_j S_{k,j} (L P_bar)_j
     let mut sens: Vec<Bx> = Vec::with_capacity(n);
     let mut g: Vec<Vec<Bx>> = vec![vec![Bx::zeros(); nb]; n + 1];
     let mut shift: Vec<[f64; NX]> = vec![[0.0; NX]; n + 1];
@@ -200,8 +220,12 @@ pub fn solve_cached(
         }
         sens.push(lin.b[k - 1]);
         for (j, s) in sens.iter().enumerate() {
-            g[k][block_of(j, nb)] += s;
-            let pj = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&pbar[j]);
+            for (gb, &c) in g[k].iter_mut().zip(&mult[j]) {
+                if c != 0.0 {
+                    *gb += s * c;
+                }
+            }
+            let pj = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&lp[j]);
             let d = s * pj;
             for (o, v) in shift[k].iter_mut().zip(d.iter()) {
                 *o += v;

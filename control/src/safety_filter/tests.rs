@@ -9,10 +9,15 @@ fn set() -> ParameterSet {
     nominal_vehicle7(&RefParams::default())
 }
 
+/// The filter for a plant without brake hydraulics (Vehicle7 itself): none in the
+/// prediction, the 30 ms horizon.
 fn filter(mode: Mode) -> SafetyFilter {
     SafetyFilter::new(
         Config {
             mode,
+            horizon: 6,
+            brake_lag: 0.0,
+            brake_dead_time: 0.0,
             ..Config::default()
         },
         &set(),
@@ -51,9 +56,22 @@ fn input_at(p: &Params<f64>, x: &State<f64>, swa: f64, target: f64, ai: [f64; 4]
     }
 }
 
-/// The adjoint gradient equals central finite differences of J(P) through the roll-out.
+/// The adjoint gradient equals central finite differences of J(P) through the roll-out,
+/// without brake hydraulics in the prediction and with a lag and a dead time.
 #[test]
 fn gradient_matches_finite_differences() {
+    gradient_matches_finite_differences_with(Actuator::none());
+    let pending = vec![[30.0, 0.0, 10.0, 60.0], [25.0, 5.0, 0.0, 70.0]];
+    gradient_matches_finite_differences_with(Actuator::new(
+        0.03,
+        2,
+        0.005,
+        [12.0, 40.0, 4.0, 50.0],
+        pending,
+    ));
+}
+
+fn gradient_matches_finite_differences_with(actuator: Actuator) {
     let f = filter(Mode::Gradient);
     let m = f.model();
     let p = m.params;
@@ -75,12 +93,13 @@ fn gradient_matches_finite_differences() {
         ai: [10.0, 60.0, 20.0, 80.0],
         previous: [5.0, 50.0, 0.0, 70.0],
         interval: 0.005,
+        actuator,
     };
     let pr: Vec<[f64; 4]> = (0..n)
         .map(|k| [20.0 + 3.0 * k as f64, 40.0, 30.0 - 2.0 * k as f64, 60.0])
         .collect();
     let cost = |pp: &[[f64; 4]]| {
-        let xs = m.rollout(&x, &h.swa, pp);
+        let xs = m.rollout(&x, &h.swa, &h.actuator.wheel_pressures(pp));
         loss::evaluate(&w, &h, &m.layout, &prep.p4, &xs, pp, false)
     };
     let (v, g) = gradient::value_and_gradient(&m, &prep, &w, &h, &x, &pr);
@@ -241,6 +260,7 @@ fn qp_linearised_slip_limits_hold() {
         ai,
         previous: [150.0; 4],
         interval: c.interval,
+        actuator: Actuator::none(),
     };
     let w = c.weights;
     // the proposal itself violates the limits
@@ -334,4 +354,98 @@ fn qp_failure_falls_back_to_the_clipped_proposal() {
     f.config.qp.max_iterations = 30;
     let out = f.step(0.005, &input_at(&p, &x, 1.5, x.yaw_rate + 0.08, ai));
     assert_eq!(out.status, Status::Ok);
+}
+
+/// A plant with brake hydraulics (40 ms dead time, 30 ms lag, as the reference plant's):
+/// Vehicle7 driven by the delayed, lagged commands at 1 ms.
+struct LaggedPlant {
+    x: State<f64>,
+    line: std::collections::VecDeque<[f64; 4]>,
+    pressure: [f64; 4],
+}
+
+impl LaggedPlant {
+    fn new(x: State<f64>) -> Self {
+        LaggedPlant {
+            x,
+            line: std::iter::repeat_n([0.0; 4], 40).collect(),
+            pressure: [0.0; 4],
+        }
+    }
+
+    fn step(&mut self, p: &Params<f64>, swa: f64, cmd: [f64; 4]) {
+        self.line.push_back(cmd);
+        let c = self.line.pop_front().unwrap();
+        let a = (-1e-3f64 / 0.03).exp();
+        for w in 0..4 {
+            self.pressure[w] = a * self.pressure[w] + (1.0 - a) * c[w];
+        }
+        self.x = dynamics::step(p, &self.x, &predict::input(swa, self.pressure), 1e-3);
+    }
+}
+
+/// With the plant's hydraulics in its prediction (and a horizon longer than the dead time)
+/// the filter still corrects the wrong-direction AI under understeer on a plant with those
+/// hydraulics, in both modes: the yaw-rate error after 0.4 s is clearly smaller than with the
+/// AI alone; and its own estimate of the wheel pressures is the plant's.
+#[test]
+fn hydraulics_in_the_prediction_correct_a_lagged_plant() {
+    for mode in [Mode::Gradient, Mode::Qp] {
+        let cfg = Config {
+            mode,
+            horizon: 16,
+            brake_lag: 0.03,
+            brake_dead_time: 0.04,
+            ..Config::default()
+        };
+        let s = set();
+        let p = *s.params();
+        let swa = 1.5;
+        let x0 = cornering(&p, 22.0, swa);
+        let target = x0.yaw_rate + 0.08;
+        let ai = [0.0, 80.0, 0.0, 80.0];
+        let run = |filtered: bool| {
+            let mut f = SafetyFilter::new(cfg, &s).unwrap();
+            let mut plant = LaggedPlant::new(x0);
+            let mut cmd = ai;
+            let mut worst = 0.0f64;
+            for i in 0..400 {
+                if i % 5 == 0 && filtered {
+                    let o = f.step(i as f64 * 1e-3, &input_at(&p, &plant.x, swa, target, ai));
+                    assert_eq!(o.status, Status::Ok);
+                    cmd = o.pressure;
+                    for w in 0..4 {
+                        worst = worst.max((f.wheel_pressure[w] - plant.pressure[w]).abs());
+                    }
+                }
+                plant.step(&p, swa, cmd);
+            }
+            ((plant.x.yaw_rate - target).abs(), worst)
+        };
+        let ((open, _), (closed, worst)) = (run(false), run(true));
+        assert!(
+            closed < 0.7 * open,
+            "{mode:?}: simulated error {closed} vs {open} with the AI"
+        );
+        // commands held over 5 ms, a dead time of whole intervals: the estimate is exact
+        assert!(
+            worst < 1e-9,
+            "{mode:?}: pressure estimate off by {worst} bar"
+        );
+    }
+}
+
+/// A dead time as long as the horizon is refused with a message naming both.
+#[test]
+fn dead_time_longer_than_the_horizon_is_refused() {
+    let c = Config {
+        horizon: 6,
+        brake_dead_time: 0.04,
+        ..Config::default()
+    };
+    let e = SafetyFilter::new(c, &set()).unwrap_err();
+    assert!(
+        e.contains("brake_dead_time") && e.contains("horizon"),
+        "{e}"
+    );
 }

@@ -8,7 +8,8 @@
 //! format) named by `params_file`, relative to the FMU's resources/ (default
 //! `vehicle7.toml`) or absolute: replace that file, or point the parameter elsewhere, to
 //! predict with another set without rebuilding. Packaging writes `resources/vehicle7.toml`
-//! from [`default_parameter_file`] (it is generated, not kept as a second copy).
+//! from [`default_parameter_file`]: the calibrated set of scenarios/calibrated/params.toml
+//! (generated from it, not kept as a second copy).
 //!
 //! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
 //! in the master); the outputs hold until the next step.
@@ -27,10 +28,18 @@ use serde::{Deserialize, Serialize};
 /// The name of the parameter file packaging puts into resources/.
 pub const PARAMETER_FILE: &str = "vehicle7.toml";
 
-/// The text of the default parameter file: the nominal Vehicle7 mapping of the reference
-/// vehicle (until a calibrated set replaces it).
+/// The calibrated Vehicle7 set (issue 12), the one source of it.
+const CALIBRATED: &str = include_str!("../../../scenarios/calibrated/params.toml");
+
+/// The text of the default parameter file: the calibrated Vehicle7 set
+/// (scenarios/calibrated/params.toml, Vehicle7 fitted to the reference plant's traces),
+/// written out as read, so the FMU predicts with exactly that set.
 pub fn default_parameter_file() -> String {
-    nominal_vehicle7(&RefParams::default()).to_toml_string()
+    match ParameterSet::from_toml_str(CALIBRATED, "scenarios/calibrated/params.toml") {
+        Ok(set) => set.to_toml_string(),
+        // a broken committed file is caught by the test below; never panic in the FMU
+        Err(_) => nominal_vehicle7(&RefParams::default()).to_toml_string(),
+    }
 }
 
 /// The held inputs (CONVENTIONS.md names).
@@ -241,6 +250,8 @@ impl FmuModel for SafetyFilterFmu {
             real_param("ax_limit", 61, |c| c.weights.ax_limit, |c, x| c.weights.ax_limit = x, "m/s2", (0.1, 50.0), "Largest |ax| before the comfort hinge acts"),
             real_param("pressure_rate_limit", 62, |c| c.qp.rate_limit, |c, x| c.qp.rate_limit = x, "bar/s", (1.0, 1e7), "Largest pressure rise or fall rate (hard, QP mode)"),
             real_param("qp_tolerance", 63, |c| c.qp.tolerance, |c, x| c.qp.tolerance = x, "1", (1e-12, 1e-1), "Clarabel's gap and feasibility tolerances"),
+            real_param("brake_lag", 64, |c| c.brake_lag, |c, x| c.brake_lag = x, "s", (0.0, 1.0), "Time constant of the brake hydraulics' first-order lag in the prediction (0: none; the reference plant: 0.03)"),
+            real_param("brake_dead_time", 65, |c| c.brake_dead_time, |c, x| c.brake_dead_time = x, "s", (0.0, 1.0), "Dead time of the brake hydraulics in the prediction, rounded to whole intervals; the horizon must be longer (0: none; the reference plant: 0.04)"),
         ]);
         v
     }
@@ -299,15 +310,21 @@ export_fmu!(SafetyFilterFmu);
 mod tests {
     use super::*;
 
-    /// The generated resources/vehicle7.toml reads back as the nominal set it was written
-    /// from, and a filter built from it is valid with the default settings.
+    /// The generated resources/vehicle7.toml reads back as the calibrated set it was written
+    /// from (not the nominal one), and a filter built from it is valid with the default
+    /// settings.
     #[test]
-    fn generated_parameter_file_is_the_nominal_set() {
+    fn generated_parameter_file_is_the_calibrated_set() {
         let files = SafetyFilterFmu::generated_resources();
         assert_eq!(files.len(), 1);
         assert_eq!(files[0].0, PARAMETER_FILE);
         let set = ParameterSet::from_toml_str(&files[0].1, PARAMETER_FILE).unwrap();
-        assert_eq!(set, nominal_vehicle7(&RefParams::default()));
+        let calibrated = ParameterSet::from_toml_str(CALIBRATED, "calibrated").unwrap();
+        assert_eq!(set.params(), calibrated.params());
+        assert_ne!(
+            set.params(),
+            nominal_vehicle7(&RefParams::default()).params()
+        );
         SafetyFilter::new(Config::default(), &set).unwrap();
     }
 }

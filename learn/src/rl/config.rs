@@ -3,6 +3,7 @@
 //! typo is an error, not a silently ignored setting.
 
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// Which plant the environment steps.
@@ -41,6 +42,20 @@ pub struct EnvConfig {
     pub target_lag: f64,
     /// The target's friction limit uses the episode's road friction (else mu = 1).
     pub target_knows_mu: bool,
+    /// The target's linear handling (steering ratio, wheelbase, understeer gradient) from the
+    /// nominal Vehicle7 mapping of the reference car, what the driver FMU is given on the
+    /// reference plant (RESULTS.md sections 2-4), instead of from `params`.
+    pub target_nominal: bool,
+    /// Dead time of brake hydraulics put in front of a Vehicle7 plant (which has none) \[s\],
+    /// rounded to whole plant steps; 0: none. The reference plant has its own.
+    pub brake_dead_time: f64,
+    /// First-order lag of those hydraulics \[s\]; 0: none.
+    pub brake_lag: f64,
+    /// Domain randomisation: per plant parameter (a name of `dynamics::PARAM_INFO` for
+    /// Vehicle7, of `dynamics::reference::REF_PARAM_INFO` for the reference plant), a range of
+    /// factors drawn uniformly per episode and multiplied onto its value (kept within the
+    /// parameter's bounds). Empty: none.
+    pub randomize: BTreeMap<String, Range>,
     /// Noise on observations and inputs.
     pub noise: NoiseConfig,
 }
@@ -57,6 +72,10 @@ impl Default for EnvConfig {
             target_friction_factor: 0.85,
             target_lag: 0.05,
             target_knows_mu: true,
+            target_nominal: false,
+            brake_dead_time: 0.0,
+            brake_lag: 0.0,
+            randomize: BTreeMap::new(),
             noise: NoiseConfig::default(),
         }
     }
@@ -501,6 +520,29 @@ impl TrainConfig {
         }
         if !(positive(e.p_max) && e.p_max <= 400.0) {
             bail!("env.p_max = {} bar: expected 0 < p_max <= 400", e.p_max);
+        }
+        for (name, v) in [
+            ("brake_dead_time", e.brake_dead_time),
+            ("brake_lag", e.brake_lag),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                bail!("env.{name} = {v} s: expected 0 <= {name} <= 1");
+            }
+        }
+        for (name, r) in &e.randomize {
+            let known = match e.plant {
+                PlantKind::Vehicle7 => dynamics::index_of(name).is_some(),
+                PlantKind::Reference => dynamics::reference::RefParams::index_of(name).is_some(),
+            };
+            if !known {
+                bail!(
+                    "env.randomize.{name}: no such parameter of the {:?} plant",
+                    e.plant
+                );
+            }
+            if !(r[0] > 0.0 && r[0] <= r[1] && r[1] < 10.0) {
+                bail!("env.randomize.{name} = {r:?}: expected factors 0 < lo <= hi < 10");
+            }
         }
         let p = &self.ppo;
         if p.num_envs == 0 || p.epochs == 0 || p.minibatch == 0 {

@@ -89,6 +89,50 @@ pub struct PlantSignals {
     pub brake_pressure_actual: [f64; 4],
 }
 
+/// Brake hydraulics in front of a Vehicle7 plant: a delay line of the commands (one entry per
+/// plant step) and a first-order lag, per wheel, like the reference plant's.
+#[derive(Debug, Clone)]
+struct Hydraulics {
+    /// Dead time in plant steps.
+    delay: usize,
+    /// exp(-h / lag) (0: no lag).
+    decay: f64,
+    /// The last `delay` commands, oldest first.
+    line: std::collections::VecDeque<[f64; 4]>,
+    /// Pressure at the wheels \[bar\].
+    pressure: [f64; 4],
+}
+
+impl Hydraulics {
+    fn new(dead_time: f64, lag: f64, h: f64) -> Option<Hydraulics> {
+        let delay = (dead_time / h).round() as usize;
+        let decay = if lag > 0.0 { (-h / lag).exp() } else { 0.0 };
+        (delay > 0 || decay > 0.0).then(|| Hydraulics {
+            delay,
+            decay,
+            line: std::collections::VecDeque::with_capacity(delay + 1),
+            pressure: [0.0; 4],
+        })
+    }
+
+    fn reset(&mut self) {
+        self.line.clear();
+        self.line.extend(std::iter::repeat_n([0.0; 4], self.delay));
+        self.pressure = [0.0; 4];
+    }
+
+    /// One plant step with command `c`: the mean pressure at the wheels over the step.
+    fn step(&mut self, c: [f64; 4]) -> [f64; 4] {
+        self.line.push_back(c);
+        let in_force = self.line.pop_front().unwrap_or(c);
+        let before = self.pressure;
+        for (p, c) in self.pressure.iter_mut().zip(in_force) {
+            *p = self.decay * *p + (1.0 - self.decay) * c;
+        }
+        std::array::from_fn(|w| 0.5 * (before[w] + self.pressure[w]))
+    }
+}
+
 /// The plant of one environment.
 #[derive(Debug, Clone)]
 enum Plant {
@@ -97,6 +141,7 @@ enum Plant {
         p: Params<f64>,
         x: State<f64>,
         u: Input<f64>,
+        hydraulics: Option<Hydraulics>,
     },
     Ref {
         base: RefParams,
@@ -105,8 +150,8 @@ enum Plant {
 }
 
 impl Plant {
-    fn new(kind: PlantKind, vehicle: &Vehicle) -> Plant {
-        match kind {
+    fn new(env: &EnvConfig, vehicle: &Vehicle) -> Plant {
+        match env.plant {
             PlantKind::Vehicle7 => {
                 let p = *vehicle.set.params();
                 Plant::V7 {
@@ -114,6 +159,7 @@ impl Plant {
                     p,
                     x: State::straight(&p, 0.0),
                     u: Input::default(),
+                    hydraulics: Hydraulics::new(env.brake_dead_time, env.brake_lag, env.step),
                 }
             }
             PlantKind::Reference => Plant::Ref {
@@ -123,12 +169,26 @@ impl Plant {
         }
     }
 
-    /// Straight running at `vx0` on a road of friction `mu`, brakes released, at the origin.
-    fn reset(&mut self, vx0: f64, mu: f64) {
+    /// Straight running at `vx0` on a road of friction `mu`, brakes released, at the origin;
+    /// the parameters of `factors` (index, factor) scaled.
+    fn reset(&mut self, vx0: f64, mu: f64, factors: &[(usize, f64)]) {
         match self {
-            Plant::V7 { base, p, x, u } => {
+            Plant::V7 {
+                base,
+                p,
+                x,
+                u,
+                hydraulics,
+            } => {
                 *p = *base;
+                for &(i, f) in factors {
+                    let info = &dynamics::PARAM_INFO[i];
+                    p.v[i] = (p.v[i] * f).clamp(info.min, info.max);
+                }
                 p.v[P::mu as usize] = mu;
+                if let Some(hy) = hydraulics {
+                    hy.reset();
+                }
                 *u = Input::default();
                 // InitState from the measurements of straight running (DECISIONS.md 4)
                 let w = dynamics::free_rolling_wheel_speeds(p, u, vx0, 0.0, 0.0);
@@ -144,6 +204,10 @@ impl Plant {
             }
             Plant::Ref { base, v } => {
                 let mut rp = *base;
+                for &(i, f) in factors {
+                    let info = &dynamics::reference::REF_PARAM_INFO[i];
+                    rp.v[i] = (rp.v[i] * f).clamp(info.min, info.max);
+                }
                 let _ = rp.set_by_name("mu", mu);
                 v.set_params(rp);
                 v.reset_straight(vx0, 0.0);
@@ -154,8 +218,17 @@ impl Plant {
     #[inline]
     fn step(&mut self, input: &Input<f64>, h: f64) {
         match self {
-            Plant::V7 { p, x, u, .. } => {
+            Plant::V7 {
+                p,
+                x,
+                u,
+                hydraulics,
+                ..
+            } => {
                 *u = *input;
+                if let Some(hy) = hydraulics {
+                    u.brake_pressure = hy.step(input.brake_pressure);
+                }
                 *x = dynamics::step(p, x, u, h);
             }
             Plant::Ref { v, .. } => v.step(input, h),
@@ -193,8 +266,17 @@ impl Plant {
 
     fn signals(&self) -> PlantSignals {
         match self {
-            Plant::V7 { p, x, u, .. } => {
+            Plant::V7 {
+                p,
+                x,
+                u,
+                hydraulics,
+                ..
+            } => {
                 let y = dynamics::outputs(p, x, u);
+                let brake_pressure_actual = hydraulics
+                    .as_ref()
+                    .map_or(y.brake_pressure_actual, |hy| hy.pressure);
                 PlantSignals {
                     vx: y.vx,
                     vy: y.vy,
@@ -204,7 +286,7 @@ impl Plant {
                     beta: y.beta,
                     wheel_speed: y.wheel_speed,
                     slip_ratio: y.slip_ratio,
-                    brake_pressure_actual: y.brake_pressure_actual,
+                    brake_pressure_actual,
                 }
             }
             Plant::Ref { v, .. } => {
@@ -248,7 +330,13 @@ impl EnvSetup {
         vehicle: Vehicle,
         scenarios: Vec<ScenarioSpec>,
     ) -> EnvSetup {
-        let mut target = TargetParams::for_vehicle(vehicle.set.params());
+        let mut target = if env.target_nominal {
+            TargetParams::for_vehicle(
+                dynamics::reference::model::nominal_vehicle7(&vehicle.reference).params(),
+            )
+        } else {
+            TargetParams::for_vehicle(vehicle.set.params())
+        };
         target.friction_factor = env.target_friction_factor;
         target.lag_time_constant = env.target_lag;
         EnvSetup {
@@ -351,7 +439,7 @@ pub struct Env {
 impl Env {
     /// An environment of `setup` (call [`Env::reset`] before stepping).
     pub fn new(setup: Arc<EnvSetup>) -> Env {
-        let plant = Plant::new(setup.env.plant, &setup.vehicle);
+        let plant = Plant::new(&setup.env, &setup.vehicle);
         let noise = setup.env.noise.clone();
         let target = TargetYawRate::new(setup.target);
         let ticks = setup.ticks();
@@ -547,10 +635,23 @@ impl Env {
                 )
             }
         };
+        // domain randomisation (no draws without it: unchanged episodes)
+        let factors: Vec<(usize, f64)> = setup
+            .env
+            .randomize
+            .iter()
+            .filter_map(|(name, r)| {
+                let i = match setup.env.plant {
+                    PlantKind::Vehicle7 => dynamics::index_of(name),
+                    PlantKind::Reference => RefParams::index_of(name),
+                }?;
+                Some((i, uniform(&mut rng, r)))
+            })
+            .collect();
         self.rng = rng;
         self.maneuver = maneuver;
         self.mirror = mirror;
-        self.plant.reset(vx0, mu);
+        self.plant.reset(vx0, mu, &factors);
         let mut tp = setup.target;
         tp.mu = if setup.env.target_knows_mu { mu } else { 1.0 };
         self.target = TargetYawRate::new(tp);
