@@ -4,8 +4,9 @@
 //! `brake_pressure_ai_fl.._rr` \[bar\], for a safety filter to check or a plant to apply.
 //!
 //! The policy is read at initialisation from the file the `policy_file` parameter names,
-//! relative to the FMU's resources/ (default `policy.json`, the policy of the default
-//! training run packaged there) or absolute: another policy drops in without rebuilding.
+//! relative to the FMU's resources/ (default `policy.json`, the committed policy packaged
+//! there: stage 2 of `scenarios/train_reference.toml`, trained on the reference plant; see
+//! RESULTS.md section 4) or absolute: another policy drops in without rebuilding.
 //! The pressures at t + h are the policy's action for the inputs set at t, held over the
 //! step; the policy was trained to act every `decision_period` seconds (its policy.json),
 //! so a system file steps it with `every = decision_period / step`. No control logic here.
