@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# RESULTS.md section 3 and the policy rows of BENCHMARKS.md: the trained RL policy (the one
+# RESULTS.md section 4 and the policy rows of BENCHMARKS.md: the trained RL policy (the one
 # packaged into dist/policy.fmu, or POLICY=path/to/policy.json) alone, and with the safety
-# filter where scenarios/*_policy_sf.toml and dist/safety_filter.fmu exist, against the
+# filter (scenarios/<m>_policy_sf.toml, with dist/safety_filter.fmu) against the
 # baseline, on the four maneuvers; on plant7 with the policy's training vehicle (every
 # Vehicle7 parameter, the driver's target and the baseline's constants from
 # `yawguard-learn flags`) and on the reference plant (`--fmu plant=dist/reference.fmu`).
@@ -19,6 +19,7 @@ rm -rf "$out"
 mkdir -p "$out"
 base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline \
     --vehicle-file "$out/vehicle.toml")
+SF_PLANT7=${SF_PLANT7---set safety_filter.brake_lag=0 --set safety_filter.brake_dead_time=0 --set safety_filter.horizon=6}
 pol=()
 if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 for m in fmvss126 jturn dlc free; do
@@ -32,11 +33,13 @@ for m in fmvss126 jturn dlc free; do
         # shellcheck disable=SC2086
         "$bin/yawguard" run "scenarios/${m}_policy.toml" --out "$out/$p/${m}_policy" \
             "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
-        if [ -f "scenarios/${m}_policy_sf.toml" ] && [ -f dist/safety_filter.fmu ]; then
-            # shellcheck disable=SC2086
-            "$bin/yawguard" run "scenarios/${m}_policy_sf.toml" \
-                --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
-        fi
+        sys="scenarios/${m}_policy_sf.toml"
+        # on plant7 (no brake hydraulics) the filter predicts without them (SF_PLANT7)
+        sf=()
+        if [ "$p" = plant7 ]; then read -r -a sf <<< "${SF_PLANT7:-}"; fi
+        # shellcheck disable=SC2086
+        "$bin/yawguard" run "$sys" \
+            --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" "${sf[@]}" > /dev/null
     done
 done
 python - <<'PY'
