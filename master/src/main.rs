@@ -98,6 +98,10 @@ enum Command {
     Report {
         /// The run directory (result.csv, summary.json).
         dir: PathBuf,
+        /// Read the columns of an instance through a variable map (a result recorded with
+        /// another tool's names), e.g. plant=scenarios/maps/carsim.toml (repeatable).
+        #[arg(long = "map", value_name = "INST=MAP")]
+        maps: Vec<FmuOverride>,
     },
     /// Check an FMU against the FMI 2.0 rules, and instantiate, initialise and free it
     /// once; exit code = number of problems.
@@ -322,7 +326,16 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
         },
-        Command::Report { dir } => match master::report::report(&dir) {
+        Command::Report { dir, maps } => match maps
+            .iter()
+            .map(|m| {
+                master::map::VarMap::load(&m.path)
+                    .map(|v| (m.instance.clone(), v))
+                    .map_err(anyhow::Error::msg)
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+            .and_then(|maps| master::report::report_with(&dir, &maps))
+        {
             Ok(files) => {
                 for f in files {
                     println!("{}", f.display());

@@ -54,6 +54,33 @@ impl Table {
         Ok(Table { names, cols })
     }
 
+    /// Renames columns `inst.FMU_NAME` of the instances a map belongs to (`(instance,
+    /// map)`) to `inst.system_name`, applying a map's explicit gain/offset: a result whose
+    /// plant carries another tool's names (CarSim's `IMP_PBK_L1`) reads like ours.
+    pub fn apply_maps(&mut self, maps: &[(String, crate::map::VarMap)]) {
+        for (k, name) in self.names.iter_mut().enumerate() {
+            let Some((inst, var)) = name
+                .split_once('.')
+                .map(|(i, v)| (i.to_string(), v.to_string()))
+            else {
+                continue;
+            };
+            for (i, map) in maps {
+                if *i != inst {
+                    continue;
+                }
+                if let Some(e) = map.by_fmu_name(&var) {
+                    *name = format!("{inst}.{}", e.system);
+                    if let Some(a) = e.explicit {
+                        for v in &mut self.cols[k] {
+                            *v = a.apply(*v);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// The first column whose variable name (after the instance's dot) is `var`.
     pub fn find(&self, var: &str) -> Option<(&str, &[f64])> {
         self.names
@@ -65,7 +92,15 @@ impl Table {
 
 /// Writes the plots and report.md into `dir`; returns the files written.
 pub fn report(dir: &Path) -> Result<Vec<PathBuf>> {
-    let table = Table::read(&dir.join("result.csv"))?;
+    report_with(dir, &[])
+}
+
+/// [`report`] of a result whose columns carry another tool's names: `maps` as
+/// `(instance, map)` (`yawguard report DIR --map plant=MAP.toml`). A run made with
+/// `--map` records our names already and needs none.
+pub fn report_with(dir: &Path, maps: &[(String, crate::map::VarMap)]) -> Result<Vec<PathBuf>> {
+    let mut table = Table::read(&dir.join("result.csv"))?;
+    table.apply_maps(maps);
     let summary: serde_json::Value = match std::fs::read_to_string(dir.join("summary.json")) {
         Ok(s) => {
             serde_json::from_str(&s).with_context(|| format!("{}/summary.json", dir.display()))?

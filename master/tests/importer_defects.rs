@@ -311,3 +311,30 @@ fn python_based_fmus_get_libpython_or_say_what_to_set() {
         "what was tried: {stderr}"
     );
 }
+
+/// Defect 8: `yawguard report` draws the pressures of a result whose plant columns carry
+/// CarSim's names when given the map (`--map plant=scenarios/maps/carsim.toml`).
+#[test]
+fn report_reads_foreign_columns_through_the_map() {
+    let dir = fresh_dir("report-map");
+    let mut csv = String::from(
+        "time,plant.IMP_PBK_L1,plant.IMP_PBK_R1,plant.IMP_PBK_L2,plant.IMP_PBK_R2,plant.AVz\n",
+    );
+    for k in 0..50 {
+        let t = k as f64 * 0.01;
+        csv += &format!("{t},{},{},0,0,{}\n", 10.0 * t, 5.0 * t, 0.1 * t);
+    }
+    std::fs::write(dir.join("result.csv"), csv).unwrap();
+    let (code, out, err) = yawguard_cmd(&["report".as_ref(), dir.as_os_str()], &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        !out.contains("pressures.png"),
+        "no pressures without the map: {out}"
+    );
+    let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/maps/carsim.toml");
+    let arg = format!("--map=plant={}", map.display());
+    let (code, out, err) = yawguard_cmd(&["report".as_ref(), dir.as_os_str(), arg.as_ref()], &[]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("pressures.png"), "{out}");
+    assert!(dir.join("pressures.png").is_file());
+}
