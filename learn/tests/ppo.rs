@@ -181,12 +181,25 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     };
     let s2 = train(&cfg, part.path(), &resume).unwrap();
     assert!(s2.finished);
-    let read = |d: &std::path::Path| std::fs::read(d.join("policy.safetensors")).unwrap();
-    assert_eq!(
-        read(full.path()),
-        read(part.path()),
-        "same weights bit for bit"
-    );
+    // The tensors and the metadata, not the file's bytes: safetensors writes its metadata
+    // map in hash order, which differs between two writes of the same policy.
+    let read = |d: &std::path::Path| {
+        let bytes = std::fs::read(d.join("policy.safetensors")).unwrap();
+        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
+        let meta: std::collections::BTreeMap<String, String> =
+            header.metadata().clone().unwrap_or_default().into_iter().collect();
+        let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let mut tensors: Vec<(String, Vec<u8>)> = st
+            .tensors()
+            .into_iter()
+            .map(|(n, v)| (n, v.data().to_vec()))
+            .collect();
+        tensors.sort();
+        (meta, tensors)
+    };
+    let (full_meta, full_tensors) = read(full.path());
+    assert!(!full_tensors.is_empty());
+    assert_eq!((full_meta, full_tensors), read(part.path()), "same weights bit for bit");
     for f in [
         "curves/a.csv",
         "curves/b.csv",
