@@ -377,8 +377,8 @@ impl LaggedPlant {
         self.line.push_back(cmd);
         let c = self.line.pop_front().unwrap();
         let a = (-1e-3f64 / 0.03).exp();
-        for w in 0..4 {
-            self.pressure[w] = a * self.pressure[w] + (1.0 - a) * c[w];
+        for (p, c) in self.pressure.iter_mut().zip(c) {
+            *p = a * *p + (1.0 - a) * c;
         }
         self.x = dynamics::step(p, &self.x, &predict::input(swa, self.pressure), 1e-3);
     }
