@@ -186,8 +186,12 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     let read = |d: &std::path::Path| {
         let bytes = std::fs::read(d.join("policy.safetensors")).unwrap();
         let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).unwrap();
-        let meta: std::collections::BTreeMap<String, String> =
-            header.metadata().clone().unwrap_or_default().into_iter().collect();
+        let meta: std::collections::BTreeMap<String, String> = header
+            .metadata()
+            .clone()
+            .unwrap_or_default()
+            .into_iter()
+            .collect();
         let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
         let mut tensors: Vec<(String, Vec<u8>)> = st
             .tensors()
@@ -199,7 +203,11 @@ fn a_resumed_run_equals_an_uninterrupted_one() {
     };
     let (full_meta, full_tensors) = read(full.path());
     assert!(!full_tensors.is_empty());
-    assert_eq!((full_meta, full_tensors), read(part.path()), "same weights bit for bit");
+    assert_eq!(
+        (full_meta, full_tensors),
+        read(part.path()),
+        "same weights bit for bit"
+    );
     for f in [
         "curves/a.csv",
         "curves/b.csv",
