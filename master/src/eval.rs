@@ -238,6 +238,8 @@ struct Planner<'a> {
     cfg: &'a Config,
     out: &'a Path,
     plant_sets: BTreeMap<String, (Vec<FmuOverride>, Vec<Override>)>,
+    /// Per plant: its `set` entries (applied where the run has the instance).
+    plant_extra: BTreeMap<String, Vec<Override>>,
 }
 
 impl Planner<'_> {
@@ -255,6 +257,15 @@ impl Planner<'_> {
         let (fmus, psets) = &self.plant_sets[plant];
         let mut overrides = psets.clone();
         overrides.extend(c.sets.iter().map(|(k, v)| set(k, v)));
+        overrides.extend(
+            self.plant_extra[plant]
+                .iter()
+                .filter(|o| {
+                    let inst = o.target.split('.').next().unwrap_or("");
+                    inst == "plant" || inst == "driver" || c.instances.contains(&inst)
+                })
+                .cloned(),
+        );
         if let Some(v) = &self.cfg.vehicle {
             overrides.extend(vehicle_sets(v, c)?);
         }
@@ -470,6 +481,7 @@ pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
     let mut plant_sets = BTreeMap::new();
+    let mut plant_extra = BTreeMap::new();
     for p in &cfg.plants {
         let fmus: Vec<FmuOverride> = p
             .fmu
@@ -489,11 +501,21 @@ pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
             .collect();
         let sets = crate::system::params_overrides(&params)?;
         plant_sets.insert(p.id.clone(), (fmus, sets));
+        let extra = p
+            .set
+            .iter()
+            .map(|s| {
+                s.parse::<Override>()
+                    .map_err(|e| format!("plant {}: set: {e}", p.id))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        plant_extra.insert(p.id.clone(), extra);
     }
     let planner = Planner {
         cfg,
         out: &opts.out,
         plant_sets,
+        plant_extra,
     };
     let workers = opts
         .jobs

@@ -338,3 +338,43 @@ fn eval_small_matrix_schema_and_known_relations() {
         assert_eq!(&b[1..4], b"PNG", "{p}");
     }
 }
+
+/// A plant's `set` entries reach the runs whose system has the instance and only those: an
+/// unknown safety-filter variable set on plant7 makes the RL + filter run fail with its name,
+/// while the open-loop run (no filter instance) runs as before.
+#[test]
+fn eval_plant_sets_reach_only_runs_with_the_instance() {
+    if !have_dist() {
+        return;
+    }
+    let dir = fresh_dir("eval_plant_set");
+    let cfg = dir.join("eval.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "systems = \"{}\"\ncontrollers = [\"open\", \"rl_sf_gd\"]\nmaneuvers = [\"fmvss126\"]\n\
+             mu = [1.0]\nstop = 2.0\n\
+             [[plant]]\nid = \"plant7\"\nset = [\"safety_filter.no_such_variable=1\"]\n",
+            root().join("scenarios").display(),
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = yawguard()
+        .args(["eval", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .args(["--no-progress", "--jobs", "1"])
+        .output()
+        .unwrap();
+    let _ = o;
+    let j = read_json(&out.join("eval.json"));
+    let rows = j["rows"].as_array().unwrap();
+    let row = |c: &str| rows.iter().find(|r| r["controller"] == c).unwrap();
+    assert_eq!(row("open")["status"], "completed", "{:?}", row("open"));
+    let sf = row("rl_sf_gd");
+    assert_eq!(sf["status"], "failed", "{sf:?}");
+    let msg = sf["message"].as_str().unwrap_or("");
+    assert!(msg.contains("no_such_variable"), "{msg}");
+}

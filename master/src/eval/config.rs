@@ -86,6 +86,11 @@ pub struct PlantSpec {
     pub fmu: Option<PathBuf>,
     /// A parameter file (dynamics format) whose parameters are set on the plant.
     pub params: Option<PathBuf>,
+    /// `instance.variable=value` settings for the runs on this plant, applied only where the
+    /// run's system has that instance (the plant, the driver or the controller's own): e.g. the
+    /// safety filter's brake model on plant7, which has no brake hydraulics.
+    #[serde(default)]
+    pub set: Vec<String>,
 }
 
 /// The FMVSS 126 amplitude series.
