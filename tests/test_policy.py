@@ -24,9 +24,10 @@ POLICY = ROOT / "fmu" / "policy" / "resources" / "policy.json"
 
 @pytest.fixture(scope="module")
 def learn_bin():
-    """yawguard-learn, built in release mode (cached by cargo)."""
+    """yawguard-learn, built in release mode (cached by cargo: the same packages as
+    scripts/test.sh builds, so the same features and no second build)."""
     cargo = os.environ.get("CARGO", "cargo")
-    subprocess.run([cargo, "build", "--release", "-q", "-p", "learn", "--bin", "yawguard-learn"],
+    subprocess.run([cargo, "build", "--release", "-q", "-p", "master", "-p", "learn"],
                    cwd=ROOT, check=True)
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     return target / "release" / "yawguard-learn"
