@@ -44,4 +44,11 @@ def test_checker_and_fmpy_agree_on_every_combination(tmp_path):
         elif not problems:
             stricter.append((verdict, causality, initial))
     assert accepted > 20, "the combinations should include legal ones"
-    assert stricter and all(v == "refused(initial-allowed)" and c == "input" for v, c, _ in stricter), stricter
+    # Where the checker is stricter than FMPy it is on purpose, and only on inputs: the
+    # initial attribute FMI 2.0 does not allow there, and our rule that every Real input
+    # declares its physical range (min/max), which FMPy does not require.
+    ours_only = {"initial-allowed", "input-range"}
+    assert stricter and all(
+        c == "input" and set(v.removeprefix("refused(").removesuffix(")").split(",")) <= ours_only
+        for v, c, _ in stricter
+    ), stricter

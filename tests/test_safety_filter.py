@@ -79,12 +79,16 @@ def test_wrong_direction_under_understeer_is_corrected(mode):
 @pytest.mark.parametrize("mode", [0, 1])
 def test_bounds_hold_and_slow_car_passes(mode):
     s = cornering_state()
-    res = run_filter(s, 1.5, -0.5, [-50.0, 400.0, 250.0, 10.0], mode=mode, max_pressure=150.0)
+    res = run_filter(s, 1.5, -0.5, [0.0, 200.0, 180.0, 10.0], mode=mode, max_pressure=150.0)
     p = np.array([res[f"brake_pressure_{w}"] for w in WHEELS])
     assert p.min() >= 0.0 and p.max() <= 150.0
-    res = run_filter(straight(5.0), 0.0, 0.0, [30.0, 0.0, 300.0, 0.0])
+    res = run_filter(straight(5.0), 0.0, 0.0, [30.0, 0.0, 190.0, 0.0], max_pressure=150.0)
     assert np.all(res["status"] == 2)  # passive below min_speed
-    assert list(out_pressures(res)) == [30.0, 0.0, 200.0, 0.0]
+    assert list(out_pressures(res)) == [30.0, 0.0, 150.0, 0.0]
+    # proposals outside the declared physical range (0..200 bar) are refused, not clipped
+    for bad in ([-50.0, 0.0, 0.0, 0.0], [0.0, 400.0, 0.0, 0.0]):
+        with pytest.raises(FMICallException):
+            run_filter(s, 1.5, -0.5, bad, mode=mode)
 
 
 def test_parameter_file_is_replaceable(tmp_path):
