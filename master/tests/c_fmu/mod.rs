@@ -23,25 +23,31 @@ pub fn scratch() -> &'static Path {
     .path()
 }
 
+/// Compiles `tests/c_fmu/<source>` into `<scratch>/<output>` as a shared library, linked
+/// with `libs`; panics with the file's name when the compiler fails.
+pub fn compile_shared(source: &str, output: &str, libs: &[&str]) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/c_fmu")
+        .join(source);
+    let out = scratch().join(output);
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let status = Command::new(cc)
+        .args([
+            "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-std=c99", "-o",
+        ])
+        .arg(&out)
+        .arg(&src)
+        .args(libs)
+        .status()
+        .expect("run the C compiler");
+    assert!(status.success(), "compiling {} failed", src.display());
+    out
+}
+
 /// Compiles tests/c_fmu/model.c once per test process and returns the .so.
 pub fn shared_library() -> &'static Path {
     static SO: OnceLock<PathBuf> = OnceLock::new();
-    SO.get_or_init(|| {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c_fmu/model.c");
-        let out = scratch().join("c_fmu.so");
-        let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-        let status = Command::new(cc)
-            .args([
-                "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-std=c99", "-o",
-            ])
-            .arg(&out)
-            .arg(&src)
-            .arg("-lm")
-            .status()
-            .expect("run the C compiler");
-        assert!(status.success(), "compiling {} failed", src.display());
-        out
-    })
+    SO.get_or_init(|| compile_shared("model.c", "c_fmu.so", &["-lm"]))
 }
 
 /// The modelDescription.xml of the C FMU.

@@ -4,10 +4,9 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
-use super::c_fmu::{scratch, write_zip, Entry};
+use super::c_fmu::{compile_shared, write_zip, Entry};
 use master::fmu::{causality_name, variability_name, Initial, VarType};
 
 /// One Real variable of the wrapped FMU as the foreign FMU shows it.
@@ -43,22 +42,7 @@ pub fn outer(
 /// Compiles tests/c_fmu/wrap.c once per test process.
 pub fn wrap_library() -> &'static Path {
     static SO: OnceLock<PathBuf> = OnceLock::new();
-    SO.get_or_init(|| {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/c_fmu/wrap.c");
-        let out = scratch().join("wrap.so");
-        let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
-        let status = Command::new(cc)
-            .args([
-                "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-std=c99", "-o",
-            ])
-            .arg(&out)
-            .arg(&src)
-            .arg("-ldl")
-            .status()
-            .expect("run the C compiler");
-        assert!(status.success(), "compiling {} failed", src.display());
-        out
-    })
+    SO.get_or_init(|| compile_shared("wrap.c", "wrap.so", &["-ldl"]))
 }
 
 fn fmt_start(v: f64) -> String {
