@@ -6,8 +6,10 @@
 //! interval k (`dynamics::step_jacobian` chained over the sub-steps). With brake hydraulics
 //! in the prediction ([`super::actuator`]) the model is driven by the wheel pressures
 //! Q(P) = Q0 + L P, so the dynamics' part becomes dJ/dP_j = sum_k L_kj B_k^T lambda_{k+1}.
-//! One roll-out with Jacobians per iteration; the cost is that of N x substeps step
-//! Jacobians.
+//! One roll-out with Jacobians per iteration, from the end of the dead time on (the first d
+//! intervals' wheel pressures are commands already issued: their states are the same for
+//! every P and are rolled out once per invocation, [`fixed_prefix`]); the cost is that of
+//! (N - d) x substeps step Jacobians.
 
 use dynamics::{State, NX};
 
@@ -24,20 +26,43 @@ pub fn value_and_gradient(
     x0: &State<f64>,
     p: &[[f64; 4]],
 ) -> (Value, Vec<[f64; 4]>) {
+    let prefix = fixed_prefix(m, h, x0, p);
+    value_and_gradient_from(m, prep, w, h, &prefix, p)
+}
+
+/// The states x_0..x_s over the intervals the decision cannot change (s =
+/// [`Horizon::fixed_intervals`]: the dead time), the same for every `p`.
+pub fn fixed_prefix(m: &Model, h: &Horizon, x0: &State<f64>, p: &[[f64; 4]]) -> Vec<[f64; NX]> {
+    let s = h.fixed_intervals();
     let q = h.actuator.wheel_pressures(p);
-    let lin = m.linearise(x0, &h.swa, &q);
+    m.rollout(x0, &h.swa[..s], &q[..s])
+}
+
+/// [`value_and_gradient`] from the states x_0..x_s of [`fixed_prefix`]: Jacobians and the
+/// adjoint only over the intervals s..N (the earlier ones' wheel pressures do not depend on
+/// P, L_kj = 0 for k < s, so their Jacobians do not enter dJ/dP).
+pub fn value_and_gradient_from(
+    m: &Model,
+    prep: &Prepared,
+    w: &Weights,
+    h: &Horizon,
+    prefix: &[[f64; NX]],
+    p: &[[f64; 4]],
+) -> (Value, Vec<[f64; 4]>) {
+    let q = h.actuator.wheel_pressures(p);
+    let lin = m.linearise_from(prefix, &h.swa, &q);
     let v = evaluate(w, h, &m.layout, &prep.p4, &lin.x, p, true);
     let n = p.len();
     // dJ/dQ_k through the dynamics
     let mut gq = vec![[0.0; 4]; n];
     let mut lambda = Vx::from_column_slice(&v.dx[n]);
-    for k in (0..n).rev() {
-        let gb = lin.b[k].transpose() * lambda;
+    for k in (lin.start..n).rev() {
+        let gb = lin.b(k).transpose() * lambda;
         for (o, d) in gq[k].iter_mut().zip(gb.iter()) {
             *o += d;
         }
         let dxk: &[f64; NX] = &v.dx[k];
-        lambda = Vx::from_column_slice(dxk) + lin.a[k].transpose() * lambda;
+        lambda = Vx::from_column_slice(dxk) + lin.a(k).transpose() * lambda;
     }
     let mut g = v.dp.clone();
     if h.actuator.is_identity() {
@@ -61,7 +86,8 @@ pub fn value_and_gradient(
     (v, g)
 }
 
-/// `iterations` steps of projected gradient descent from `p` (in place): on the pressures
+/// `iterations` steps of projected gradient descent from `p` (in place), the states over the
+/// dead time given (`prefix`, [`fixed_prefix`]): on the pressures
 /// scaled by [`P_REF`], q <- q - alpha dJ/dq, then each pressure clipped into [0, p_max].
 /// Returns false if a gradient was not finite (p is then left as it was before that step).
 #[allow(clippy::too_many_arguments)]
@@ -70,14 +96,14 @@ pub fn descend(
     prep: &Prepared,
     w: &Weights,
     h: &Horizon,
-    x0: &State<f64>,
+    prefix: &[[f64; NX]],
     p: &mut [[f64; 4]],
     iterations: usize,
     alpha: f64,
     p_max: f64,
 ) -> bool {
     for _ in 0..iterations {
-        let (_, g) = value_and_gradient(m, prep, w, h, x0, p);
+        let (_, g) = value_and_gradient_from(m, prep, w, h, prefix, p);
         if g.iter().flatten().any(|v| !v.is_finite()) {
             return false;
         }

@@ -101,6 +101,15 @@ pub struct Horizon {
     pub actuator: Actuator,
 }
 
+impl Horizon {
+    /// The number of intervals at the start whose wheel pressures the decision cannot change
+    /// (the dead time of the hydraulics, at most the horizon): their predicted states are the
+    /// same for every P.
+    pub fn fixed_intervals(&self) -> usize {
+        self.actuator.delay.min(self.swa.len())
+    }
+}
+
 /// The loss at one roll-out, with its partial derivatives when asked for.
 #[derive(Clone, Debug, Default)]
 pub struct Value {

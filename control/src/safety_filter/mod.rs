@@ -447,6 +447,8 @@ impl SafetyFilter {
             p4: model.params.cast(),
         };
         let mut p = warm::initial(c.init_mode, &self.solution, ai, c.horizon);
+        // the states over the dead time: the same for every P, rolled out once
+        let prefix = gradient::fixed_prefix(&model, &h, &x0, &p);
         let iterations = match c.mode {
             Mode::Gradient => {
                 let ok = gradient::descend(
@@ -454,7 +456,7 @@ impl SafetyFilter {
                     &prep,
                     &c.weights,
                     &h,
-                    &x0,
+                    &prefix,
                     &mut p,
                     c.iterations,
                     c.step_size,
@@ -473,7 +475,7 @@ impl SafetyFilter {
                         &prep,
                         &c.weights,
                         &h,
-                        &x0,
+                        &prefix,
                         &p,
                         c.max_pressure,
                         &c.qp,
@@ -493,7 +495,7 @@ impl SafetyFilter {
                 }
             }
         };
-        let x = model.rollout(&x0, &h.swa, &h.actuator.wheel_pressures(&p));
+        let x = model.rollout_from(&prefix, &h.swa, &h.actuator.wheel_pressures(&p));
         let v = evaluate(&c.weights, &h, &model.layout, &prep.p4, &x, &p, false);
         if !v.cost.is_finite() || p.iter().flatten().any(|q| !q.is_finite()) {
             return self.finish_passthrough(ai, Status::Fallback);

@@ -102,15 +102,33 @@ pub struct Model {
     pub layout: Layout,
 }
 
-/// A roll-out linearised: states x_0..x_N and per interval A_k, B_k.
+/// A roll-out linearised: states x_0..x_N and, per interval k from `start` on, A_k, B_k.
+///
+/// The intervals before `start` are those whose inputs the decision cannot change (with a
+/// dead time d in the brake hydraulics, Q_0..Q_(d-1) are commands already issued): their
+/// Jacobians are never needed, so they are not computed.
 #[derive(Clone, Debug)]
 pub struct Linearised {
     /// x_0..x_N.
     pub x: Vec<[f64; NX]>,
-    /// d x_{k+1} / d x_k.
+    /// The first interval with Jacobians.
+    pub start: usize,
+    /// d x_{k+1} / d x_k at index k - start.
     pub a: Vec<Ax>,
-    /// d x_{k+1} / d P_k.
+    /// d x_{k+1} / d P_k at index k - start.
     pub b: Vec<Bx>,
+}
+
+impl Linearised {
+    /// A_k (k >= `start`).
+    pub fn a(&self, k: usize) -> &Ax {
+        &self.a[k - self.start]
+    }
+
+    /// B_k (k >= `start`).
+    pub fn b(&self, k: usize) -> &Bx {
+        &self.b[k - self.start]
+    }
 }
 
 /// The state Jacobian and the brake-pressure columns of the input Jacobian of one step.
@@ -149,17 +167,26 @@ impl Model {
 
     /// The roll-out with its exact interval Jacobians (sub-step Jacobians chained).
     pub fn linearise(&self, x0: &State<f64>, swa: &[f64], p: &[[f64; 4]]) -> Linearised {
+        self.linearise_from(&[x0.to_array()], swa, p)
+    }
+
+    /// [`Model::linearise`] continuing a roll-out whose first states `prefix` (x_0..x_s, at
+    /// least x_0) are known: intervals s..N with their Jacobians (`start` = s), the earlier
+    /// ones taken as they are (the same as [`Model::rollout`] of `swa[..s]`, `p[..s]`).
+    pub fn linearise_from(&self, prefix: &[[f64; NX]], swa: &[f64], p: &[[f64; 4]]) -> Linearised {
         let pin = pressure_inputs();
         let h = self.h();
         let n = p.len();
+        let start = prefix.len() - 1;
         let mut lin = Linearised {
             x: Vec::with_capacity(n + 1),
-            a: Vec::with_capacity(n),
-            b: Vec::with_capacity(n),
+            start,
+            a: Vec::with_capacity(n.saturating_sub(start)),
+            b: Vec::with_capacity(n.saturating_sub(start)),
         };
-        let mut x = *x0;
-        lin.x.push(x.to_array());
-        for (s, pk) in swa.iter().zip(p) {
+        lin.x.extend_from_slice(prefix);
+        let mut x = State::from_array(&prefix[start]);
+        for (s, pk) in swa.iter().zip(p).skip(start) {
             let u = input(*s, *pk);
             let mut a = Ax::identity();
             let mut b = Bx::zeros();
@@ -175,6 +202,24 @@ impl Model {
             lin.b.push(b);
         }
         lin
+    }
+
+    /// The roll-out from x_0..x_s (`prefix`) on: x_0..x_N (intervals s..N computed).
+    pub fn rollout_from(
+        &self,
+        prefix: &[[f64; NX]],
+        swa: &[f64],
+        p: &[[f64; 4]],
+    ) -> Vec<[f64; NX]> {
+        let start = prefix.len() - 1;
+        let mut out = Vec::with_capacity(p.len() + 1);
+        out.extend_from_slice(prefix);
+        let mut x = State::from_array(&prefix[start]);
+        for (s, pk) in swa.iter().zip(p).skip(start) {
+            x = self.interval_step(&x, &input(*s, *pk));
+            out.push(x.to_array());
+        }
+        out
     }
 }
 
@@ -306,9 +351,9 @@ mod tests {
             for i in 0..NX {
                 let fd = (fp[i] - fm[i]) / (2.0 * e);
                 assert!(
-                    (fd - lin.a[0][(i, j)]).abs() < 1e-5 * (1.0 + fd.abs()),
+                    (fd - lin.a(0)[(i, j)]).abs() < 1e-5 * (1.0 + fd.abs()),
                     "A {i},{j}: {fd} vs {}",
-                    lin.a[0][(i, j)]
+                    lin.a(0)[(i, j)]
                 );
             }
         }
@@ -322,11 +367,31 @@ mod tests {
             for i in 0..NX {
                 let fd = (fp[i] - fm[i]) / (2.0 * e);
                 assert!(
-                    (fd - lin.b[0][(i, w)]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    (fd - lin.b(0)[(i, w)]).abs() < 1e-6 * (1.0 + fd.abs()),
                     "B {i},{w}: {fd} vs {}",
-                    lin.b[0][(i, w)]
+                    lin.b(0)[(i, w)]
                 );
             }
+        }
+    }
+
+    /// Continuing a known prefix gives the same states and, from its end on, the same
+    /// Jacobians as the whole linearisation (bit for bit), and `rollout_from` the same states.
+    #[test]
+    fn linearise_from_a_prefix_is_the_tail_of_the_whole() {
+        let m = model(2);
+        let x = turning_state(&m, 22.0, 1.0, [10.0, 0.0, 5.0, 0.0]);
+        let swa: Vec<f64> = (0..7).map(|k| 1.0 + 0.02 * k as f64).collect();
+        let p: Vec<[f64; 4]> = (0..7).map(|k| [30.0 + k as f64, 5.0, 10.0, 2.0]).collect();
+        let whole = m.linearise(&x, &swa, &p);
+        let prefix = m.rollout(&x, &swa[..3], &p[..3]);
+        let tail = m.linearise_from(&prefix, &swa, &p);
+        assert_eq!(tail.start, 3);
+        assert_eq!(tail.x, whole.x);
+        assert_eq!(m.rollout_from(&prefix, &swa, &p), whole.x);
+        for k in 3..7 {
+            assert_eq!(tail.a(k), whole.a(k));
+            assert_eq!(tail.b(k), whole.b(k));
         }
     }
 
@@ -353,7 +418,7 @@ mod tests {
                         let o = m.layout.omega[w];
                         let dw = (lin.x[6][o] - reference[6][o]).abs();
                         assert!(dw < 0.5, "vx {vx} swa {swa} p {pb} wheel {w}: {dw} rad/s");
-                        let diag = lin.a[0][(o, o)];
+                        let diag = lin.a(0)[(o, o)];
                         assert!(
                             diag.abs() < 1.0,
                             "vx {vx} swa {swa} p {pb} wheel {w}: {diag}"

@@ -31,6 +31,7 @@ use clarabel::solver::{
 };
 use dynamics::{State, NX};
 
+use super::gradient::fixed_prefix;
 use super::loss::{mean_ax, Horizon, Weights, AX_SCALE, P_REF, SLIP_SCALE, YAW_RATE_SCALE};
 use super::predict::{slip_ratios, Bx, Model};
 use super::Prepared;
@@ -169,17 +170,29 @@ pub fn solve(
     p_max: f64,
     qs: &QpSettings,
 ) -> Option<QpSolution> {
-    solve_cached(m, prep, w, h, x0, pbar, p_max, qs, &mut QpCache::default())
+    let prefix = fixed_prefix(m, h, x0, pbar);
+    solve_cached(
+        m,
+        prep,
+        w,
+        h,
+        &prefix,
+        pbar,
+        p_max,
+        qs,
+        &mut QpCache::default(),
+    )
 }
 
-/// [`solve`] with a solver kept in `cache` between calls.
+/// [`solve`] from the states x_0..x_s of the intervals the decision cannot change
+/// ([`fixed_prefix`]), with a solver kept in `cache` between calls.
 #[allow(clippy::too_many_arguments)]
 pub fn solve_cached(
     m: &Model,
     prep: &Prepared,
     w: &Weights,
     h: &Horizon,
-    x0: &State<f64>,
+    prefix: &[[f64; NX]],
     pbar: &[[f64; 4]],
     p_max: f64,
     qs: &QpSettings,
@@ -189,9 +202,11 @@ pub fn solve_cached(
     let nb = qs.blocks.clamp(1, n);
     let l = &m.layout;
     // the model is driven by the wheel pressures Q = Q0 + L P (brake hydraulics,
-    // super::actuator; L = identity without them)
+    // super::actuator; L = identity without them); Q_0..Q_(s-1) do not depend on P (rows of
+    // L zero), so the Jacobians start at interval s
     let qbar = h.actuator.wheel_pressures(pbar);
-    let lin = m.linearise(x0, &h.swa, &qbar);
+    let lin = m.linearise_from(prefix, &h.swa, &qbar);
+    let start = lin.start;
     let lm = h.actuator.sensitivity(n);
     // mult[j][b] = sum over the intervals i of block b of L_ji; lp[j] = (L P_bar)_j
     let mult: Vec<Vec<f64>> = lm
@@ -214,12 +229,14 @@ pub fn solve_cached(
     let mut sens: Vec<Bx> = Vec::with_capacity(n);
     let mut g: Vec<Vec<Bx>> = vec![vec![Bx::zeros(); nb]; n + 1];
     let mut shift: Vec<[f64; NX]> = vec![[0.0; NX]; n + 1];
-    for k in 1..=n {
+    // (sens[i] is S_{k,start+i}; S_{k,j} for j < start is not needed: mult[j], lp[j] = 0)
+    for k in (start + 1)..=n {
         for s in sens.iter_mut() {
-            *s = lin.a[k - 1] * *s;
+            *s = lin.a(k - 1) * *s;
         }
-        sens.push(lin.b[k - 1]);
-        for (j, s) in sens.iter().enumerate() {
+        sens.push(*lin.b(k - 1));
+        for (i, s) in sens.iter().enumerate() {
+            let j = start + i;
             for (gb, &c) in g[k].iter_mut().zip(&mult[j]) {
                 if c != 0.0 {
                     *gb += s * c;
