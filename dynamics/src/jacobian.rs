@@ -135,6 +135,105 @@ pub fn step_jacobian_with(
     }
 }
 
+/// State directions of [`BrakeJacobian`]: every state the right-hand side depends on (all
+/// but the ground-frame position x, y); no input directions (the brake columns come from
+/// [`spin_input_partials`]).
+const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
+
+type BrakeDual = DualSVec64<10>;
+
+/// Derivatives of 12 state-sized quantities w.r.t. (state, 4 brake pressures): 12 x 16.
+type BrakeMat = SMatrix<f64, NX, 16>;
+
+/// Exact Jacobians of steps with respect to the state and the four brake pressures only,
+/// for a controller that predicts with the model and decides brake pressures (the safety
+/// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
+/// for less: the parameters are cast to dual numbers once (here, not per step), the steering
+/// and drive-torque directions are not carried (10 dual directions instead of 11, a 12 x 16
+/// chain rule instead of 12 x 21), and the next state is not computed a second time.
+#[derive(Clone, Debug)]
+pub struct BrakeJacobian {
+    p: Params<f64>,
+    pd: Params<BrakeDual>,
+    p1: Params<Dual64>,
+    method: Integrator,
+}
+
+impl BrakeJacobian {
+    /// For parameters `p` and the default scheme ([`crate::step`]).
+    pub fn new(p: &Params<f64>) -> Self {
+        BrakeJacobian {
+            p: *p,
+            pd: p.cast(),
+            p1: p.cast(),
+            method: Integrator::default(),
+        }
+    }
+
+    /// One step from `x` with input `u` held over `h` \[s\]: x_{n+1} (as [`crate::step`]),
+    /// d x_{n+1} / d x_n and d x_{n+1} / d (brake_pressure_fl..rr).
+    pub fn step(
+        &self,
+        x: &State<f64>,
+        u: &Input<f64>,
+        h: f64,
+    ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        let (a, b) = self.method.tableau();
+        let x0 = x.to_array();
+        let ud: Input<BrakeDual> = Input::from_array(&u.to_array().map(BrakeDual::from_re));
+        let mut dk: Vec<BrakeMat> = Vec::with_capacity(b.len());
+        let mut k: Vec<[f64; NX]> = Vec::with_capacity(b.len());
+        for ai in a {
+            let mut si = x0;
+            let mut ds = BrakeMat::identity(); // [I 0]
+            for (j, &aij) in ai.iter().enumerate().filter(|(_, &aij)| aij != 0.0) {
+                let ha = h * aij;
+                for (s, kj) in si.iter_mut().zip(&k[j]) {
+                    *s += ha * kj;
+                }
+                ds += dk[j] * ha;
+            }
+            // [df/ds | df/dp] at the stage point
+            let xd: [BrakeDual; NX] =
+                std::array::from_fn(|v| match BRAKE_SEEDS.iter().position(|&c| c == v) {
+                    Some(c) => BrakeDual::from_re(si[v]).derivative(c),
+                    None => BrakeDual::from_re(si[v]),
+                });
+            let f = derivative(&self.pd, &State::from_array(&xd), &ud);
+            let mut fs = SMatrix::<f64, NX, NX>::zeros();
+            for (r, fi) in f.iter().enumerate() {
+                let e = eps_vec(fi);
+                for (c, &v) in BRAKE_SEEDS.iter().enumerate() {
+                    fs[(r, v)] = e[c];
+                }
+            }
+            let omega = [si[6], si[7], si[8], si[9]];
+            let (d_pressure, _) = spin_input_partials(&self.p1, omega, u);
+            let mut dki = if ai.iter().all(|&aij| aij == 0.0) {
+                let mut m = BrakeMat::zeros();
+                m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&fs);
+                m
+            } else {
+                fs * ds
+            };
+            for w in 0..4 {
+                dki[(6 + w, NX + w)] += d_pressure[w];
+            }
+            k.push(f.map(|v| v.re));
+            dk.push(dki);
+        }
+        let mut dz = BrakeMat::identity();
+        for (bi, dki) in b.iter().zip(&dk) {
+            dz += dki * (h * bi);
+        }
+        (
+            step_with(self.method, &self.p, x, u, h),
+            dz.fixed_view::<NX, NX>(0, 0).into_owned(),
+            dz.fixed_view::<NX, 4>(0, NX).into_owned(),
+        )
+    }
+}
+
 /// Parameter directions per dual pass of [`step_param_jacobian`].
 pub const PARAM_CHUNK: usize = 8;
 

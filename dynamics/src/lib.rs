@@ -63,7 +63,8 @@ pub mod vehicle;
 pub mod wheel;
 
 pub use jacobian::{
-    step_jacobian, step_jacobian_with, step_param_jacobian, step_param_jacobian_with, StepJacobian,
+    step_jacobian, step_jacobian_with, step_param_jacobian, step_param_jacobian_with,
+    BrakeJacobian, StepJacobian,
 };
 pub use param_file::FORMAT_VERSION;
 pub use params::{

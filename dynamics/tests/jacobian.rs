@@ -264,3 +264,32 @@ fn chain_rule_shortcut_equals_plain_duals() {
         }
     }
 }
+
+/// The filter's state + brake-pressure Jacobian equals those columns of the full one (the
+/// same dual arithmetic on fewer directions: to rounding), and its next state the step.
+#[test]
+fn brake_jacobian_is_the_full_ones_columns() {
+    for pt in points() {
+        let full = dynamics::step_jacobian(&pt.p, &pt.x, &pt.u, H);
+        let (next, dx, dp) = dynamics::BrakeJacobian::new(&pt.p).step(&pt.x, &pt.u, H);
+        assert_eq!(next, full.next, "{}", pt.name);
+        for i in 0..NX {
+            for j in 0..NX {
+                let (a, b) = (dx[(i, j)], full.dx[(i, j)]);
+                assert!(
+                    (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                    "{}: dx[{i},{j}] {a} vs {b}",
+                    pt.name
+                );
+            }
+            for w in 0..4 {
+                let (a, b) = (dp[(i, w)], full.du[(i, 1 + w)]);
+                assert!(
+                    (a - b).abs() <= 1e-12 * b.abs().max(1e-3),
+                    "{}: dp[{i},{w}] {a} vs {b}",
+                    pt.name
+                );
+            }
+        }
+    }
+}

@@ -1,6 +1,7 @@
 //! Time per invocation of the safety filter at its default settings, both modes.
 //!
-//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS]`
+//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp]]`
+//! (default 3 rounds, both modes; a mode alone for profiling)
 //!
 //! A closed loop on Vehicle7 (the nominal reference-vehicle parameters, as the FMU's default
 //! parameter file): a 100 deg sine with dwell at 80 km/h (0.7 Hz, 500 ms dwell, from 1 s),
@@ -154,6 +155,12 @@ fn main() {
         .nth(1)
         .map(|a| a.parse().expect("ROUNDS is a number"))
         .unwrap_or(3);
+    let modes: Vec<Mode> = match std::env::args().nth(2).as_deref() {
+        None => vec![Mode::Gradient, Mode::Qp],
+        Some("gradient") => vec![Mode::Gradient],
+        Some("qp") => vec![Mode::Qp],
+        Some(m) => panic!("mode '{m}': expected gradient or qp"),
+    };
     let c = Config::default();
     println!(
         "defaults: horizon {} x {} ms ({} Heun sub-steps), {} gradient iterations, alpha {}, QP max {} iterations",
@@ -168,7 +175,7 @@ fn main() {
         "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)"
     );
     for round in 0..rounds {
-        for mode in [Mode::Gradient, Mode::Qp] {
+        for &mode in &modes {
             let st = run(mode);
             let mut act = st.times_us.clone();
             act.sort_by(f64::total_cmp);

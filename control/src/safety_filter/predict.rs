@@ -64,22 +64,6 @@ impl Default for Layout {
     }
 }
 
-/// Position of the brake pressures in the input vector ([`dynamics::INPUT_NAMES`]).
-fn pressure_inputs() -> [usize; 4] {
-    let at = |name: &str| {
-        dynamics::INPUT_NAMES
-            .iter()
-            .position(|n| *n == name)
-            .unwrap_or_else(|| panic!("dynamics has no input '{name}'"))
-    };
-    [
-        at("brake_pressure_fl"),
-        at("brake_pressure_fr"),
-        at("brake_pressure_rl"),
-        at("brake_pressure_rr"),
-    ]
-}
-
 /// The model's input over one interval: steering and pressures, no drive torque.
 pub fn input(steering_wheel_angle: f64, pressure: [f64; 4]) -> Input<f64> {
     Input {
@@ -131,11 +115,6 @@ impl Linearised {
     }
 }
 
-/// The state Jacobian and the brake-pressure columns of the input Jacobian of one step.
-fn jacobian_matrices(j: &dynamics::StepJacobian, pin: &[usize; 4]) -> (Ax, Bx) {
-    (j.dx, Bx::from_fn(|r, c| j.du[(r, pin[c])]))
-}
-
 impl Model {
     /// The sub-step length \[s\].
     pub fn h(&self) -> f64 {
@@ -174,7 +153,7 @@ impl Model {
     /// least x_0) are known: intervals s..N with their Jacobians (`start` = s), the earlier
     /// ones taken as they are (the same as [`Model::rollout`] of `swa[..s]`, `p[..s]`).
     pub fn linearise_from(&self, prefix: &[[f64; NX]], swa: &[f64], p: &[[f64; 4]]) -> Linearised {
-        let pin = pressure_inputs();
+        let jac = dynamics::BrakeJacobian::new(&self.params);
         let h = self.h();
         let n = p.len();
         let start = prefix.len() - 1;
@@ -191,11 +170,10 @@ impl Model {
             let mut a = Ax::identity();
             let mut b = Bx::zeros();
             for _ in 0..self.substeps {
-                let j = dynamics::step_jacobian(&self.params, &x, &u, h);
-                let (ja, jb) = jacobian_matrices(&j, &pin);
+                let (next, ja, jb) = jac.step(&x, &u, h);
                 b = ja * b + jb;
                 a = ja * a;
-                x = j.next;
+                x = next;
             }
             lin.x.push(x.to_array());
             lin.a.push(a);
