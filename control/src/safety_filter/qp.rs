@@ -18,6 +18,12 @@
 //!      a_k(P) >= -ax_lim - a,  a >= 0                    comfort limit, softened
 //! ```
 //!
+//! The tracking, slip and ax rows (and the t_k) are those of the intervals k = d..N-1 P
+//! acts on: over a dead time of d intervals in the hydraulics nothing depends on P, so those
+//! terms are constants (and an unavoidable violation there must not widen the shared slip
+//! and ax slacks of the rest). Block 0's bounds and rate limit are one interval
+//! [max(0, P_-1 - rate T), min(p_max, P_-1 + rate T)].
+//!
 //! Brakes only make slip ratios and ax negative, so the braking side is the one constrained.
 //! The slip slacks carry a linear term besides the quadratic one (an exact penalty: where
 //! the linearised limits can be met, they are). Always feasible (P = P_-1 with large slacks),
@@ -68,9 +74,10 @@ pub struct QpSolution {
     pub p: Vec<[f64; 4]>,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// The linearised slip ratios at the end of each interval for `p`.
+    /// The linearised slip ratios at the end of each interval for `p` (over the dead time,
+    /// where P does not act, the predicted ones).
     pub kappa: Vec<[f64; 4]>,
-    /// The slip slacks.
+    /// The slip slacks (of the intervals P acts on, after the dead time).
     pub slack: Vec<[f64; 4]>,
 }
 
@@ -249,11 +256,15 @@ pub fn solve_cached(
             }
         }
     }
-    // variables: block pressures, yaw-rate slacks per interval, slip slacks per wheel, ax slack
+    // variables: block pressures, yaw-rate slacks per interval from `start` on, slip slacks
+    // per wheel, ax slack; the intervals before `start` (the dead time) do not depend on P:
+    // their terms are constants and they get no rows (an unavoidable violation there must
+    // not widen the shared slip and ax slacks of the intervals P acts on)
+    let nk = n - start;
     let ip = |b: usize, wh: usize| 4 * b + wh;
-    let it = |k: usize| 4 * nb + k;
-    let is = |wh: usize| 4 * nb + n + wh;
-    let ia = 4 * nb + n + 4;
+    let it = |k: usize| 4 * nb + k - start;
+    let is = |wh: usize| 4 * nb + nk + wh;
+    let ia = 4 * nb + nk + 4;
     let nv = ia + 1;
     let inv_n = 1.0 / n as f64;
     let count: Vec<f64> = (0..nb)
@@ -294,7 +305,7 @@ pub fn solve_cached(
         }
     }
     let sy = 2.0 * w.yaw * inv_n / (YAW_RATE_SCALE * YAW_RATE_SCALE);
-    for k in 0..n {
+    for k in start..n {
         diag(it(k), sy, &mut hi, &mut hj, &mut hv);
     }
     let sk = w.slip / (SLIP_SCALE * SLIP_SCALE);
@@ -320,19 +331,21 @@ pub fn solve_cached(
     for b in 0..nb {
         for wh in 0..4 {
             let c = ip(b, wh);
-            rows.push(&[(c, 1.0)], p_max);
-            rows.push(&[(c, -1.0)], 0.0);
             if b == 0 {
-                rows.push(&[(c, 1.0)], rate + h.previous[wh]);
-                rows.push(&[(c, -1.0)], rate - h.previous[wh]);
+                // the bounds and the rate limit from the pressure applied last, intersected
+                let prev = h.previous[wh];
+                rows.push(&[(c, 1.0)], p_max.min(prev + rate));
+                rows.push(&[(c, -1.0)], -(prev - rate).max(0.0));
             } else {
+                rows.push(&[(c, 1.0)], p_max);
+                rows.push(&[(c, -1.0)], 0.0);
                 let cp = ip(b - 1, wh);
                 rows.push(&[(c, 1.0), (cp, -1.0)], rate);
                 rows.push(&[(c, -1.0), (cp, 1.0)], rate);
             }
         }
     }
-    for c in (0..n).map(it).chain((0..4).map(is)).chain([ia]) {
+    for c in (start..n).map(it).chain((0..4).map(is)).chain([ia]) {
         rows.push(&[(c, -1.0)], 0.0);
     }
     // an output y = c^T x_k, affine in the block pressures: (entries, offset)
@@ -353,9 +366,12 @@ pub fn solve_cached(
     let mut kappa_rows: Vec<[Affine; 4]> = Vec::with_capacity(n);
     for k in 0..n {
         let xe = &lin.x[k + 1];
+        let acts = k >= start;
         // yaw rate, two-sided around the target with the tolerance
-        let (e, off) = affine(&[(l.r, 1.0)], k + 1, xe[l.r]);
-        rows.two_sided(&e, off - h.target[k], w.yaw_tolerance, it(k));
+        if acts {
+            let (e, off) = affine(&[(l.r, 1.0)], k + 1, xe[l.r]);
+            rows.two_sided(&e, off - h.target[k], w.yaw_tolerance, it(k));
+        }
         // slip ratios: brakes only make them negative, so the braking side is the constraint
         // kappa >= -lim - s
         let (kap, dk) = slip_ratios(&prep.p4, l, xe, h.swa[k]);
@@ -366,12 +382,15 @@ pub fn solve_cached(
                 .collect();
             affine(&c, k + 1, kap[wh])
         });
-        for (wh, (e, off)) in kr.iter().enumerate() {
+        kappa_rows.push(kr);
+        if !acts {
+            continue;
+        }
+        for (wh, (e, off)) in kappa_rows[k].iter().enumerate() {
             let mut dn: Vec<(usize, f64)> = e.iter().map(|&(c, v)| (c, -v)).collect();
             dn.push((is(wh), -1.0));
             rows.push(&dn, w.slip_limit(wh) + off);
         }
-        kappa_rows.push(kr);
         // mean ax over interval k (x_k and x_{k+1}); brakes decelerate: a >= -lim - slack
         let (a, d0, d1) = mean_ax(l, &lin.x[k], xe, h.interval);
         let idx = [l.vx, l.vy, l.r];
