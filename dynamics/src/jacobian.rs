@@ -150,7 +150,8 @@ type BrakeMat = SMatrix<f64, NX, 16>;
 /// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
 /// and drive-torque directions are not carried (10 dual directions instead of 11, a 12 x 16
-/// chain rule instead of 12 x 21), and the next state is not computed a second time.
+/// chain rule instead of 12 x 21). The next state is [`crate::step`]'s (the dual numbers' real
+/// parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
     p: Params<f64>,
@@ -181,9 +182,10 @@ impl BrakeJacobian {
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
         let ud: Input<BrakeDual> = Input::from_array(&u.to_array().map(BrakeDual::from_re));
-        let mut dk: Vec<BrakeMat> = Vec::with_capacity(b.len());
-        let mut k: Vec<[f64; NX]> = Vec::with_capacity(b.len());
-        for ai in a {
+        // at most four stages (the schemes of `Integrator`)
+        let mut dk = [BrakeMat::zeros(); 4];
+        let mut k = [[0.0; NX]; 4];
+        for (i, ai) in a.iter().enumerate() {
             let mut si = x0;
             let mut ds = BrakeMat::identity(); // [I 0]
             for (j, &aij) in ai.iter().enumerate().filter(|(_, &aij)| aij != 0.0) {
@@ -219,8 +221,8 @@ impl BrakeJacobian {
             for w in 0..4 {
                 dki[(6 + w, NX + w)] += d_pressure[w];
             }
-            k.push(f.map(|v| v.re));
-            dk.push(dki);
+            k[i] = f.map(|v| v.re);
+            dk[i] = dki;
         }
         let mut dz = BrakeMat::identity();
         for (bi, dki) in b.iter().zip(&dk) {

@@ -167,9 +167,9 @@ impl Model {
         let mut x = State::from_array(&prefix[start]);
         for (s, pk) in swa.iter().zip(p).skip(start) {
             let u = input(*s, *pk);
-            let mut a = Ax::identity();
-            let mut b = Bx::zeros();
-            for _ in 0..self.substeps {
+            let (next, mut a, mut b) = jac.step(&x, &u, h);
+            x = next;
+            for _ in 1..self.substeps {
                 let (next, ja, jb) = jac.step(&x, &u, h);
                 b = ja * b + jb;
                 a = ja * a;
