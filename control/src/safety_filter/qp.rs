@@ -130,12 +130,95 @@ pub fn block_of(k: usize, blocks: usize) -> usize {
 #[derive(Default)]
 pub struct QpCache {
     solver: Option<CachedSolver>,
+    assembly: Option<Assembly>,
 }
 
 struct CachedSolver {
-    pattern: (Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>),
+    /// The [`Assembly::id`] of the matrices it was built for.
+    pattern: u64,
     settings_key: (u32, u64),
     solver: DefaultSolver<f64>,
+}
+
+/// The compressed-column structure of the objective's upper triangle and the constraint
+/// matrix for one triplet pattern, and where each triplet goes (repeated entries add up).
+struct Assembly {
+    /// The triplets' rows and columns: objective, constraints.
+    key: (Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>),
+    /// A number unique to this pattern (within the process).
+    id: u64,
+    h: Compressed,
+    a: Compressed,
+}
+
+struct Compressed {
+    m: usize,
+    n: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    /// Triplet t goes to `nzval[map[t]]`.
+    map: Vec<usize>,
+}
+
+impl Compressed {
+    fn new(m: usize, n: usize, i: &[usize], j: &[usize]) -> Self {
+        let mut order: Vec<usize> = (0..i.len()).collect();
+        order.sort_unstable_by_key(|&t| (j[t], i[t]));
+        let mut colptr = vec![0; n + 1];
+        let mut rowval = Vec::with_capacity(i.len());
+        let mut map = vec![0; i.len()];
+        let mut last: Option<(usize, usize)> = None;
+        for &t in &order {
+            if last != Some((j[t], i[t])) {
+                rowval.push(i[t]);
+                colptr[j[t] + 1] += 1;
+                last = Some((j[t], i[t]));
+            }
+            map[t] = rowval.len() - 1;
+        }
+        for c in 0..n {
+            colptr[c + 1] += colptr[c];
+        }
+        Compressed {
+            m,
+            n,
+            colptr,
+            rowval,
+            map,
+        }
+    }
+
+    fn matrix(&self, v: &[f64]) -> CscMatrix<f64> {
+        let mut nz = vec![0.0; self.rowval.len()];
+        for (&t, &x) in self.map.iter().zip(v) {
+            nz[t] += x;
+        }
+        CscMatrix::new(self.m, self.n, self.colptr.clone(), self.rowval.clone(), nz)
+    }
+}
+
+impl Assembly {
+    fn new(
+        nv: usize,
+        nrows: usize,
+        hi: &[usize],
+        hj: &[usize],
+        ai: &[usize],
+        aj: &[usize],
+    ) -> Self {
+        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+        Assembly {
+            key: (hi.to_vec(), hj.to_vec(), ai.to_vec(), aj.to_vec()),
+            id: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            h: Compressed::new(nv, nv, hi, hj),
+            a: Compressed::new(nrows, nv, ai, aj),
+        }
+    }
+
+    /// The objective and constraint matrices with the triplets' values `hv`, `av`.
+    fn matrices(&self, hv: &[f64], av: &[f64]) -> (CscMatrix<f64>, CscMatrix<f64>) {
+        (self.h.matrix(hv), self.a.matrix(av))
+    }
 }
 
 impl Clone for QpCache {
@@ -345,6 +428,9 @@ pub fn solve_cached(
             }
         }
     }
+    // (t_k >= 0 and a >= 0 would hold at the optimum without their rows, their cost being
+    // purely quadratic; without them Clarabel's answers at the tolerance were worse: a
+    // cornering test's passive wheels got 0.25 bar instead of about 0)
     for c in (start..n).map(it).chain((0..4).map(is)).chain([ia]) {
         rows.push(&[(c, -1.0)], 0.0);
     }
@@ -410,15 +496,16 @@ pub fn solve_cached(
     }
 
     let nrows = rows.b.len();
-    let hm = CscMatrix::new_from_triplets(nv, nv, hi, hj, hv);
-    let am = CscMatrix::new_from_triplets(nrows, nv, rows.i, rows.j, rows.v);
     let cones = [SupportedConeT::NonnegativeConeT(nrows)];
-    let pattern = (
-        hm.colptr.clone(),
-        hm.rowval.clone(),
-        am.colptr.clone(),
-        am.rowval.clone(),
-    );
+    // the triplets' positions in compressed columns: sorted once per sparsity pattern (the
+    // pattern depends on the problem's size only, in practice once per run)
+    let same = matches!(&cache.assembly, Some(a) if a.key.0 == hi && a.key.1 == hj && a.key.2 == rows.i && a.key.3 == rows.j);
+    if !same {
+        cache.assembly = Some(Assembly::new(nv, nrows, &hi, &hj, &rows.i, &rows.j));
+    }
+    let asm = cache.assembly.as_ref()?;
+    let (hm, am) = asm.matrices(&hv, &rows.v);
+    let pattern = asm.id;
     let settings_key = (qs.max_iterations, qs.tolerance.to_bits());
     let reuse =
         matches!(&cache.solver, Some(c) if c.pattern == pattern && c.settings_key == settings_key);
