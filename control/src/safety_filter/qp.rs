@@ -39,7 +39,7 @@ use dynamics::{State, NX};
 
 use super::gradient::fixed_prefix;
 use super::loss::{mean_ax, Horizon, Weights, AX_SCALE, P_REF, SLIP_SCALE, YAW_RATE_SCALE};
-use super::predict::{slip_ratios, Bx, Model};
+use super::predict::{slip_ratios, Bx, Model, Vx};
 use super::Prepared;
 
 /// Settings of the QP mode.
@@ -313,31 +313,21 @@ pub fn solve_cached(
         .iter()
         .map(|row| std::array::from_fn(|w| row.iter().zip(pbar).map(|(c, p)| c * p[w]).sum()))
         .collect();
-    // block sensitivities G[k][b] = sum over intervals j < k of d x_k / d Q_j mult[j][b], with
-    // S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j} (S = d x / d Q); and the offsets
-    // sum_j S_{k,j} (L P_bar)_j
-    let mut sens: Vec<Bx> = Vec::with_capacity(n);
+    // block sensitivities G[k][b] = sum over intervals j < k of d x_k / d Q_j mult[j][b] and
+    // the offsets shift[k] = sum_j d x_k / d Q_j (L P_bar)_j, by the forward recursion
+    // (d x_{k+1} / d Q_j = A_k d x_k / d Q_j for j < k, B_k for j = k):
+    // G[k+1][b] = A_k G[k][b] + B_k mult[k][b], shift[k+1] = A_k shift[k] + B_k (L P_bar)_k,
+    // zero up to `start` (mult[j], lp[j] = 0 for j < start)
     let mut g: Vec<Vec<Bx>> = vec![vec![Bx::zeros(); nb]; n + 1];
     let mut shift: Vec<[f64; NX]> = vec![[0.0; NX]; n + 1];
-    // (sens[i] is S_{k,start+i}; S_{k,j} for j < start is not needed: mult[j], lp[j] = 0)
-    for k in (start + 1)..=n {
-        for s in sens.iter_mut() {
-            *s = lin.a(k - 1) * *s;
+    for k in start..n {
+        let (ak, bk) = (lin.a(k), lin.b(k));
+        for b in 0..nb {
+            g[k + 1][b] = ak * g[k][b] + bk * mult[k][b];
         }
-        sens.push(*lin.b(k - 1));
-        for (i, s) in sens.iter().enumerate() {
-            let j = start + i;
-            for (gb, &c) in g[k].iter_mut().zip(&mult[j]) {
-                if c != 0.0 {
-                    *gb += s * c;
-                }
-            }
-            let pj = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&lp[j]);
-            let d = s * pj;
-            for (o, v) in shift[k].iter_mut().zip(d.iter()) {
-                *o += v;
-            }
-        }
+        let pk = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&lp[k]);
+        let d = ak * Vx::from_column_slice(&shift[k]) + bk * pk;
+        shift[k + 1] = std::array::from_fn(|i| d[i]);
     }
     // variables: block pressures, yaw-rate slacks per interval from `start` on, slip slacks
     // per wheel, ax slack; the intervals before `start` (the dead time) do not depend on P:
