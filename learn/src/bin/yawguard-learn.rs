@@ -4,7 +4,7 @@
 //! ```text
 //! yawguard-learn calibrate --traces DIR --out OUT [--config calib.toml] [--epochs N] [--seed S] [--threads N]
 //! yawguard-learn train --config train.toml --out OUT [--resume] [--no-progress]
-//! yawguard-learn bench-env [--envs N] [--seconds S] [--plant vehicle7|reference] [--threads N]
+//! yawguard-learn bench-env [--envs N] [--seconds S] [--rounds R] [--plant vehicle7|reference] [--threads N] [--decision-steps 10,1]
 //! yawguard-learn flags [--params FILE] [--plant INST] [--driver INST] [--baseline INST --vehicle-file F]
 //! yawguard-learn policy-act --policy policy.json --input obs.csv
 //! ```
@@ -133,6 +133,9 @@ enum Command {
         /// Training configuration to take the environment from.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Action periods k to measure, plant steps per decision (default: the config's).
+        #[arg(long, value_delimiter = ',')]
+        decision_steps: Vec<usize>,
     },
 }
 
@@ -386,6 +389,7 @@ fn run_rl(cmd: Command) -> Result<()> {
             plant,
             threads,
             config,
+            decision_steps,
         } => {
             let mut cfg = match &config {
                 Some(p) => TrainConfig::load(p)?,
@@ -397,7 +401,7 @@ fn run_rl(cmd: Command) -> Result<()> {
                 p => anyhow::bail!("--plant {p}: expected vehicle7 or reference"),
             };
             cfg.env.episode_time = seconds;
-            let r = learn::rl::bench::env_throughput(&cfg, envs, rounds, threads)?;
+            let r = learn::rl::bench::env_throughput(&cfg, envs, rounds, threads, &decision_steps)?;
             println!("{r}");
             Ok(())
         }
