@@ -1,13 +1,13 @@
 //! A digest of the RL environment's episodes, to check that a change leaves them bit for bit
 //! the same: for every stage of the default config (FMVSS 126, J-turn, DLC and free driving
 //! episodes), on Vehicle7 at k = 10 and k = 1, Vehicle7 with brake hydraulics (40 ms dead time, 30 ms
-//! lag) and the reference plant at k = 10, 6
-//! environments with the config's noise play 2 episodes each under pressures that vary per
+//! lag) and the reference plant at k = 10, each with the config's noise and without, 6
+//! environments play 2 episodes each under pressures that vary per
 //! environment and step; every bit of every observation, reward, reward term, `done` flag
 //! and episode statistic is hashed (FNV-1a). Run before and after a change and compare:
 //! `cargo run --release -p learn --example env_digest`.
 
-use learn::rl::config::{PlantKind, TrainConfig};
+use learn::rl::config::{NoiseConfig, PlantKind, TrainConfig};
 use learn::rl::env::{EnvSetup, VecEnv, Vehicle};
 use std::sync::Arc;
 
@@ -24,11 +24,15 @@ impl Fnv {
 fn main() -> anyhow::Result<()> {
     let cfg = TrainConfig::default();
     let mut all = Fnv(0xcbf2_9ce4_8422_2325);
-    for (plant, k, hydraulics) in [
-        (PlantKind::Vehicle7, 10, false),
-        (PlantKind::Vehicle7, 1, false),
-        (PlantKind::Vehicle7, 10, true),
-        (PlantKind::Reference, 10, false),
+    for (plant, k, hydraulics, noise) in [
+        (PlantKind::Vehicle7, 10, false, true),
+        (PlantKind::Vehicle7, 1, false, true),
+        (PlantKind::Vehicle7, 10, true, true),
+        (PlantKind::Reference, 10, false, true),
+        (PlantKind::Vehicle7, 10, false, false),
+        (PlantKind::Vehicle7, 1, false, false),
+        (PlantKind::Vehicle7, 10, true, false),
+        (PlantKind::Reference, 10, false, false),
     ] {
         for stage in &cfg.stages {
             let mut env = cfg.env.clone();
@@ -36,6 +40,9 @@ fn main() -> anyhow::Result<()> {
             env.decision_steps = k;
             if hydraulics {
                 (env.brake_dead_time, env.brake_lag) = (0.04, 0.03);
+            }
+            if !noise {
+                env.noise = NoiseConfig::none();
             }
             let vehicle = Vehicle::load(env.params.as_deref())?;
             let setup = Arc::new(EnvSetup::new(
@@ -85,7 +92,11 @@ fn main() -> anyhow::Result<()> {
                 }
             }
             let hy = if hydraulics { " hydraulics" } else { "" };
-            println!("{plant:?}{hy} k = {k:2} {:12}: {:016x}", stage.name, h.0);
+            let no = if noise { "" } else { " no noise" };
+            println!(
+                "{plant:?}{hy}{no} k = {k:2} {:12}: {:016x}",
+                stage.name, h.0
+            );
             all.add(f64::from_bits(h.0));
         }
     }

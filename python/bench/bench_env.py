@@ -2,6 +2,7 @@
 plant7 (BENCHMARKS.md, issue 15).
 
     .venv/bin/python python/bench/bench_env.py [--envs 1024] [--seconds 5] [--repeat 3]
+        [--decision-steps 10,1] [--fmu dist/plant7.fmu | --no-fmpy]
 
 One **env step** = one decision: the four pressures set once and held for k plant steps of
 1 ms (k = `decision_steps`; the config's k is 10). Measured for k = 10 and k = 1:
@@ -53,11 +54,10 @@ def bench_vector(n, k, seconds, repeat):
     return py_rates, rust_rates, cpu_rates
 
 
-def bench_fmpy(k, seconds, repeat):
+def bench_fmpy(fmu, k, seconds, repeat):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    fmu = ROOT / "dist" / "plant7.fmu"
     md = read_model_description(str(fmu))
     d = extract(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -100,16 +100,23 @@ def main():
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--decision-steps", default="10,1",
+                    help="action periods k to measure, comma-separated")
+    ap.add_argument("--fmu", default=str(ROOT / "dist" / "plant7.fmu"),
+                    help="the plant7 FMU of the FMPy loop")
+    ap.add_argument("--no-fmpy", action="store_true", help="skip the FMPy loop")
     a = ap.parse_args()
-    for k in (10, 1):
+    for k in (int(x) for x in a.decision_steps.split(",")):
         py, rust, cpu = bench_vector(a.envs, k, a.seconds, a.repeat)
-        fm = bench_fmpy(k, a.seconds / 2, a.repeat)
         print(f"k = {k}: YawVectorEnv({a.envs}).step from Python: {fmt(py)} env steps "
               f"({max(py) * k / 1e6:.2f} M plant steps/s)")
         print(f"k = {k}: YawVectorEnv per CPU second (all threads of the process): {fmt(cpu)} "
               f"env steps; x{os.cpu_count()} cores = {max(cpu) * os.cpu_count() / 1e6:.2f} M/s "
               f"on free cores")
         print(f"k = {k}: EnvCore.run_fixed (no Python between steps): {fmt(rust)} env steps")
+        if a.no_fmpy:
+            continue
+        fm = bench_fmpy(a.fmu, k, a.seconds / 2, a.repeat)
         print(f"k = {k}: FMPy FMU2Slave loop over plant7: {fmt(fm)} env steps "
               f"({max(fm) * k / 1e6:.4f} M plant steps/s)")
         print(f"k = {k}: ratio YawVectorEnv / FMPy loop: {max(py) / max(fm):.0f}x (best), "

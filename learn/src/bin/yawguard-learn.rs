@@ -4,7 +4,7 @@
 //! ```text
 //! yawguard-learn calibrate --traces DIR --out OUT [--config calib.toml] [--epochs N] [--seed S] [--threads N]
 //! yawguard-learn train --config train.toml --out OUT [--resume] [--no-progress]
-//! yawguard-learn bench-env [--envs N] [--seconds S] [--rounds R] [--plant vehicle7|reference] [--threads N] [--decision-steps 10,1]
+//! yawguard-learn bench-env [--envs N] [--seconds S] [--rounds R] [--plant vehicle7|reference] [--threads N] [--decision-steps 10,1] [--no-rollout]
 //! yawguard-learn flags [--params FILE] [--plant INST] [--driver INST] [--baseline INST --vehicle-file F]
 //! yawguard-learn policy-act --policy policy.json --input obs.csv
 //! ```
@@ -136,6 +136,9 @@ enum Command {
         /// Action periods k to measure, plant steps per decision (default: the config's).
         #[arg(long, value_delimiter = ',')]
         decision_steps: Vec<usize>,
+        /// Measure `VecEnv::step` only (no roll-out with the policy).
+        #[arg(long)]
+        no_rollout: bool,
     },
 }
 
@@ -390,6 +393,7 @@ fn run_rl(cmd: Command) -> Result<()> {
             threads,
             config,
             decision_steps,
+            no_rollout,
         } => {
             let mut cfg = match &config {
                 Some(p) => TrainConfig::load(p)?,
@@ -401,7 +405,14 @@ fn run_rl(cmd: Command) -> Result<()> {
                 p => anyhow::bail!("--plant {p}: expected vehicle7 or reference"),
             };
             cfg.env.episode_time = seconds;
-            let r = learn::rl::bench::env_throughput(&cfg, envs, rounds, threads, &decision_steps)?;
+            let r = learn::rl::bench::env_throughput(
+                &cfg,
+                envs,
+                rounds,
+                threads,
+                &decision_steps,
+                !no_rollout,
+            )?;
             println!("{r}");
             Ok(())
         }

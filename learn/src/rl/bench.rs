@@ -16,15 +16,16 @@ fn best_median(v: &mut [f64]) -> (f64, f64) {
     (v[0], v[v.len() / 2])
 }
 
-/// Runs `rounds` rounds of both measurements on `n` environments, once for every action
-/// period in `ks` (plant steps per decision; empty: the config's), each round one episode
-/// of every environment; a printable report.
+/// Runs `rounds` rounds of both measurements (of `VecEnv::step` alone if not `rollout`) on
+/// `n` environments, once for every action period in `ks` (plant steps per decision; empty:
+/// the config's), each round one episode of every environment; a printable report.
 pub fn env_throughput(
     cfg: &TrainConfig,
     n: usize,
     rounds: usize,
     threads: usize,
     ks: &[usize],
+    rollout: bool,
 ) -> anyhow::Result<String> {
     anyhow::ensure!(
         n > 0 && rounds > 0,
@@ -61,34 +62,35 @@ pub fn env_throughput(
             vehicle.clone(),
             cfg.stages[0].scenarios.clone(),
         ));
-        let (step, roll) = pool.install(|| measure(&cfg, &setup, n, rounds))?;
-        let (sb, sm) = best_median(&mut step.clone());
-        let (rb, rm) = best_median(&mut roll.clone());
+        let (mut step, mut roll) = pool.install(|| measure(&cfg, &setup, n, rounds, rollout))?;
         let kf = k as f64;
-        out += &format!(
-            "\nk = {k}: VecEnv::step (no policy): best {:.3} M plant steps/s, median {:.3} \
-             = best {:.3} M env steps/s, median {:.3}\
-             \nk = {k}: roll-out with policy inference and sampling: best {:.3} M plant \
-             steps/s, median {:.3} = best {:.3} M env steps/s, median {:.3}",
-            sb / 1e6,
-            sm / 1e6,
-            sb / kf / 1e6,
-            sm / kf / 1e6,
-            rb / 1e6,
-            rm / 1e6,
-            rb / kf / 1e6,
-            rm / kf / 1e6,
-        );
+        let line = |what: &str, rates: &mut Vec<f64>| {
+            let (b, m) = best_median(rates);
+            format!(
+                "\nk = {k}: {what}: best {:.3} M plant steps/s, median {:.3} = best {:.3} M env \
+                 steps/s, median {:.3}",
+                b / 1e6,
+                m / 1e6,
+                b / kf / 1e6,
+                m / kf / 1e6
+            )
+        };
+        out += &line("VecEnv::step (no policy)", &mut step);
+        if rollout {
+            out += &line("roll-out with policy inference and sampling", &mut roll);
+        }
     }
     Ok(out)
 }
 
-/// Plant steps per second of `VecEnv::step` and of the roll-out, one entry per round.
+/// Plant steps per second of `VecEnv::step` and of the roll-out (if `rollout`), one entry
+/// per round.
 fn measure(
     cfg: &TrainConfig,
     setup: &Arc<EnvSetup>,
     n: usize,
     rounds: usize,
+    rollout: bool,
 ) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
     let ticks = setup.ticks();
     let decisions = setup.decisions();
@@ -111,6 +113,9 @@ fn measure(
             std::hint::black_box(venv.step(&actions));
         }
         step_rates.push((n * ticks) as f64 / t0.elapsed().as_secs_f64());
+        if !rollout {
+            continue;
+        }
         let t0 = Instant::now();
         let b = learner.rollout(&mut envs, r as u64, false)?;
         // every environment plays one whole episode
