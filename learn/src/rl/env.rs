@@ -23,6 +23,7 @@ use maneuver::jturn::RampHold;
 use maneuver::{Direction, Maneuver, Pose};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -399,33 +400,12 @@ pub(crate) fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
 }
 
-/// Standard normal samples for the environment's noise: Marsaglia's polar method, both
-/// samples of each accepted pair used (the second kept for the next call). Per sample about
-/// half a logarithm and no cosine, against one of each for [`normal`]: the noise was a
-/// quarter of an env step's cost at k = 1. The stream belongs to one episode (reset with
-/// it), so an episode stays a function of its seed.
-#[derive(Debug, Clone, Copy, Default)]
-struct Gauss {
-    spare: Option<f64>,
-}
-
-impl Gauss {
-    #[inline]
-    fn sample(&mut self, rng: &mut ChaCha8Rng) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        loop {
-            let u = 2.0 * rng.random::<f64>() - 1.0;
-            let v = 2.0 * rng.random::<f64>() - 1.0;
-            let s = u * u + v * v;
-            if s < 1.0 && s > 0.0 {
-                let m = (-2.0 * s.ln() / s).sqrt();
-                self.spare = Some(v * m);
-                return u * m;
-            }
-        }
-    }
+/// A standard normal sample for the environment's noise: the ziggurat of `rand_distr`
+/// (mostly one 64-bit draw, a multiply and a table lookup per sample, against a log, a sqrt
+/// and a cos for [`normal`]: the noise was a quarter of an env step's cost at k = 1).
+#[inline]
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    rng.sample(StandardNormal)
 }
 
 fn uniform(rng: &mut ChaCha8Rng, r: &[f64; 2]) -> f64 {
@@ -455,7 +435,6 @@ pub struct Env {
     mirror: bool,
     target: TargetYawRate,
     rng: ChaCha8Rng,
-    gauss: Gauss,
     noise: NoiseConfig,
     tick: usize,
     ticks: usize,
@@ -480,7 +459,6 @@ impl Env {
             mirror: false,
             target,
             rng: ChaCha8Rng::seed_from_u64(0),
-            gauss: Gauss::default(),
             noise,
             tick: 0,
             ticks,
@@ -680,7 +658,6 @@ impl Env {
             })
             .collect();
         self.rng = rng;
-        self.gauss = Gauss::default();
         self.maneuver = maneuver;
         self.mirror = mirror;
         self.plant.reset(vx0, mu, &factors);
@@ -743,7 +720,7 @@ impl Env {
         ];
         for (v, s) in a.iter_mut().zip(sd) {
             if s > 0.0 {
-                *v += s * self.gauss.sample(&mut self.rng);
+                *v += s * gauss(&mut self.rng);
             }
         }
         a
@@ -772,11 +749,11 @@ impl Env {
         let rel = self.noise.pressure_input_rel;
         if rel > 0.0 {
             for v in &mut p {
-                *v = (*v * (1.0 + rel * self.gauss.sample(&mut self.rng))).clamp(0.0, p_max);
+                *v = (*v * (1.0 + rel * gauss(&mut self.rng))).clamp(0.0, p_max);
             }
         }
         let steer_noise = if self.noise.steering_input > 0.0 {
-            self.noise.steering_input * self.gauss.sample(&mut self.rng)
+            self.noise.steering_input * gauss(&mut self.rng)
         } else {
             0.0
         };
@@ -903,11 +880,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn polar_samples_are_standard_normal() {
+    fn noise_samples_are_standard_normal() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut g = Gauss::default();
         let n = 400_000;
-        let z: Vec<f64> = (0..n).map(|_| g.sample(&mut rng)).collect();
+        let z: Vec<f64> = (0..n).map(|_| gauss(&mut rng)).collect();
         let mean = z.iter().sum::<f64>() / n as f64;
         let var = z.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
         let kurt = z.iter().map(|x| x.powi(4)).sum::<f64>() / n as f64;
@@ -916,14 +892,12 @@ mod tests {
         assert!(mean.abs() < 0.007, "mean {mean}");
         assert!((var - 1.0).abs() < 0.01, "variance {var}");
         assert!((kurt - 3.0).abs() < 0.06, "fourth moment {kurt}");
-        // tails and the pairs' independence: P(|z| > 1.96) = 0.05, corr(z_2i, z_2i+1) = 0
+        // the tails (the ziggurat's base strip) and successive samples' independence
         let tail = z.iter().filter(|x| x.abs() > 1.959964).count() as f64 / n as f64;
-        assert!((tail - 0.05).abs() < 0.0015, "tail {tail}");
-        let corr = z.chunks(2).map(|p| p[0] * p[1]).sum::<f64>() / (n / 2) as f64;
-        assert!(corr.abs() < 0.01, "pair correlation {corr}");
-        // a reset stream starts over: the same seed gives the same samples
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut g = Gauss::default();
-        assert!(z[..9].iter().all(|&x| x == g.sample(&mut rng)));
+        assert!((tail - 0.05).abs() < 0.0015, "P(|z| > 1.96) {tail}");
+        let far = z.iter().filter(|x| x.abs() > 3.0).count() as f64 / n as f64;
+        assert!((far - 0.0027).abs() < 0.0004, "P(|z| > 3) {far}");
+        let corr = z.windows(2).map(|p| p[0] * p[1]).sum::<f64>() / (n - 1) as f64;
+        assert!(corr.abs() < 0.008, "lag-1 correlation {corr}");
     }
 }
