@@ -47,11 +47,10 @@ struct Stage {
     promote_rmse_deg_s: f64,
 }
 
-/// What one environment's step produced.
+/// What one environment's step produced besides its observations (which the workers write
+/// into the returned arrays directly).
 #[derive(Default, Clone, Copy)]
 struct Out {
-    obs: [f64; OBS_DIM],
-    final_obs: [f64; OBS_DIM],
     reward: f64,
     terms: [f64; 4],
     done: bool,
@@ -482,20 +481,30 @@ impl EnvCore {
             &mut self.episodes,
             &mut self.lengths,
         );
+        // The two (N, 15) arrays are written by the workers in place; the per-environment
+        // scalars come back in `outs` (a tenth of the bytes) and are scattered below.
+        let obs_arr = PyArray2::<f64>::zeros(py, [n, OBS_DIM], false);
+        let fin_arr = PyArray2::<f64>::zeros(py, [n, OBS_DIM], false);
+        let mut obs_rw = obs_arr.readwrite();
+        let mut fin_rw = fin_arr.readwrite();
+        let (obs_s, fin_s) = (obs_rw.as_slice_mut()?, fin_rw.as_slice_mut()?);
         let outs: Vec<Out> = py.detach(|| {
             envs.par_iter_mut()
                 .zip(env_stage.par_iter_mut())
                 .zip(episodes.par_iter_mut())
                 .zip(lengths.par_iter_mut())
                 .zip(acts.par_chunks(ACT_DIM))
+                .zip(obs_s.par_chunks_mut(OBS_DIM))
+                .zip(fin_s.par_chunks_mut(OBS_DIM))
                 .with_min_len(16)
                 .enumerate()
-                .map(|(i, ((((env, es), ep), len), a))| {
+                .map(|(i, ((((((env, es), ep), len), a), obs), fin))| {
                     let a: [f64; ACT_DIM] = [a[0], a[1], a[2], a[3]];
                     let r = env.step(&a);
                     *len += 1;
-                    let mut o = Out {
-                        obs: clip(r.obs),
+                    let o = clip(r.obs);
+                    obs.copy_from_slice(&o);
+                    let mut out = Out {
                         reward: r.reward,
                         terms: [
                             r.terms.tracking,
@@ -509,23 +518,24 @@ impl EnvCore {
                     };
                     if r.done {
                         let s = env.stats();
-                        o.final_obs = o.obs;
-                        o.ret = s.ret;
-                        o.rmse = s.rmse_deg_s;
-                        o.max_beta = s.max_beta_deg;
-                        o.scenario = s.scenario as i64;
-                        o.length = *len;
+                        fin.copy_from_slice(&o);
+                        out.ret = s.ret;
+                        out.rmse = s.rmse_deg_s;
+                        out.max_beta = s.max_beta_deg;
+                        out.scenario = s.scenario as i64;
+                        out.length = *len;
                         if autoreset {
                             let seed = mix_seed(base[i], i as u64, *ep);
                             *ep += 1;
                             *len = 0;
-                            o.obs = reset_one(env, es, stage, &setup, noise, seed);
+                            obs.copy_from_slice(&reset_one(env, es, stage, &setup, noise, seed));
                         }
                     }
-                    o
+                    out
                 })
                 .collect()
         });
+        drop((obs_rw, fin_rw));
         for (i, o) in outs.iter().enumerate() {
             if o.done {
                 self.needs_reset[i] = !self.autoreset;
@@ -534,20 +544,15 @@ impl EnvCore {
         }
         let col = |f: &dyn Fn(&Out) -> f64| -> Vec<f64> { outs.iter().map(f).collect() };
         let d = PyDict::new(py);
-        let obs: Vec<f64> = outs.iter().flat_map(|o| o.obs).collect();
-        let fin: Vec<f64> = outs.iter().flat_map(|o| o.final_obs).collect();
         let done: Vec<bool> = outs.iter().map(|o| o.done).collect();
-        d.set_item("obs", PyArray1::from_vec(py, obs).reshape([n, OBS_DIM])?)?;
+        d.set_item("obs", obs_arr)?;
         d.set_item("reward", PyArray1::from_vec(py, col(&|o| o.reward)))?;
         // Episodes end only by their time limit: truncated, never terminated.
         d.set_item("terminated", PyArray1::from_vec(py, vec![false; n]))?;
         d.set_item("truncated", PyArray1::from_vec(py, done.clone()))?;
         d.set_item("done", PyArray1::from_vec(py, done))?;
         d.set_item("time", PyArray1::from_vec(py, col(&|o| o.time)))?;
-        d.set_item(
-            "final_obs",
-            PyArray1::from_vec(py, fin).reshape([n, OBS_DIM])?,
-        )?;
+        d.set_item("final_obs", fin_arr)?;
         for (k, name) in ["tracking", "direction", "slip", "effort"]
             .iter()
             .enumerate()
