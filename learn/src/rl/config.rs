@@ -590,29 +590,29 @@ fn positive(x: f64) -> bool {
     x > 0.0
 }
 
+/// The bounds a scenario's drawn ranges must lie within: (key, lowest, highest).
+type Bounds = (&'static str, f64, f64);
+const AMPLITUDE: Bounds = ("amplitude_deg", 0.0, 720.0);
+const RATE: Bounds = ("rate_deg_s", 1.0, 5000.0);
+const SPEED: Bounds = ("speed_kmh", 10.0, 250.0);
+const MU: Bounds = ("mu", 0.05, 1.5);
+const START: Bounds = ("start_time", 0.0, 60.0);
+const RMS_AMPLITUDE: Bounds = ("rms_amplitude_deg", 0.0, 360.0);
+
 fn check_scenario(s: &ScenarioSpec) -> Result<(), String> {
-    let ok = |name: &str, r: &Range, lo: f64, hi: f64| -> Result<(), String> {
-        if !(r[0] <= r[1] && r[0] >= lo && r[1] <= hi) {
-            return Err(format!(
-                "{} {name} = {r:?}: expected lo <= hi within [{lo}, {hi}]",
-                s.name()
-            ));
-        }
-        Ok(())
-    };
-    match s {
+    let ranges: Vec<(Bounds, &Range)> = match s {
         ScenarioSpec::SineWithDwell {
             amplitude_deg,
             speed_kmh,
             mu,
             start_time,
             ..
-        } => {
-            ok("amplitude_deg", amplitude_deg, 0.0, 720.0)?;
-            ok("speed_kmh", speed_kmh, 10.0, 250.0)?;
-            ok("mu", mu, 0.05, 1.5)?;
-            ok("start_time", start_time, 0.0, 60.0)
-        }
+        } => vec![
+            (AMPLITUDE, amplitude_deg),
+            (SPEED, speed_kmh),
+            (MU, mu),
+            (START, start_time),
+        ],
         ScenarioSpec::JTurn {
             amplitude_deg,
             rate_deg_s,
@@ -620,13 +620,13 @@ fn check_scenario(s: &ScenarioSpec) -> Result<(), String> {
             mu,
             start_time,
             ..
-        } => {
-            ok("amplitude_deg", amplitude_deg, 0.0, 720.0)?;
-            ok("rate_deg_s", rate_deg_s, 1.0, 5000.0)?;
-            ok("speed_kmh", speed_kmh, 10.0, 250.0)?;
-            ok("mu", mu, 0.05, 1.5)?;
-            ok("start_time", start_time, 0.0, 60.0)
-        }
+        } => vec![
+            (AMPLITUDE, amplitude_deg),
+            (RATE, rate_deg_s),
+            (SPEED, speed_kmh),
+            (MU, mu),
+            (START, start_time),
+        ],
         ScenarioSpec::LaneChange {
             standard,
             speed_kmh,
@@ -638,8 +638,7 @@ fn check_scenario(s: &ScenarioSpec) -> Result<(), String> {
                     "dlc standard '{standard}': expected iso3888_1 or iso3888_2"
                 ));
             }
-            ok("speed_kmh", speed_kmh, 10.0, 250.0)?;
-            ok("mu", mu, 0.05, 1.5)
+            vec![(SPEED, speed_kmh), (MU, mu)]
         }
         ScenarioSpec::FreeDriving {
             speed_kmh,
@@ -647,11 +646,20 @@ fn check_scenario(s: &ScenarioSpec) -> Result<(), String> {
             rms_amplitude_deg,
             start_time,
             ..
-        } => {
-            ok("speed_kmh", speed_kmh, 10.0, 250.0)?;
-            ok("mu", mu, 0.05, 1.5)?;
-            ok("rms_amplitude_deg", rms_amplitude_deg, 0.0, 360.0)?;
-            ok("start_time", start_time, 0.0, 60.0)
+        } => vec![
+            (SPEED, speed_kmh),
+            (MU, mu),
+            (RMS_AMPLITUDE, rms_amplitude_deg),
+            (START, start_time),
+        ],
+    };
+    for ((name, lo, hi), r) in ranges {
+        if !(r[0] <= r[1] && r[0] >= lo && r[1] <= hi) {
+            return Err(format!(
+                "{} {name} = {r:?}: expected lo <= hi within [{lo}, {hi}]",
+                s.name()
+            ));
         }
     }
+    Ok(())
 }
