@@ -23,6 +23,7 @@ use maneuver::jturn::RampHold;
 use maneuver::{Direction, Maneuver, Pose};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::path::Path;
@@ -399,6 +400,14 @@ pub(crate) fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
 }
 
+/// A standard normal sample for the environment's noise: the ziggurat of `rand_distr`
+/// (mostly one 64-bit draw, a multiply and a table lookup per sample, against a log, a sqrt
+/// and a cos for [`normal`]: the noise was a quarter of an env step's cost at k = 1).
+#[inline]
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
 fn uniform(rng: &mut ChaCha8Rng, r: &[f64; 2]) -> f64 {
     if r[1] > r[0] {
         r[0] + (r[1] - r[0]) * rng.random::<f64>()
@@ -711,7 +720,7 @@ impl Env {
         ];
         for (v, s) in a.iter_mut().zip(sd) {
             if s > 0.0 {
-                *v += s * normal(&mut self.rng);
+                *v += s * gauss(&mut self.rng);
             }
         }
         a
@@ -740,11 +749,11 @@ impl Env {
         let rel = self.noise.pressure_input_rel;
         if rel > 0.0 {
             for v in &mut p {
-                *v = (*v * (1.0 + rel * normal(&mut self.rng))).clamp(0.0, p_max);
+                *v = (*v * (1.0 + rel * gauss(&mut self.rng))).clamp(0.0, p_max);
             }
         }
         let steer_noise = if self.noise.steering_input > 0.0 {
-            self.noise.steering_input * normal(&mut self.rng)
+            self.noise.steering_input * gauss(&mut self.rng)
         } else {
             0.0
         };
@@ -863,5 +872,32 @@ impl VecEnv {
                 }
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_samples_are_standard_normal() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = 400_000;
+        let z: Vec<f64> = (0..n).map(|_| gauss(&mut rng)).collect();
+        let mean = z.iter().sum::<f64>() / n as f64;
+        let var = z.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
+        let kurt = z.iter().map(|x| x.powi(4)).sum::<f64>() / n as f64;
+        // standard errors: mean 1/sqrt(n) = 0.0016, variance sqrt(2/n) = 0.0022, 4th
+        // moment sqrt(96/n) = 0.015; the bounds are about 4 of them
+        assert!(mean.abs() < 0.007, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.01, "variance {var}");
+        assert!((kurt - 3.0).abs() < 0.06, "fourth moment {kurt}");
+        // the tails (the ziggurat's base strip) and successive samples' independence
+        let tail = z.iter().filter(|x| x.abs() > 1.959964).count() as f64 / n as f64;
+        assert!((tail - 0.05).abs() < 0.0015, "P(|z| > 1.96) {tail}");
+        let far = z.iter().filter(|x| x.abs() > 3.0).count() as f64 / n as f64;
+        assert!((far - 0.0027).abs() < 0.0004, "P(|z| > 3) {far}");
+        let corr = z.windows(2).map(|p| p[0] * p[1]).sum::<f64>() / (n - 1) as f64;
+        assert!(corr.abs() < 0.008, "lag-1 correlation {corr}");
     }
 }
