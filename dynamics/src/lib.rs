@@ -8,6 +8,8 @@
 //! - [`lanes`]: the four-lane f64 type (`wide`) and its math kernels;
 //! - [`steering`]: ratio, Ackermann, compliance steer;
 //! - [`wheel`]: spin dynamics, brake torque, regularised slips;
+//! - [`brake`]: the brake line (hydraulics' dead time and lag) in front of the brake input,
+//!   one discrete model for every place that simulates it;
 //! - [`load_transfer`]: static + quasi-static longitudinal/lateral transfer;
 //! - [`aero`]: drag, side force, yaw moment vs speed and side slip;
 //! - [`body`]: planar rigid-body equations and pose;
@@ -50,6 +52,7 @@
 pub mod aero;
 pub mod bicycle;
 pub mod body;
+pub mod brake;
 pub mod jacobian;
 pub mod lanes;
 pub mod load_transfer;
@@ -62,6 +65,7 @@ pub mod tyre;
 pub mod vehicle;
 pub mod wheel;
 
+pub use brake::{BrakeCoefficients, BrakeLine};
 pub use jacobian::{
     step_jacobian, step_jacobian_with, step_param_jacobian, step_param_jacobian_with, StepJacobian,
 };

@@ -13,6 +13,9 @@
 //! - tyre: Pacejka, *Tire and Vehicle Dynamics* (2006), Table A3.1, 205/60R15 (see
 //!   [`crate::tyre`] for which coefficients are used and the transcriptions they come from).
 //! - steering ratio, drag coefficient, frontal area: typical values (unverified), REFERENCE-DATA.md.
+//! - brake line (`brake_lag`, `brake_dead_time`, [`crate::brake`]): 0, no hydraulics, so the
+//!   default car behaves as before the line existed; the reference car's mapping and the
+//!   calibrated set carry values (REFERENCE-DATA.md: about 40 ms dead time, 13-50 ms lag).
 //! - the rest (roll-stiffness split, load-transfer lag, aero side force / yaw moment slopes,
 //!   damping, rolling resistance, regularisation speeds): engineering estimates, marked as such
 //!   in their descriptions; they are meant to be calibrated or left as they are.
@@ -230,6 +233,13 @@ parameters! {
         "aerodynamic side-force slope, Fy = -q A c beta (estimate)";
     yaw_moment_coefficient: Aero, "1/rad", -0.2, [-5.0, 5.0], false,
         "aerodynamic yaw-moment slope, Mz = q A l c beta; negative destabilises (estimate)";
+    // ---- brake line (dynamics::brake), at the end so the earlier indices and the plant7
+    // FMU's value references stay as they were; 0 = no hydraulics (the default car's results
+    // without them are unchanged)
+    brake_lag: WheelBrake, "s", 0.0, [0.0, 0.2], false,
+        "first-order lag time constant of the brake line after its dead time (0: none; dynamics::brake)";
+    brake_dead_time: WheelBrake, "s", 0.0, [0.0, 0.2], false,
+        "brake line dead time between pressure command and wheel, fractional steps allowed (0: none; dynamics::brake)";
 }
 
 /// A value for every parameter, generic over the scalar so derivatives can be taken w.r.t.
