@@ -161,3 +161,36 @@ def test_out_of_range_parameter_refused(slave_factory):
     with pytest.raises(FMICallException):
         s.set("brake_pressure_fl", 500.0)
     assert s.logged("'brake_pressure_fl' refused: outside [0, 200] bar")
+
+
+
+@pytest.mark.parametrize("lag, dead", [(0.03, 0.04), (0.02, 0.0125)])
+def test_brake_line_step_response(lag, dead):
+    """With brake_lag and brake_dead_time set, the pressure at the wheel follows a command
+    step at t0 as 1 - exp(-(t - t0 - Td) / tau) (dynamics::brake: exact for held commands,
+    fractional dead times too) and the wheel is braked only once pressure arrives; by default
+    (both 0) the pressure at the wheel is the command."""
+    t0, p0 = 0.2, 100.0
+    sig = np.array(
+        [(0.0, 0.0), (t0, 0.0), (t0, p0), (1.0, p0)],
+        dtype=[("time", float), ("brake_pressure_fl", float)],
+    )
+
+    def run(start):
+        return simulate_fmu(
+            str(fmu_path("plant7")), stop_time=1.0, output_interval=H, input=sig,
+            start_values={"vx0": 20.0, **start},
+        )
+
+    res, off = run({"brake_lag": lag, "brake_dead_time": dead}), run({})
+    tt = res["time"]
+    want = np.where(tt > t0 + dead, p0 * (1.0 - np.exp(-(tt - t0 - dead) / lag)), 0.0)
+    got = res["brake_pressure_actual_fl"]
+    assert np.max(np.abs(got - want)) < 1e-9 * p0, np.max(np.abs(got - want))
+    assert np.all(res["brake_pressure_actual_fr"] == 0.0)
+    k0, k1 = int(round(t0 / H)), int(round((t0 + dead) / H))
+    on = off["brake_pressure_actual_fl"]  # the command, from the step after t0 on
+    assert np.allclose(on[k0 + 1 :], p0, rtol=1e-12) and np.all(on[: k0 + 1] == 0.0)
+    w_res, w_off = res["wheel_speed_fl"], off["wheel_speed_fl"]
+    assert abs(w_res[k1] - w_res[k0]) < 0.06  # coasting (drag, rolling resistance) until the pressure arrives
+    assert w_off[k0] - w_off[k1] > 0.1  # without the line the wheel slows at once

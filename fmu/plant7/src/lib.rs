@@ -2,8 +2,13 @@
 //! Co-Simulation with the plant interface of CONVENTIONS.md. Every model parameter of
 //! `dynamics::PARAM_INFO` is an FMI parameter (name, unit, bounds, description from there);
 //! `vx0` sets the initial speed. No physics lives here.
+//!
+//! The brake line (`dynamics::brake`: the hydraulics' dead time and lag, parameters
+//! `brake_lag`, `brake_dead_time`) sits in front of Vehicle7's brake input and is stepped on
+//! the internal step; with both 0 (the default) it is bypassed and the pressure at the wheel
+//! is the command, as before the line existed.
 
-use dynamics::{Input, Outputs, Params, State, NU, NX, PARAM_INFO};
+use dynamics::{BrakeLine, Input, Outputs, Params, State, NU, NX, PARAM_INFO};
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use plant_interface::{
@@ -25,6 +30,8 @@ pub struct Plant7 {
     input: Input<f64>,
     out: Outputs<f64>,
     vx0: f64,
+    /// The brake line between the commands (`input`) and the wheels.
+    brake: BrakeLine<f64>,
     /// Linear handling of the parameter set (calculated parameters), set at initialisation.
     lin: dynamics::LinearHandling,
 }
@@ -36,6 +43,8 @@ struct Saved {
     state: [f64; NX],
     input: [f64; NU],
     vx0: f64,
+    #[serde(default)]
+    brake: Option<BrakeLine<f64>>,
 }
 
 impl From<Plant7> for Saved {
@@ -45,6 +54,7 @@ impl From<Plant7> for Saved {
             state: p.state.to_array(),
             input: p.input.to_array(),
             vx0: p.vx0,
+            brake: Some(p.brake),
         }
     }
 }
@@ -57,15 +67,20 @@ impl From<Saved> for Plant7 {
         }
         let state = State::from_array(&s.state);
         let input = Input::from_array(&s.input);
-        let out = dynamics::outputs(&params, &state, &input);
-        Plant7 {
+        let brake = s
+            .brake
+            .unwrap_or_else(|| BrakeLine::from_params(&params, MAX_INTERNAL_STEP));
+        let mut plant = Plant7 {
             lin: dynamics::linear_handling(&params),
+            out: dynamics::outputs(&params, &state, &input),
             params,
             state,
             input,
-            out,
             vx0: s.vx0,
-        }
+            brake,
+        };
+        plant.evaluate();
+        plant
     }
 }
 
@@ -81,8 +96,14 @@ const EXTRA_SCALARS: &[ScalarOut<Outputs<f64>>] = &[
 ];
 
 impl Plant7 {
+    /// The outputs at the current state, with the pressures at the wheels now (the commands
+    /// when the brake line is off).
     fn evaluate(&mut self) {
-        self.out = dynamics::outputs(&self.params, &self.state, &self.input);
+        let mut u = self.input;
+        if !self.brake.is_off() {
+            u.brake_pressure = self.brake.pressure();
+        }
+        self.out = dynamics::outputs(&self.params, &self.state, &u);
     }
 }
 
@@ -119,7 +140,11 @@ impl FmuModel for Plant7 {
         ));
         vars.extend(output_variables(
             |m: &Self| &m.out,
-            &[(Output::BrakePressureActual, "no hydraulics, the command")],
+            &[(
+                Output::BrakePressureActual,
+                "after the brake line (dead time brake_dead_time, lag brake_lag); the command \
+                 when both are 0",
+            )],
             EXTRA_SCALARS,
             &[],
         ));
@@ -158,19 +183,42 @@ impl FmuModel for Plant7 {
             input,
             out,
             vx0: 0.0,
+            brake: BrakeLine::from_params(&params, MAX_INTERNAL_STEP),
         })
     }
 
     fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
         self.state = State::straight(&self.params, self.vx0);
+        self.brake = BrakeLine::from_params(&self.params, MAX_INTERNAL_STEP);
         self.lin = dynamics::linear_handling(&self.params);
         self.evaluate();
         Ok(())
     }
 
     fn do_step(&mut self, _log: &Log, _t: f64, h: f64) -> Result<StepOutcome, String> {
-        self.state =
-            dynamics::step_substeps(&self.params, &self.state, &self.input, h, MAX_INTERNAL_STEP);
+        if self.brake.is_off() {
+            self.state = dynamics::step_substeps(
+                &self.params,
+                &self.state,
+                &self.input,
+                h,
+                MAX_INTERNAL_STEP,
+            );
+        } else {
+            let n = dynamics::substeps(h, MAX_INTERNAL_STEP);
+            let dt = h / n as f64;
+            if (self.brake.coefficients().step - dt).abs() > 1e-12 * dt {
+                // another internal step: the line's coefficients for it, from where it is
+                let coef = dynamics::BrakeCoefficients::from_params(&self.params, dt);
+                let last: Vec<[f64; 4]> = self.brake.history().copied().collect();
+                self.brake = BrakeLine::with_history(coef, self.brake.pressure(), &last);
+            }
+            let mut u = self.input;
+            for _ in 0..n {
+                u.brake_pressure = self.brake.step(self.input.brake_pressure);
+                self.state = dynamics::step(&self.params, &self.state, &u, dt);
+            }
+        }
         self.evaluate();
         Ok(StepOutcome::Done)
     }
