@@ -18,16 +18,19 @@
 //!    start. If the optimisation fails (non-finite values, solver failure) the output is the
 //!    AI proposal clipped to the bounds, with [`Status::Fallback`].
 //!
-//! Brake hydraulics ([`actuator`]): with `brake_lag` and `brake_dead_time` set, the model
-//! is driven by the wheel pressures the commands produce after a dead time (whole intervals)
-//! and a first-order lag, from the filter's own estimate of the pressure at the wheels (the
-//! same hydraulics run on the commands it issued); the horizon must then be longer than the
-//! dead time, or no command on it acts within it.
+//! Brake hydraulics ([`actuator`]): the model is driven by the wheel pressures the commands
+//! produce through the brake line of `dynamics::brake` (dead time, fractional intervals
+//! exactly, then a first-order lag), from the filter's own estimate of the pressure at the
+//! wheels (the same line run on the commands it issued); the horizon must then be longer
+//! than the dead time, or no command on it acts within it.
 //!
-//! The defaults are those of the car the filter is for, the reference plant (the stand-in
-//! for the real one; REFERENCE-DATA.md's typical hydraulics): 30 ms lag, 40 ms dead time, so
-//! a horizon of N = 16 intervals (80 ms: 8 of them after the dead time). On a plant without
-//! hydraulics (plant7) set both to 0 (a horizon of 6 then suffices).
+//! Where the numbers come from (one source): the prediction parameter set's `brake_lag` and
+//! `brake_dead_time` (Vehicle7's parameters; the calibrated set fits them to the reference
+//! plant), unless [`Config::brake_lag`] / [`Config::brake_dead_time`] override them (the FMU's
+//! parameters of those names; set both to 0 for a plant without hydraulics, plant7, where a
+//! horizon of 6 then suffices). The default horizon of N = 16 intervals (80 ms) leaves 8
+//! after the reference plant's 40 ms dead time. Vehicle7's step itself never applies the
+//! line, so the hydraulics act once, in [`actuator`].
 //!
 //! Prediction grid: intervals of `interval` (the execution length) with `substeps` Heun
 //! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms) are stable from
@@ -47,7 +50,7 @@ pub mod warm;
 #[cfg(test)]
 mod tests;
 
-use dynamics::{init_state, Measurement, ParameterSet, Params, State};
+use dynamics::{init_state, BrakeLine, Measurement, ParameterSet, Params, State};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
@@ -140,13 +143,14 @@ pub struct Config {
     pub weights: Weights,
     /// QP mode settings.
     pub qp: QpSettings,
-    /// Time constant of the brake hydraulics' first-order lag in the prediction \[s\] (0: none).
+    /// Time constant of the brake line's first-order lag in the prediction \[s\] (0: none);
+    /// `None`: the prediction parameter set's `brake_lag`.
     #[serde(default)]
-    pub brake_lag: f64,
-    /// Dead time of the brake hydraulics in the prediction \[s\], rounded to whole intervals
-    /// (0: none).
+    pub brake_lag: Option<f64>,
+    /// Dead time of the brake line in the prediction \[s\] (fractional intervals exactly;
+    /// 0: none); `None`: the prediction parameter set's `brake_dead_time`.
     #[serde(default)]
-    pub brake_dead_time: f64,
+    pub brake_dead_time: Option<f64>,
 }
 
 impl Default for Config {
@@ -164,20 +168,19 @@ impl Default for Config {
             min_speed: 10.0,
             weights: Weights::default(),
             qp: QpSettings::default(),
-            brake_lag: 0.03,
-            brake_dead_time: 0.04,
+            brake_lag: None,
+            brake_dead_time: None,
         }
     }
 }
 
 impl Config {
-    /// The dead time in whole intervals.
-    pub fn delay_intervals(&self) -> usize {
-        if self.interval > 0.0 && self.brake_dead_time.is_finite() {
-            (self.brake_dead_time / self.interval).round().max(0.0) as usize
-        } else {
-            0
-        }
+    /// The brake line's (lag, dead time) \[s\]: the overrides, else those of `params`.
+    pub fn hydraulics(&self, params: &Params<f64>) -> (f64, f64) {
+        (
+            self.brake_lag.unwrap_or(params.brake_lag()),
+            self.brake_dead_time.unwrap_or(params.brake_dead_time()),
+        )
     }
 
     /// Checks the settings; the message names the setting and the allowed range.
@@ -227,21 +230,16 @@ impl Config {
         pos("slip_limit_rear", w.slip_limit_rear)?;
         pos("ax_limit", w.ax_limit)?;
         pos("pressure_rate_limit", self.qp.rate_limit)?;
-        nonneg("brake_lag", self.brake_lag)?;
-        nonneg("brake_dead_time", self.brake_dead_time)?;
-        if self.brake_dead_time > 1.0 {
-            return Err(format!(
-                "brake_dead_time = {} s: must be in [0, 1]",
-                self.brake_dead_time
-            ));
-        }
-        let d = self.delay_intervals();
-        if d >= self.horizon {
-            return Err(format!(
-                "brake_dead_time = {} s is {d} intervals of {} s: the horizon ({}) must be \
-                 longer, or no command on it acts within it",
-                self.brake_dead_time, self.interval, self.horizon
-            ));
+        for (name, v) in [
+            ("brake_lag", self.brake_lag),
+            ("brake_dead_time", self.brake_dead_time),
+        ] {
+            if let Some(v) = v {
+                nonneg(name, v)?;
+                if v > 1.0 {
+                    return Err(format!("{name} = {v} s: must be in [0, 1]"));
+                }
+            }
         }
         if self.qp.max_iterations == 0 {
             return Err("qp_max_iterations = 0: must be >= 1".into());
@@ -298,12 +296,12 @@ pub struct SafetyFilter {
     solution: Vec<[f64; 4]>,
     /// The pressures applied last.
     applied: [f64; 4],
-    /// The commands issued, most recent first (as many as the dead time needs).
+    /// The brake line on the prediction grid run on the issued commands: the estimated
+    /// pressure at the wheels at the last invocation and the commands on their way.
+    brake: BrakeLine<f64>,
+    /// The command issued at the last invocation, entered into `brake` at the next one.
     #[serde(default)]
-    issued: Vec<[f64; 4]>,
-    /// Estimated pressure at the wheels (the hydraulics run on the issued commands) \[bar\].
-    #[serde(default)]
-    wheel_pressure: [f64; 4],
+    issued: Option<[f64; 4]>,
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -332,16 +330,35 @@ fn norm(a: [f64; 4], b: [f64; 4]) -> f64 {
 }
 
 impl SafetyFilter {
-    /// A filter predicting with the parameter set `set`; fails on invalid settings.
+    /// A filter predicting with the parameter set `set` (and its brake line, unless the
+    /// config overrides it); fails on invalid settings.
     pub fn new(config: Config, set: &ParameterSet) -> Result<Self, String> {
         config.validate()?;
+        let mut params = *set.params();
+        let (lag, dead) = config.hydraulics(&params);
+        for (name, v) in [("brake_lag", lag), ("brake_dead_time", dead)] {
+            dynamics::index_of(name)
+                .ok_or_else(|| name.to_string())
+                .and_then(|i| dynamics::params::check_value(i, v).map_err(|e| e.to_string()))?;
+        }
+        params[dynamics::P::brake_lag] = lag;
+        params[dynamics::P::brake_dead_time] = dead;
+        let brake = Self::line(&params, config.interval);
+        let d = brake.coefficients().delay;
+        if d >= config.horizon {
+            return Err(format!(
+                "brake_dead_time = {dead} s is {d} whole intervals of {} s: the horizon ({}) \
+                 must be longer, or no command on it acts within it",
+                config.interval, config.horizon
+            ));
+        }
         Ok(SafetyFilter {
             config,
-            params: set.params().v.to_vec(),
+            params: params.v.to_vec(),
             solution: Vec::new(),
             applied: [0.0; 4],
-            issued: Vec::new(),
-            wheel_pressure: [0.0; 4],
+            brake,
+            issued: None,
             steer_history: History::default(),
             target_history: History::default(),
             output: FilterOutput {
@@ -352,7 +369,24 @@ impl SafetyFilter {
         })
     }
 
-    /// The prediction model's parameters.
+    /// The released brake line of `params` on the grid `interval`.
+    fn line(params: &Params<f64>, interval: f64) -> BrakeLine<f64> {
+        BrakeLine::from_params(params, interval)
+    }
+
+    /// The estimated pressure at the wheels at the last invocation (the brake line run on
+    /// the commands issued before it) \[bar\].
+    pub fn wheel_pressure(&self) -> [f64; 4] {
+        self.brake.pressure()
+    }
+
+    /// The brake line's (lag, dead time) \[s\] the prediction uses.
+    pub fn hydraulics(&self) -> (f64, f64) {
+        let p = self.params();
+        (p.brake_lag(), p.brake_dead_time())
+    }
+
+    /// The prediction model's parameters (with the brake line's values the filter uses).
     pub fn params(&self) -> Params<f64> {
         let mut p = Params::defaults();
         for (d, v) in p.v.iter_mut().zip(&self.params) {
@@ -365,8 +399,8 @@ impl SafetyFilter {
     pub fn reset(&mut self) {
         self.solution.clear();
         self.applied = [0.0; 4];
-        self.issued.clear();
-        self.wheel_pressure = [0.0; 4];
+        self.brake = Self::line(&self.params(), self.config.interval);
+        self.issued = None;
         self.steer_history.clear();
         self.target_history.clear();
         self.output = FilterOutput {
@@ -402,26 +436,22 @@ impl SafetyFilter {
         let swa = horizon::extend(how, inp.steering_wheel_angle, s_slope, dt, 0.5, n);
         let target = horizon::extend(how, inp.yaw_rate_target, r_slope, dt, 1.0, n);
         let ai = clip(inp.ai_pressure, c.max_pressure);
-        // the hydraulics: the pressure at the wheels now, after the command that was in force
-        // over the last interval (issued d + 1 intervals ago), and the commands on their way
-        let d = c.delay_intervals();
-        let (decay, _) = actuator::coefficients(c.brake_lag, dt);
-        let in_force = self.issued.get(d).copied().unwrap_or([0.0; 4]);
-        self.wheel_pressure = Actuator::advance(decay, self.wheel_pressure, in_force);
-        let pending = (0..d)
-            .map(|k| self.issued.get(d - 1 - k).copied().unwrap_or([0.0; 4]))
-            .collect();
+        // the hydraulics: the line advanced over the last interval by the command issued then,
+        // so at the pressure at the wheels now, with the commands on their way
+        if let Some(c) = self.issued.take() {
+            self.brake.step(c);
+        }
         let h = Horizon {
             swa,
             target,
             ai,
             previous: self.applied,
             interval: dt,
-            actuator: Actuator::new(c.brake_lag, d, dt, self.wheel_pressure, pending),
+            actuator: Actuator::from_line(self.brake.clone()),
         };
         // InitState with the pressures acting at the wheels now (without hydraulics in the
         // prediction: those applied last)
-        let u = predict::input(inp.steering_wheel_angle, self.wheel_pressure);
+        let u = predict::input(inp.steering_wheel_angle, self.brake.pressure());
         let (x0, _) = init_state(&self.params(), &u, &inp.measurement);
         (h, x0)
     }
@@ -515,8 +545,7 @@ impl SafetyFilter {
     /// Keeps the command issued now (warm start, smoothness, the hydraulics' history).
     fn record(&mut self, applied: [f64; 4]) {
         self.applied = applied;
-        self.issued.insert(0, applied);
-        self.issued.truncate(self.config.delay_intervals() + 1);
+        self.issued = Some(applied);
     }
 
     fn finish_passthrough(&mut self, ai: [f64; 4], status: Status) -> FilterOutput {

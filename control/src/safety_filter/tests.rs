@@ -16,8 +16,8 @@ fn filter(mode: Mode) -> SafetyFilter {
         Config {
             mode,
             horizon: 6,
-            brake_lag: 0.0,
-            brake_dead_time: 0.0,
+            brake_lag: Some(0.0),
+            brake_dead_time: Some(0.0),
             ..Config::default()
         },
         &set(),
@@ -357,30 +357,23 @@ fn qp_failure_falls_back_to_the_clipped_proposal() {
 }
 
 /// A plant with brake hydraulics (40 ms dead time, 30 ms lag, as the reference plant's):
-/// Vehicle7 driven by the delayed, lagged commands at 1 ms.
+/// Vehicle7 driven through the brake line of `dynamics::brake` at 1 ms.
 struct LaggedPlant {
     x: State<f64>,
-    line: std::collections::VecDeque<[f64; 4]>,
-    pressure: [f64; 4],
+    line: BrakeLine<f64>,
 }
 
 impl LaggedPlant {
     fn new(x: State<f64>) -> Self {
         LaggedPlant {
             x,
-            line: std::iter::repeat_n([0.0; 4], 40).collect(),
-            pressure: [0.0; 4],
+            line: BrakeLine::new(dynamics::BrakeCoefficients::new(0.03, 0.04, 1e-3)),
         }
     }
 
     fn step(&mut self, p: &Params<f64>, swa: f64, cmd: [f64; 4]) {
-        self.line.push_back(cmd);
-        let c = self.line.pop_front().unwrap();
-        let a = (-1e-3f64 / 0.03).exp();
-        for (p, c) in self.pressure.iter_mut().zip(c) {
-            *p = a * *p + (1.0 - a) * c;
-        }
-        self.x = dynamics::step(p, &self.x, &predict::input(swa, self.pressure), 1e-3);
+        let q = self.line.step(cmd);
+        self.x = dynamics::step(p, &self.x, &predict::input(swa, q), 1e-3);
     }
 }
 
@@ -394,8 +387,8 @@ fn hydraulics_in_the_prediction_correct_a_lagged_plant() {
         let cfg = Config {
             mode,
             horizon: 16,
-            brake_lag: 0.03,
-            brake_dead_time: 0.04,
+            brake_lag: Some(0.03),
+            brake_dead_time: Some(0.04),
             ..Config::default()
         };
         let s = set();
@@ -415,7 +408,8 @@ fn hydraulics_in_the_prediction_correct_a_lagged_plant() {
                     assert_eq!(o.status, Status::Ok);
                     cmd = o.pressure;
                     for w in 0..4 {
-                        worst = worst.max((f.wheel_pressure[w] - plant.pressure[w]).abs());
+                        let est = f.wheel_pressure()[w];
+                        worst = worst.max((est - plant.line.pressure()[w]).abs());
                     }
                 }
                 plant.step(&p, swa, cmd);
@@ -440,7 +434,7 @@ fn hydraulics_in_the_prediction_correct_a_lagged_plant() {
 fn dead_time_longer_than_the_horizon_is_refused() {
     let c = Config {
         horizon: 6,
-        brake_dead_time: 0.04,
+        brake_dead_time: Some(0.04),
         ..Config::default()
     };
     let e = SafetyFilter::new(c, &set()).unwrap_err();

@@ -11,6 +11,10 @@
 //! from [`default_parameter_file`]: the calibrated set of scenarios/calibrated/params.toml
 //! (generated from it, not kept as a second copy).
 //!
+//! The brake line's numbers (`brake_lag`, `brake_dead_time`) come from the same file unless
+//! the FMI parameters of those names are set, which override them (scenarios/eval.toml sets
+//! both to 0 for plant7, which has no hydraulics by default).
+//!
 //! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
 //! in the master); the outputs hold until the next step.
 
@@ -40,6 +44,17 @@ pub fn default_parameter_file() -> String {
         // a broken committed file is caught by the test below; never panic in the FMU
         Err(_) => nominal_vehicle7(&RefParams::default()).to_toml_string(),
     }
+}
+
+/// The embedded calibrated set's (brake_lag, brake_dead_time) \[s\]: the start values of the
+/// FMI parameters of those names (the filter takes them from its parameter file unless set).
+pub fn calibrated_hydraulics() -> (f64, f64) {
+    static HYDRAULICS: std::sync::OnceLock<(f64, f64)> = std::sync::OnceLock::new();
+    *HYDRAULICS.get_or_init(|| {
+        ParameterSet::from_toml_str(&default_parameter_file(), PARAMETER_FILE)
+            .map(|set| (set.params().brake_lag(), set.params().brake_dead_time()))
+            .unwrap_or((0.0, 0.0))
+    })
 }
 
 /// The held inputs (CONVENTIONS.md names).
@@ -251,8 +266,25 @@ impl FmuModel for SafetyFilterFmu {
             real_param("ax_limit", 61, |c| c.weights.ax_limit, |c, x| c.weights.ax_limit = x, "m/s2", (0.1, 50.0), "Largest |ax| before the comfort hinge acts"),
             real_param("pressure_rate_limit", 62, |c| c.qp.rate_limit, |c, x| c.qp.rate_limit = x, "bar/s", (1.0, 1e7), "Largest pressure rise or fall rate (hard, QP mode)"),
             real_param("qp_tolerance", 63, |c| c.qp.tolerance, |c, x| c.qp.tolerance = x, "1", (1e-12, 1e-1), "Clarabel's gap and feasibility tolerances"),
-            real_param("brake_lag", 64, |c| c.brake_lag, |c, x| c.brake_lag = x, "s", (0.0, 1.0), "Time constant of the brake hydraulics' first-order lag in the prediction (0: none; the reference plant: 0.03)"),
-            real_param("brake_dead_time", 65, |c| c.brake_dead_time, |c, x| c.brake_dead_time = x, "s", (0.0, 1.0), "Dead time of the brake hydraulics in the prediction, rounded to whole intervals; the horizon must be longer (0: none; the reference plant: 0.04)"),
+        ]);
+        // the brake line: unset, the prediction parameter file's values (start: the embedded
+        // calibrated set's); set, they override it (0 and 0 for a plant without hydraulics)
+        let (lag0, dead0) = calibrated_hydraulics();
+        v.extend([
+            V::real_parameter(
+                "brake_lag", 64,
+                move |m| m.cfg.brake_lag.unwrap_or_else(|| m.filter.as_ref().map_or(lag0, |f| f.hydraulics().0)),
+                |m, x| m.cfg.brake_lag = Some(x),
+                lag0, "s", (0.0, 1.0),
+                "Time constant of the brake line's first-order lag in the prediction (dynamics::brake). Unset: brake_lag of the prediction parameter file (start value: the embedded calibrated set's); 0: none (plant7)",
+            ),
+            V::real_parameter(
+                "brake_dead_time", 65,
+                move |m| m.cfg.brake_dead_time.unwrap_or_else(|| m.filter.as_ref().map_or(dead0, |f| f.hydraulics().1)),
+                |m, x| m.cfg.brake_dead_time = Some(x),
+                dead0, "s", (0.0, 1.0),
+                "Dead time of the brake line in the prediction (fractional intervals exactly); the horizon must be longer. Unset: brake_dead_time of the prediction parameter file (start value: the embedded calibrated set's); 0: none (plant7)",
+            ),
         ]);
         v
     }

@@ -46,8 +46,9 @@ pub struct EnvConfig {
     /// nominal Vehicle7 mapping of the reference car, what the driver FMU is given on the
     /// reference plant (RESULTS.md sections 2-4), instead of from `params`.
     pub target_nominal: bool,
-    /// Dead time of brake hydraulics put in front of a Vehicle7 plant (which has none) \[s\],
-    /// rounded to whole plant steps; 0: none. The reference plant has its own.
+    /// Dead time of the brake line (`dynamics::brake`) in front of a Vehicle7 plant \[s\]
+    /// (fractional plant steps allowed); 0: none. It replaces the parameter set's
+    /// `brake_dead_time` (so does `brake_lag`). The reference plant has its own.
     pub brake_dead_time: f64,
     /// First-order lag of those hydraulics \[s\]; 0: none.
     pub brake_lag: f64,

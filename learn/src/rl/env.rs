@@ -15,7 +15,7 @@ use super::reward::{huber, reward, RewardTerms};
 use control::policy::{Observation, ACT_DIM, OBS_DIM};
 use control::target::{TargetParams, TargetYawRate};
 use dynamics::reference::{RefParams, ReferenceVehicle};
-use dynamics::{Input, Measurement, ParameterSet, Params, State, P};
+use dynamics::{BrakeLine, Input, Measurement, ParameterSet, Params, State, P};
 use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
 use maneuver::fmvss126::SineWithDwell;
 use maneuver::free::{HumanParams, HumanSteering};
@@ -89,50 +89,6 @@ pub struct PlantSignals {
     pub brake_pressure_actual: [f64; 4],
 }
 
-/// Brake hydraulics in front of a Vehicle7 plant: a delay line of the commands (one entry per
-/// plant step) and a first-order lag, per wheel, like the reference plant's.
-#[derive(Debug, Clone)]
-struct Hydraulics {
-    /// Dead time in plant steps.
-    delay: usize,
-    /// exp(-h / lag) (0: no lag).
-    decay: f64,
-    /// The last `delay` commands, oldest first.
-    line: std::collections::VecDeque<[f64; 4]>,
-    /// Pressure at the wheels \[bar\].
-    pressure: [f64; 4],
-}
-
-impl Hydraulics {
-    fn new(dead_time: f64, lag: f64, h: f64) -> Option<Hydraulics> {
-        let delay = (dead_time / h).round() as usize;
-        let decay = if lag > 0.0 { (-h / lag).exp() } else { 0.0 };
-        (delay > 0 || decay > 0.0).then(|| Hydraulics {
-            delay,
-            decay,
-            line: std::collections::VecDeque::with_capacity(delay + 1),
-            pressure: [0.0; 4],
-        })
-    }
-
-    fn reset(&mut self) {
-        self.line.clear();
-        self.line.extend(std::iter::repeat_n([0.0; 4], self.delay));
-        self.pressure = [0.0; 4];
-    }
-
-    /// One plant step with command `c`: the mean pressure at the wheels over the step.
-    fn step(&mut self, c: [f64; 4]) -> [f64; 4] {
-        self.line.push_back(c);
-        let in_force = self.line.pop_front().unwrap_or(c);
-        let before = self.pressure;
-        for (p, c) in self.pressure.iter_mut().zip(in_force) {
-            *p = self.decay * *p + (1.0 - self.decay) * c;
-        }
-        std::array::from_fn(|w| 0.5 * (before[w] + self.pressure[w]))
-    }
-}
-
 /// The plant of one environment.
 #[derive(Debug, Clone)]
 enum Plant {
@@ -141,7 +97,9 @@ enum Plant {
         p: Params<f64>,
         x: State<f64>,
         u: Input<f64>,
-        hydraulics: Option<Hydraulics>,
+        /// The brake line (`dynamics::brake`) in front of Vehicle7's brake input; `None`
+        /// when it is off (the pressure at the wheel is the command).
+        brake: Option<BrakeLine<f64>>,
     },
     Ref {
         base: RefParams,
@@ -153,13 +111,17 @@ impl Plant {
     fn new(env: &EnvConfig, vehicle: &Vehicle) -> Plant {
         match env.plant {
             PlantKind::Vehicle7 => {
-                let p = *vehicle.set.params();
+                // the env's brake line is the config's: its values replace the set's
+                let mut p = *vehicle.set.params();
+                p[P::brake_lag] = env.brake_lag;
+                p[P::brake_dead_time] = env.brake_dead_time;
+                let line = BrakeLine::from_params(&p, env.step);
                 Plant::V7 {
                     base: p,
                     p,
                     x: State::straight(&p, 0.0),
                     u: Input::default(),
-                    hydraulics: Hydraulics::new(env.brake_dead_time, env.brake_lag, env.step),
+                    brake: (!line.is_off()).then_some(line),
                 }
             }
             PlantKind::Reference => Plant::Ref {
@@ -178,7 +140,7 @@ impl Plant {
                 p,
                 x,
                 u,
-                hydraulics,
+                brake,
             } => {
                 *p = *base;
                 for &(i, f) in factors {
@@ -186,8 +148,9 @@ impl Plant {
                     p.v[i] = (p.v[i] * f).clamp(info.min, info.max);
                 }
                 p.v[P::mu as usize] = mu;
-                if let Some(hy) = hydraulics {
-                    hy.reset();
+                if let Some(line) = brake {
+                    // released, with the episode's (possibly randomised) parameters
+                    *line = BrakeLine::from_params(p, line.coefficients().step);
                 }
                 *u = Input::default();
                 // InitState from the measurements of straight running (DECISIONS.md 4)
@@ -218,16 +181,10 @@ impl Plant {
     #[inline]
     fn step(&mut self, input: &Input<f64>, h: f64) {
         match self {
-            Plant::V7 {
-                p,
-                x,
-                u,
-                hydraulics,
-                ..
-            } => {
+            Plant::V7 { p, x, u, brake, .. } => {
                 *u = *input;
-                if let Some(hy) = hydraulics {
-                    u.brake_pressure = hy.step(input.brake_pressure);
+                if let Some(line) = brake {
+                    u.brake_pressure = line.step(input.brake_pressure);
                 }
                 *x = dynamics::step(p, x, u, h);
             }
@@ -266,17 +223,11 @@ impl Plant {
 
     fn signals(&self) -> PlantSignals {
         match self {
-            Plant::V7 {
-                p,
-                x,
-                u,
-                hydraulics,
-                ..
-            } => {
+            Plant::V7 { p, x, u, brake, .. } => {
                 let y = dynamics::outputs(p, x, u);
-                let brake_pressure_actual = hydraulics
+                let brake_pressure_actual = brake
                     .as_ref()
-                    .map_or(y.brake_pressure_actual, |hy| hy.pressure);
+                    .map_or(y.brake_pressure_actual, |line| line.pressure());
                 PlantSignals {
                     vx: y.vx,
                     vy: y.vy,

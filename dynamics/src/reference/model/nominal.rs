@@ -11,7 +11,8 @@ use crate::lanes::{self, L4};
 /// tracks, the elastic roll-stiffness split (springs and anti-roll bars), steering ratio and
 /// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
-/// rolling radius at the static front load, wheel inertia, brake gains, rolling resistance
+/// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
+/// dead time and lag (the same names and meaning: `crate::brake`), rolling resistance
 /// (QSY1 R0 / R), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
 /// Vehicle7's sign convention (PDY1, PDY2 negated; shifts, camber and the other PAC2002
 /// terms have no place there), drag. Vehicle7 parameters without a counterpart keep their
@@ -57,6 +58,8 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("brake_gain_front", p.brake_gain_front()),
         ("brake_gain_rear", p.brake_gain_rear()),
         ("wheel_damping", p.wheel_damping()),
+        ("brake_lag", p.brake_lag()),
+        ("brake_dead_time", p.brake_dead_time()),
         ("mu", p.mu()),
         ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
         ("tyre_fz0", p.tyre_fz0()),
