@@ -39,10 +39,24 @@
 //! k0+1 ..= k0+L with the inputs of rows k0 .. k0+L-1. Accelerations are predicted as the
 //! plant outputs them at t_k: from the state at t_k and the input held over the step that
 //! ended there. Windows never cross a trace boundary ([`windows`]).
+//!
+//! # The brake line
+//!
+//! The traces hold the brake *commands* (`brake_pressure_*`); the car's wheels see them after
+//! its hydraulics. Every roll-out drives Vehicle7 through `dynamics::brake` (parameters
+//! `brake_lag`, `brake_dead_time` of the set), stepped once per sample with the command
+//! held over it; its output (the sample's mean wheel pressure) is Vehicle7's input over
+//! that sample. Being generic over the scalar, the line carries the same dual numbers as
+//! the model, so the gradient chains through it (and w.r.t. its own two parameters)
+//! exactly. A window's line starts released [`warm_up`] samples before the window (or at
+//! the trace start) and runs over the commands up to it, so it enters the window with the
+//! pressures and the commands on their way that the trace implies; a validation roll-out
+//! starts it released at the first sample. A line that is off (both 0, no derivative) is
+//! skipped: the roll-out is then the one without hydraulics, bit for bit.
 
 use dynamics::{
-    derivative, free_rolling_wheel_speeds, init_state, step_substeps, Input, Measurement, Params,
-    Scalar, State,
+    derivative, free_rolling_wheel_speeds, init_state, step_substeps, BrakeLine, Input,
+    Measurement, Params, Scalar, State,
 };
 use num_dual::{Derivative, DualSVec64};
 
@@ -165,6 +179,37 @@ fn predict<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>, accel: bool) ->
     ]
 }
 
+/// Samples of commands a window's brake line runs over before the window: its dead time
+/// plus ten lag time constants (the line's memory of older commands is then below
+/// exp(-10) = 5e-5 of them), for sample interval `dt`.
+pub fn warm_up<T: Scalar>(p: &Params<T>, dt: f64) -> usize {
+    let span = p.brake_dead_time().re().max(0.0) + 10.0 * p.brake_lag().re().max(0.0);
+    (span / dt).ceil() as usize + 1
+}
+
+/// The brake line of `p` for trace `t` at sample `k`: released `warm_up` samples earlier
+/// (or at the trace start) and run over the commands since. `None` when it is off.
+pub fn brake_line_at<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> Option<BrakeLine<T>> {
+    let mut line = BrakeLine::from_params(p, t.dt);
+    if line.is_off() {
+        return None;
+    }
+    for u in &t.inputs[k.saturating_sub(warm_up(p, t.dt))..k] {
+        line.step(u.brake_pressure.map(T::c));
+    }
+    Some(line)
+}
+
+/// The input over sample `k`: the trace's, with the brake line's wheel pressures if any.
+#[inline]
+fn applied_input<T: Scalar>(line: Option<&mut BrakeLine<T>>, u: &Input<f64>) -> Input<T> {
+    let mut ud = cast_input::<T>(u);
+    if let Some(line) = line {
+        ud.brake_pressure = line.step(ud.brake_pressure);
+    }
+    ud
+}
+
 /// The loss of one window (weighted mean of squared normalised errors over its samples),
 /// generic over the scalar: with dual parameters it carries the exact gradient.
 /// `None` when the roll-out leaves the finite numbers.
@@ -172,11 +217,12 @@ pub fn window_loss<T: Scalar>(p: &Params<T>, t: &Trace, w: &Window, spec: &LossS
     let f = spec.factors();
     let accel = f[4] != 0.0 || f[5] != 0.0;
     let mut x = initial_state(p, t, w.start);
+    let mut line = brake_line_at(p, t, w.start);
     let mut acc = T::c(0.0);
     let mut norm = 0.0;
     for j in 0..w.len {
         let k = w.start + j;
-        let u = cast_input::<T>(&t.inputs[k]);
+        let u = applied_input(line.as_mut(), &t.inputs[k]);
         x = step_substeps(p, &x, &u, t.dt, MAX_STEP);
         if !x.vx.re().is_finite() {
             return None;
@@ -249,9 +295,14 @@ pub fn window_gradient_chunked<const N: usize>(
 pub fn rollout(p: &Params<f64>, t: &Trace) -> Vec<[f64; NOBS]> {
     let mut out = Vec::with_capacity(t.len());
     let mut x = initial_state(p, t, 0);
-    out.push(predict(p, &x, &t.inputs[0], true));
+    let mut line = brake_line_at(p, t, 0);
+    let mut u0 = t.inputs[0];
+    if let Some(l) = &line {
+        u0.brake_pressure = l.pressure();
+    }
+    out.push(predict(p, &x, &u0, true));
     for k in 0..t.len() - 1 {
-        let u = t.inputs[k];
+        let u = applied_input(line.as_mut(), &t.inputs[k]);
         x = step_substeps(p, &x, &u, t.dt, MAX_STEP);
         out.push(if x.vx.is_finite() {
             predict(p, &x, &u, true)

@@ -35,15 +35,21 @@ fn maneuver(amp: f64, freq: f64, wheel: usize, bar: f64, secs: f64) -> Vec<Input
         .collect()
 }
 
-/// A trace of Vehicle7 with parameters `p`: observables as a plant outputs them.
+/// A trace of Vehicle7 with parameters `p` (brake line included): observables as a plant
+/// outputs them.
 fn trace(name: &str, p: &Params<f64>, kmh: f64, inputs: Vec<Input<f64>>) -> Trace {
     let mut x = State::straight(p, kmh / 3.6);
     let mut obs = Vec::with_capacity(inputs.len());
+    // the commands reach Vehicle7 through the set's brake line, as in the roll-outs
+    let mut line = dynamics::BrakeLine::from_params(p, H);
+    let mut applied = inputs[0];
     for k in 0..inputs.len() {
         if k > 0 {
-            x = step(p, &x, &inputs[k - 1], H);
+            applied = inputs[k - 1];
+            applied.brake_pressure = line.step(applied.brake_pressure);
+            x = step(p, &x, &applied, H);
         }
-        let y = outputs(p, &x, &inputs[k.saturating_sub(1)]);
+        let y = outputs(p, &x, &applied);
         let w = y.wheel_speed;
         obs.push([
             y.yaw_rate, y.vx, y.vy, y.beta, y.ax, y.ay, w[0], w[1], w[2], w[3],
@@ -101,9 +107,15 @@ fn gradient_matches_central_differences() {
     let p_true = *truth().params();
     let traces = train_set(&p_true);
     let spec = spec(&traces);
-    let p = *perturbed().params();
+    let mut p = *perturbed().params();
+    // the brake line on, with a fractional dead time (31.7 samples): the gradient chains
+    // through it and covers its own parameters (the brake pulse of trace 1 starts at 1.5 s)
+    p[dynamics::P::brake_lag] = 0.025;
+    p[dynamics::P::brake_dead_time] = 0.0317;
     // every group, and more parameters than one dual chunk
     let names = [
+        "brake_lag",
+        "brake_dead_time",
         "steering_ratio",
         "yaw_inertia",
         "cg_height",
