@@ -99,7 +99,7 @@ enum Plant {
         u: Input<f64>,
         /// The brake line (`dynamics::brake`) in front of Vehicle7's brake input; `None`
         /// when it is off (the pressure at the wheel is the command).
-        brake: Option<BrakeLine<f64>>,
+        brake: Option<Box<BrakeLine<f64>>>,
     },
     Ref {
         base: RefParams,
@@ -121,7 +121,7 @@ impl Plant {
                     p,
                     x: State::straight(&p, 0.0),
                     u: Input::default(),
-                    brake: (!line.is_off()).then_some(line),
+                    brake: (!line.is_off()).then(|| Box::new(line)),
                 }
             }
             PlantKind::Reference => Plant::Ref {
@@ -150,7 +150,7 @@ impl Plant {
                 p.v[P::mu as usize] = mu;
                 if let Some(line) = brake {
                     // released, with the episode's (possibly randomised) parameters
-                    *line = BrakeLine::from_params(p, line.coefficients().step);
+                    **line = BrakeLine::from_params(p, line.coefficients().step);
                 }
                 *u = Input::default();
                 // InitState from the measurements of straight running (DECISIONS.md 4)
