@@ -106,7 +106,7 @@ impl Horizon {
     /// (the dead time of the hydraulics, at most the horizon): their predicted states are the
     /// same for every P.
     pub fn fixed_intervals(&self) -> usize {
-        self.actuator.delay.min(self.swa.len())
+        self.actuator.line.coefficients().delay.min(self.swa.len())
     }
 }
 
