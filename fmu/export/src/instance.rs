@@ -7,7 +7,9 @@ use crate::model::{build_description, Context, FmuModel, StepOutcome};
 use crate::table::{Access, BaseType, Table, Variable};
 use modeldesc::{Causality, Initial, Variability, VariableKind};
 use serde::{Deserialize, Serialize};
+use std::any::{Any, TypeId};
 use std::ffi::CString;
+use std::sync::{Arc, Mutex};
 
 /// The states of FMI 2.0 section 4.2.4 (stepInProgress never lasts: doStep is synchronous).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -115,7 +117,7 @@ pub struct Instance<M: FmuModel> {
     pub name: String,
     /// The logger.
     pub log: Log,
-    table: Table<M>,
+    table: Arc<Table<M>>,
     guid: String,
     ctx: Context,
     model: M,
@@ -140,15 +142,54 @@ pub fn describe<M: FmuModel>() -> Result<(Table<M>, modeldesc::ModelDescription)
     Ok((table, md))
 }
 
+type Shared = (TypeId, Box<dyn Any + Send + Sync>);
+
+/// The tables of [`shared_table`], per model type.
+static SHARED: Mutex<Vec<Shared>> = Mutex::new(Vec::new());
+
+/// Frees the shared tables when the library is unloaded (`dlclose`) or the process ends: a
+/// master that loads and unloads an FMU many times leaks nothing. Instances still alive
+/// then (a host that unloads without fmi2FreeInstance) keep their own references.
+extern "C" fn free_shared_tables() {
+    let taken = std::mem::take(&mut *SHARED.lock().unwrap_or_else(|e| e.into_inner()));
+    drop(taken);
+}
+
+#[cfg(target_os = "linux")]
+#[used]
+#[link_section = ".fini_array"]
+static FREE_SHARED_TABLES: extern "C" fn() = free_shared_tables;
+
+/// `M`'s table and the GUID of its description ([`describe`]), built once per process and
+/// model type and shared by its instances: both are functions of the static table, and
+/// rendering and hashing the modelDescription at every fmi2Instantiate was most of what
+/// an instantiation cost.
+pub fn shared_table<M: FmuModel>() -> (Arc<Table<M>>, Result<String, String>) {
+    let id = TypeId::of::<M>();
+    let mut known = SHARED.lock().unwrap_or_else(|e| e.into_inner());
+    let found = known
+        .iter()
+        .find(|(t, _)| *t == id)
+        .and_then(|(_, e)| e.downcast_ref::<(Arc<Table<M>>, Result<String, String>)>());
+    if let Some(e) = found {
+        return e.clone();
+    }
+    let table = Table::new(M::variables());
+    let guid = build_description(&M::info(), &table).map(|md| md.guid);
+    let e = (Arc::new(table), guid);
+    known.push((id, Box::new(e.clone())));
+    e
+}
+
 impl<M: FmuModel> Instance<M> {
     /// fmi2Instantiate, after the C layer has checked the pointers and the fmuType.
     pub fn new(guid_given: &str, ctx: Context, log: Log) -> Result<Self, String> {
-        let (table, md) = describe::<M>()?;
-        if guid_given != md.guid {
+        let (table, guid) = shared_table::<M>();
+        let guid = guid?;
+        if guid_given != guid {
             return Err(format!(
-                "GUID '{guid_given}' does not match this binary's '{}': the modelDescription.xml \
-                 and binaries/ come from different builds",
-                md.guid
+                "GUID '{guid_given}' does not match this binary's '{guid}': the modelDescription.xml \
+                 and binaries/ come from different builds"
             ));
         }
         let mut model = M::instantiate(&ctx)?;
@@ -157,7 +198,7 @@ impl<M: FmuModel> Instance<M> {
             name: ctx.instance_name.clone(),
             log,
             table,
-            guid: md.guid,
+            guid,
             ctx,
             model,
             state: S::Instantiated,

@@ -4,7 +4,7 @@
 
 use fmu_export::entry;
 use fmu_export::ffi::*;
-use fmu_export::instance::{describe, Instance, State};
+use fmu_export::instance::{describe, shared_table, Instance, State};
 use fmu_export::{Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use serde::{Deserialize, Serialize};
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
@@ -463,6 +463,22 @@ fn wrong_guid_refused() {
         Log::silent(),
     );
     assert!(r.err().unwrap().contains("does not match"));
+}
+
+/// The table and GUID an instantiation checks against are built once and shared: the same
+/// GUID as the full description gives, the same table for every call.
+#[test]
+fn instances_share_one_table_and_guid() {
+    let (a, ga) = shared_table::<Integrator>();
+    let (b, gb) = shared_table::<Integrator>();
+    assert!(std::sync::Arc::ptr_eq(&a, &b));
+    assert_eq!(ga.unwrap(), guid());
+    assert_eq!(gb.unwrap(), guid());
+    // instances made after the first still check and run
+    for _ in 0..3 {
+        let i = in_state(State::StepComplete);
+        assert_eq!(i.state(), State::StepComplete);
+    }
 }
 
 // ---- the C entry points ----
