@@ -79,7 +79,11 @@ fn main() -> ExitCode {
     }
     println!(
         "{path}: {n} cycles of {steps} steps{}",
-        if reload { ", library loaded and unloaded in each" } else { "" }
+        if reload {
+            ", library loaded and unloaded in each"
+        } else {
+            ""
+        }
     );
     ExitCode::SUCCESS
 }

@@ -5,7 +5,7 @@
 //! Every run is a system file of `scenarios/` (`<maneuver>_{open,baseline,policy,policy_sf}.toml`)
 //! run by [`crate::batch`] (the runs of `yawguard batch`, on a rayon pool with a progress
 //! bar) with the overrides of its matrix point: the plant (`--fmu plant=...`,
-//! `--params plant=...`), the friction (`plant.mu`, `driver.mu`), the controllers' car
+//! `--map plant=...`, `--params plant=...`), the friction (`plant.mu`, `driver.mu`), the controllers' car
 //! ([`config::ConfigFile::vehicle`]), the filter's mode, the series amplitude and
 //! direction. Every number comes from the run's summary.json: the metrics of the system
 //! files (computed by [`crate::metrics`], the FMVSS 126 criteria by the `maneuver` crate)
@@ -234,10 +234,19 @@ struct Point {
     record: bool,
 }
 
+/// What a plant changes in its runs.
+struct PlantRuns {
+    fmus: Vec<FmuOverride>,
+    maps: Vec<FmuOverride>,
+    sets: Vec<Override>,
+}
+
 struct Planner<'a> {
     cfg: &'a Config,
     out: &'a Path,
-    plant_sets: BTreeMap<String, (Vec<FmuOverride>, Vec<Override>)>,
+    /// Per plant: `--fmu`, `--map` (both for the `plant` instance) and the parameter file's
+    /// overrides.
+    plant_sets: BTreeMap<String, PlantRuns>,
     /// Per plant: its `set` entries (applied where the run has the instance).
     plant_extra: BTreeMap<String, Vec<Override>>,
 }
@@ -254,8 +263,8 @@ impl Planner<'_> {
         dir: PathBuf,
         record: bool,
     ) -> Result<Job, String> {
-        let (fmus, psets) = &self.plant_sets[plant];
-        let mut overrides = psets.clone();
+        let runs = &self.plant_sets[plant];
+        let mut overrides = runs.sets.clone();
         overrides.extend(c.sets.iter().map(|(k, v)| set(k, v)));
         overrides.extend(
             self.plant_extra[plant]
@@ -276,8 +285,8 @@ impl Planner<'_> {
         Ok(Job {
             system,
             overrides,
-            fmus: fmus.clone(),
-            maps: Vec::new(),
+            fmus: runs.fmus.clone(),
+            maps: runs.maps.clone(),
             out: self.out.join("runs").join(dir),
             csv: Some(record),
             mcap: Some(false),
@@ -483,24 +492,27 @@ pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
     let mut plant_sets = BTreeMap::new();
     let mut plant_extra = BTreeMap::new();
     for p in &cfg.plants {
-        let fmus: Vec<FmuOverride> = p
-            .fmu
-            .iter()
-            .map(|f| FmuOverride {
-                instance: "plant".into(),
-                path: f.clone(),
-            })
-            .collect();
-        let params: Vec<FmuOverride> = p
-            .params
-            .iter()
-            .map(|f| FmuOverride {
-                instance: "plant".into(),
-                path: f.clone(),
-            })
-            .collect();
-        let sets = crate::system::params_overrides(&params)?;
-        plant_sets.insert(p.id.clone(), (fmus, sets));
+        let on_plant = |f: &Option<PathBuf>| -> Vec<FmuOverride> {
+            f.iter()
+                .map(|f| FmuOverride {
+                    instance: "plant".into(),
+                    path: f.clone(),
+                })
+                .collect()
+        };
+        if let Some(m) = &p.map {
+            // a malformed map stops the evaluation here, not in each of its runs
+            crate::map::VarMap::load(m).map_err(|e| format!("plant {}: map: {e}", p.id))?;
+        }
+        let sets = crate::system::params_overrides(&on_plant(&p.params))?;
+        plant_sets.insert(
+            p.id.clone(),
+            PlantRuns {
+                fmus: on_plant(&p.fmu),
+                maps: on_plant(&p.map),
+                sets,
+            },
+        );
         let extra = p
             .set
             .iter()
@@ -639,7 +651,7 @@ pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
             "vehicle": cfg.vehicle,
             "controllers": cfg.controllers.iter().map(|c| c.id).collect::<Vec<_>>(),
             "maneuvers": cfg.maneuvers.iter().map(|m| m.0).collect::<Vec<_>>(),
-            "plants": cfg.plants.iter().map(|p| serde_json::json!({"id": p.id, "fmu": p.fmu, "params": p.params})).collect::<Vec<_>>(),
+            "plants": cfg.plants.iter().map(|p| serde_json::json!({"id": p.id, "fmu": p.fmu, "map": p.map, "params": p.params})).collect::<Vec<_>>(),
             "mu": cfg.mu,
             "reference_controller": cfg.reference_controller,
             "stop": cfg.stop,

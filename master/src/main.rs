@@ -113,12 +113,14 @@ enum Command {
         no_load: bool,
     },
     /// Write the trace sets of the reference plant: DIR/train/ (12 maneuvers) and
-    /// DIR/validation/, each with CSV traces, system files and manifest.json.
+    /// DIR/validation/, each with CSV traces, system files and manifest.json. Another plant
+    /// (CarSim) takes the reference plant's place with --fmu plant=CarSim.fmu
+    /// --map plant=scenarios/maps/carsim.toml; the traces stay in our names and units.
     Traces {
         /// The output directory.
         #[arg(long)]
         out: PathBuf,
-        /// The reference plant FMU.
+        /// The reference plant FMU: the system files' plant, whose units the traces are in.
         #[arg(long, default_value = "dist/reference.fmu")]
         reference: PathBuf,
         /// The driver FMU.
@@ -133,6 +135,14 @@ enum Command {
         /// Only this maneuver (repeatable; default: all).
         #[arg(long)]
         only: Vec<String>,
+        /// Load another FMU for an instance of the trace systems (plant or driver), e.g.
+        /// plant=CarSim.fmu (its units are converted to the reference plant's).
+        #[arg(long = "fmu", value_name = "INST=PATH")]
+        fmus: Vec<FmuOverride>,
+        /// Rename an instance's FMU variables to our names, e.g.
+        /// plant=scenarios/maps/carsim.toml (as for `run`).
+        #[arg(long = "map", value_name = "INST=MAP")]
+        maps: Vec<FmuOverride>,
     },
     /// The closed-loop evaluation (issue 16): controllers x maneuvers x plants x road
     /// friction and the FMVSS 126 amplitude series, run in parallel; writes OUT/eval.json,
@@ -151,6 +161,15 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         no_progress: bool,
+        /// Load another FMU for a plant of the matrix, by its id: e.g. reference=CarSim.fmu
+        /// puts CarSim.fmu in the reference plant's place (repeatable; wins over the config's
+        /// `fmu`).
+        #[arg(long = "fmu", value_name = "PLANT=FMU")]
+        fmus: Vec<FmuOverride>,
+        /// The variable map of a plant's FMU, by plant id: e.g.
+        /// reference=scenarios/maps/carsim.toml (repeatable; wins over the config's `map`).
+        #[arg(long = "map", value_name = "PLANT=MAP")]
+        maps: Vec<FmuOverride>,
     },
     /// Run many systems and parameter sweeps in parallel.
     Batch {
@@ -374,6 +393,8 @@ fn main() -> ExitCode {
             seed,
             noise,
             only,
+            fmus,
+            maps,
         } => {
             let opts = master::traces::TracesOptions {
                 out: out.clone(),
@@ -382,6 +403,8 @@ fn main() -> ExitCode {
                 seed,
                 noise,
                 only,
+                fmus,
+                maps,
             };
             match master::traces::generate(&opts) {
                 Ok(()) => {
@@ -399,8 +422,14 @@ fn main() -> ExitCode {
             out,
             jobs,
             no_progress,
+            fmus,
+            maps,
         } => {
-            let cfg = match master::eval::Config::load(config.as_deref()) {
+            let cfg = master::eval::Config::load(config.as_deref()).and_then(|mut c| {
+                c.replace_plants(&fmus, &maps)?;
+                Ok(c)
+            });
+            let cfg = match cfg {
                 Ok(c) => c,
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -425,6 +454,7 @@ fn main() -> ExitCode {
                         out.join("eval.json").display()
                     );
                     if failed > 0 {
+                        print_eval_failures(&r.rows);
                         ExitCode::from(1)
                     } else {
                         ExitCode::SUCCESS
@@ -482,6 +512,36 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
         }
+    }
+}
+
+/// The reasons of an evaluation's failed runs, each once with the number of runs it
+/// stopped and the first of them (a map that lacks a variable fails every run of its plant).
+fn print_eval_failures(rows: &[master::eval::Row]) {
+    let mut reasons: Vec<(String, usize, String)> = Vec::new();
+    for r in rows.iter().filter(|r| r.status == Status::Failed) {
+        let why = r.message.clone().unwrap_or_else(|| "no message".into());
+        match reasons.iter_mut().find(|(w, _, _)| *w == why) {
+            Some(x) => x.1 += 1,
+            None => reasons.push((
+                why,
+                1,
+                format!(
+                    "plant {}, {}, {}, mu = {}",
+                    r.plant, r.maneuver, r.controller, r.mu
+                ),
+            )),
+        }
+    }
+    for (why, n, first) in reasons.iter().take(5) {
+        let runs = if *n == 1 { "run" } else { "runs" };
+        eprintln!("error: {n} {runs} failed (the first: {first}): {why}");
+    }
+    if reasons.len() > 5 {
+        eprintln!(
+            "error: and {} other reasons; see the rows' \"message\" in eval.json",
+            reasons.len() - 5
+        );
     }
 }
 

@@ -32,7 +32,7 @@ use crate::fmu::Fmu;
 use crate::input::Table;
 use crate::record::CsvRecorder;
 use crate::sim::{self, RunOptions, Status};
-use crate::system::{self, LoadOptions};
+use crate::system::{self, FmuOverride, LoadOptions};
 
 /// Communication step \[s\].
 pub const STEP: f64 = 0.001;
@@ -58,6 +58,12 @@ pub struct TracesOptions {
     pub noise: bool,
     /// Generate only the maneuvers with these names (empty: all).
     pub only: Vec<String>,
+    /// `--fmu inst=FMU` of the runs (`plant` or `driver`): e.g. a CarSim plant in the
+    /// reference plant's place. The generated system files keep naming `reference` and
+    /// `driver`, whose units the traces are in; a replacement's units are converted to them.
+    pub fmus: Vec<FmuOverride>,
+    /// `--map inst=MAP` of the runs: the replacement's variable names (as for `yawguard run`).
+    pub maps: Vec<FmuOverride>,
 }
 
 /// A maneuver of a trace set: name, driver settings, initial speed, duration.
@@ -352,10 +358,16 @@ fn toml_string(s: &str) -> String {
 }
 
 /// The system file of one maneuver (FMUs by absolute path, brakes from `brakes_csv`).
-fn system_toml(m: &ManeuverSpec, reference: &Path, driver: &Path, brakes_csv: &str) -> String {
+fn system_toml(
+    m: &ManeuverSpec,
+    reference: &Path,
+    driver: &Path,
+    brakes_csv: &str,
+    flags: &str,
+) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "# yawguard traces: {}\n# Reproduce (without noise): yawguard run <this file> --out DIR\n",
+        "# yawguard traces: {}\n# Reproduce (without noise): yawguard run <this file> --out DIR{flags}\n",
         m.description
     ));
     s.push_str(&format!("name = {}\n", toml_string(&m.name)));
@@ -431,13 +443,14 @@ fn noise_sigma(name: &str) -> f64 {
 }
 
 /// Write one trace from a run's result.csv: inputs shifted to "held over [t_k, t_k + h)",
-/// N rows, optional noise on the observables.
+/// N rows, optional noise on the observables. An observable the plant lacks (a foreign plant
+/// without roll or pitch outputs) is left out; returns those left out.
 fn write_trace(
     result: &Path,
     out: &Path,
     rows: usize,
     noise: Option<&mut rand_chacha::ChaCha8Rng>,
-) -> Result<(), String> {
+) -> Result<Vec<String>, String> {
     let t = Table::read(result).map_err(|e| e.to_string())?;
     if t.time.len() < rows + 1 {
         return Err(format!(
@@ -448,7 +461,9 @@ fn write_trace(
         ));
     }
     let inputs = input_columns();
-    let observables = observable_columns();
+    let (observables, dropped): (Vec<String>, Vec<String>) = observable_columns()
+        .into_iter()
+        .partition(|n| t.column(n).is_some());
     let idx = |n: &str| {
         t.column(n)
             .ok_or_else(|| format!("{}: no column '{n}'", result.display()))
@@ -482,7 +497,17 @@ fn write_trace(
         rec.row(k as f64 * STEP, &values)
             .map_err(|e| e.to_string())?;
     }
-    rec.finish().map_err(|e| e.to_string())
+    rec.finish().map_err(|e| e.to_string())?;
+    Ok(dropped)
+}
+
+/// What one set's runs found besides the manifest entries.
+struct SetRun {
+    entries: Vec<Json>,
+    /// Observables the plant lacks (left out of the traces).
+    dropped: Vec<String>,
+    /// The loader's warnings and notes, each once.
+    messages: Vec<String>,
 }
 
 /// Generate one set into `dir`; returns its manifest entries.
@@ -491,13 +516,26 @@ fn run_set(
     set: &str,
     maneuvers: &[ManeuverSpec],
     work: &Path,
-) -> Result<Vec<Json>, String> {
+) -> Result<SetRun, String> {
     let dir = opts.out.join(set);
     let sys_dir = dir.join("systems");
     std::fs::create_dir_all(&sys_dir).map_err(|e| format!("{}: {e}", sys_dir.display()))?;
     let abs = |p: &Path| std::fs::canonicalize(p).map_err(|e| format!("{}: {e}", p.display()));
     let (reference, driver) = (abs(&opts.reference)?, abs(&opts.driver)?);
     let mut entries = Vec::new();
+    let mut dropped: Vec<String> = Vec::new();
+    let mut messages: Vec<String> = Vec::new();
+    let mut flags = String::new();
+    for (flag, list) in [("--fmu", &opts.fmus), ("--map", &opts.maps)] {
+        for o in list.iter() {
+            flags += &format!(" {flag} {}={}", o.instance, o.path.display());
+        }
+    }
+    let load_opts = LoadOptions {
+        fmus: opts.fmus.clone(),
+        maps: opts.maps.clone(),
+        ..Default::default()
+    };
     let all = if set == "train" {
         train_set()
     } else {
@@ -538,15 +576,38 @@ fn run_set(
             driver: driver_params.clone(),
             ..m.clone()
         };
-        let toml_text = system_toml(&m_run, &reference, &driver, &brakes_name);
+        let toml_text = system_toml(&m_run, &reference, &driver, &brakes_name, &flags);
         let sys_path = sys_dir.join(format!("{}.toml", m.name));
         std::fs::write(&sys_path, &toml_text)
             .map_err(|e| format!("{}: {e}", sys_path.display()))?;
         // run through the master
         let run_dir = work.join(set).join(&m.name);
         std::fs::create_dir_all(&run_dir).map_err(|e| format!("{}: {e}", run_dir.display()))?;
-        let sys = system::load(&sys_path, &run_dir, &LoadOptions::default())
-            .map_err(|e| e.to_string())?;
+        let sys = system::load(&sys_path, &run_dir, &load_opts).map_err(|e| e.to_string())?;
+        if let Some(p) = sys.instances.iter().find(|i| i.name == "plant") {
+            // a replacement without it would start every trace at its own speed (the
+            // loader only warns about a file parameter a replaced FMU lacks)
+            if p.fmu.model.variable("vx0").is_none() {
+                return Err(format!(
+                    "the plant FMU {} has no parameter 'vx0', the initial speed of every trace \
+                     ({} m/s for {set}/{}); name the FMU's initial-speed parameter in its map \
+                     (--map plant=MAP.toml, under [variables]: vx0 = \"ITS_NAME\")",
+                    p.fmu.path.display(),
+                    m.vx0,
+                    m.name
+                ));
+            }
+        }
+        for w in sys
+            .warnings
+            .iter()
+            .map(|w| format!("warning: {w}"))
+            .chain(sys.notes.iter().map(|n| format!("note: {n}")))
+        {
+            if !messages.contains(&w) {
+                messages.push(w);
+            }
+        }
         let outcome = sim::run(
             sys,
             &RunOptions {
@@ -570,12 +631,21 @@ fn run_set(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
             opts.seed.wrapping_mul(2_000_003) ^ (index + 7_777_777),
         );
-        write_trace(
+        let left_out = write_trace(
             &run_dir.join("result.csv"),
             &trace,
             rows,
             if opts.noise { Some(&mut rng) } else { None },
         )?;
+        if !dropped.is_empty() && left_out != dropped {
+            return Err(format!(
+                "{set}/{}: the plant's outputs differ between maneuvers ({} left out, before {})",
+                m.name,
+                left_out.join(", "),
+                dropped.join(", ")
+            ));
+        }
+        dropped = left_out;
         let settings: serde_json::Map<String, Json> = driver_params
             .iter()
             .map(|(k, v)| {
@@ -602,7 +672,11 @@ fn run_set(
             })).collect::<Vec<_>>(),
         }));
     }
-    Ok(entries)
+    Ok(SetRun {
+        entries,
+        dropped,
+        messages,
+    })
 }
 
 fn unit_of(name: &str) -> &'static str {
@@ -644,25 +718,79 @@ pub fn generate(opts: &TracesOptions) -> Result<(), String> {
             ));
         }
     }
+    // the replacements and maps: checked once here, not in every run
+    for (flag, list) in [("--fmu", &opts.fmus), ("--map", &opts.maps)] {
+        for o in list.iter() {
+            if o.instance != "plant" && o.instance != "driver" {
+                return Err(format!(
+                    "{flag} {}={}: the trace systems have the instances 'plant' and 'driver'{}",
+                    o.instance,
+                    o.path.display(),
+                    crate::util::suggestion(&o.instance, ["plant", "driver"])
+                ));
+            }
+            if flag == "--fmu" && !o.path.is_file() {
+                return Err(format!(
+                    "--fmu {}={}: no such FMU",
+                    o.instance,
+                    o.path.display()
+                ));
+            }
+            if flag == "--map" {
+                crate::map::VarMap::load(&o.path)
+                    .map_err(|e| format!("--map {}: {e}", o.instance))?;
+            }
+        }
+    }
+    let absolute = |list: &[FmuOverride]| -> Vec<FmuOverride> {
+        list.iter()
+            .map(|o| FmuOverride {
+                instance: o.instance.clone(),
+                path: std::fs::canonicalize(&o.path).unwrap_or_else(|_| o.path.clone()),
+            })
+            .collect()
+    };
+    let opts = &TracesOptions {
+        fmus: absolute(&opts.fmus),
+        maps: absolute(&opts.maps),
+        ..opts.clone()
+    };
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
     let work = tempfile::Builder::new()
         .prefix(".traces-work-")
         .tempdir_in(&opts.out)
         .map_err(|e| format!("{}: {e}", opts.out.display()))?;
-    let reference = fmu_facts(&opts.reference)?;
-    let driver = fmu_facts(&opts.driver)?;
-    let columns: Vec<Json> = input_columns()
-        .into_iter()
-        .map(|n| (n, "input"))
-        .chain(observable_columns().into_iter().map(|n| (n, "observable")))
-        .map(|(n, kind)| {
-            let mut c = json!({ "name": n, "unit": unit_of(&n), "kind": kind });
-            if opts.noise && kind == "observable" {
-                c["noise_std"] = json!(noise_sigma(&n));
-            }
-            c
-        })
-        .collect();
+    // the FMUs the runs load: the replacements where given
+    let used = |inst: &str, default: &Path| -> Result<Json, String> {
+        let over = opts.fmus.iter().rev().find(|o| o.instance == inst);
+        let mut facts = fmu_facts(over.map_or(default, |o| o.path.as_path()))?;
+        if let Some(m) = opts.maps.iter().rev().find(|o| o.instance == inst) {
+            facts["map"] = json!(m.path.display().to_string());
+        }
+        Ok(facts)
+    };
+    let reference = used("plant", &opts.reference)?;
+    let driver = used("driver", &opts.driver)?;
+    let columns = |dropped: &[String]| -> Vec<Json> {
+        input_columns()
+            .into_iter()
+            .map(|n| (n, "input"))
+            .chain(
+                observable_columns()
+                    .into_iter()
+                    .filter(|n| !dropped.contains(n))
+                    .map(|n| (n, "observable")),
+            )
+            .map(|(n, kind)| {
+                let mut c = json!({ "name": n, "unit": unit_of(&n), "kind": kind });
+                if opts.noise && kind == "observable" {
+                    c["noise_std"] = json!(noise_sigma(&n));
+                }
+                c
+            })
+            .collect()
+    };
+    let mut printed: Vec<String> = Vec::new();
     for (set, maneuvers) in [("train", train_set()), ("validation", validation_set())] {
         let maneuvers: Vec<ManeuverSpec> = maneuvers
             .into_iter()
@@ -671,7 +799,24 @@ pub fn generate(opts: &TracesOptions) -> Result<(), String> {
         if maneuvers.is_empty() {
             continue;
         }
-        let entries = run_set(opts, set, &maneuvers, work.path())?;
+        let run = run_set(opts, set, &maneuvers, work.path())?;
+        for m in &run.messages {
+            if !printed.contains(m) {
+                eprintln!("{m}");
+                printed.push(m.clone());
+            }
+        }
+        if !run.dropped.is_empty() {
+            let m = format!(
+                "warning: the plant has no {}: left out of the traces",
+                run.dropped.join(", ")
+            );
+            if !printed.contains(&m) {
+                eprintln!("{m}");
+                printed.push(m);
+            }
+        }
+        let entries = run.entries;
         let manifest = json!({
             "format": "yawguard traces",
             "format_version": MANIFEST_VERSION,
@@ -693,7 +838,7 @@ pub fn generate(opts: &TracesOptions) -> Result<(), String> {
                 "reference_fmu": reference["version"].clone(),
                 "driver_fmu": driver["version"].clone(),
             },
-            "columns": columns,
+            "columns": columns(&run.dropped),
             "maneuvers": entries,
         });
         let text = serde_json::to_string_pretty(&manifest).map_err(|e| e.to_string())? + "\n";

@@ -2,18 +2,20 @@
 //! clock.
 
 /// The closest candidate to `name`, if one is close enough to be a likely typo: at most
-/// a third of its characters (at least 2) edited (Levenshtein distance by `strsim`,
-/// ignoring case); the first of equally close ones.
+/// a third of its characters (at least 2, but fewer than all) edited (Levenshtein distance
+/// by `strsim`, ignoring case); the first of equally close ones.
 pub fn did_you_mean<'a, I>(name: &str, candidates: I) -> Option<String>
 where
     I: IntoIterator<Item = &'a str>,
 {
-    let limit = (name.chars().count() / 3).max(2);
+    let len = name.chars().count();
+    let limit = (len / 3).max(2);
     let lower = name.to_lowercase();
     candidates
         .into_iter()
         .map(|c| (strsim::levenshtein(&lower, &c.to_lowercase()), c))
-        .filter(|(d, _)| *d <= limit)
+        // (an edit of every character is no suggestion: 'mu' is not a typo of 'vx')
+        .filter(|(d, _)| *d <= limit && *d < len)
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c.to_string())
 }

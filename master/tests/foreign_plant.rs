@@ -437,6 +437,10 @@ fn the_carsim_example_map_names_the_plant_interface() {
         "x",
         "y",
         "beta",
+        "roll",
+        "pitch",
+        "roll_rate",
+        "pitch_rate",
     ];
     let wheels = ["fl", "fr", "rl", "rr"];
     let per_wheel = [

@@ -58,6 +58,8 @@ fn same_seed_same_traces_byte_for_byte() {
         noise: true,
         // one lane change of the training set, free driving of the validation set
         only: vec!["dlc_iso3888_2_60kmh".into(), "free_60kmh".into()],
+        fmus: Vec::new(),
+        maps: Vec::new(),
     };
     generate(&opts("a", 7)).unwrap();
     // The same seed in another process (the CLI): nothing of the process (hash seeds,

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::system::Override;
+use crate::system::{FmuOverride, Override};
 
 /// The default matrix (`scenarios/eval.toml`), used without `--config`; its relative paths
 /// are taken from `./scenarios/` (run from the repository's root).
@@ -84,6 +84,10 @@ pub struct PlantSpec {
     pub id: String,
     /// Another FMU for the `plant` instance (default: the system files' plant7).
     pub fmu: Option<PathBuf>,
+    /// A variable map for the `plant` instance (the file of `yawguard run --map
+    /// plant=MAP.toml`): the names of a foreign plant such as a CarSim export
+    /// (`scenarios/maps/carsim.toml`); units come from the FMUs.
+    pub map: Option<PathBuf>,
     /// A parameter file (dynamics format) whose parameters are set on the plant.
     pub params: Option<PathBuf>,
     /// `instance.variable=value` settings for the runs on this plant, applied only where the
@@ -259,6 +263,7 @@ impl Config {
                 return Err(format!("{name}: plant id '{}' given twice", p.id));
             }
             p.fmu = p.fmu.as_deref().map(abs);
+            p.map = p.map.as_deref().map(abs);
             p.params = p.params.as_deref().map(abs);
         }
         let plant_ids: Vec<&str> = plants.iter().map(|p| p.id.as_str()).collect();
@@ -377,6 +382,48 @@ impl Config {
         }
     }
 
+    /// Applies `--fmu ID=FMU` and `--map ID=MAP` of the command line: the FMU and the variable
+    /// map of the `plant` instance in the runs of the plant `ID` of the matrix (they replace
+    /// the file's `fmu` and `map`; relative paths start at the working directory).
+    pub fn replace_plants(
+        &mut self,
+        fmus: &[FmuOverride],
+        maps: &[FmuOverride],
+    ) -> Result<(), String> {
+        let ids: Vec<String> = self.plants.iter().map(|p| p.id.clone()).collect();
+        let ids: Vec<&str> = ids.iter().map(String::as_str).collect();
+        for (flag, list) in [("--fmu", fmus), ("--map", maps)] {
+            for o in list {
+                let Some(p) = self.plants.iter_mut().find(|p| p.id == o.instance) else {
+                    // `plant` is the instance name `run` takes, no plant id: no did-you-mean
+                    let what = if o.instance == "plant" {
+                        format!(
+                            "'plant' is no plant id of the matrix (known: {})",
+                            ids.join(", ")
+                        )
+                    } else {
+                        did_you_mean("plant", &o.instance, &ids)
+                    };
+                    let id = ids.first().copied().unwrap_or("reference");
+                    return Err(format!(
+                        "{flag} {}={}: {what}; eval's --fmu and --map take the id of a plant of \
+                         the matrix, whose runs then load that FMU and map for their 'plant' \
+                         instance: e.g. --fmu {id}=CarSim.fmu --map {id}=scenarios/maps/carsim.toml",
+                        o.instance,
+                        o.path.display(),
+                    ));
+                };
+                let path = std::path::absolute(&o.path).unwrap_or_else(|_| o.path.clone());
+                if flag == "--fmu" {
+                    p.fmu = Some(path);
+                } else {
+                    p.map = Some(path);
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The nominal road friction (the first).
     pub fn nominal_mu(&self) -> f64 {
         self.mu[0]
@@ -404,6 +451,7 @@ impl Config {
         need.extend(self.vehicle.clone());
         for p in &self.plants {
             need.extend(p.fmu.clone());
+            need.extend(p.map.clone());
             need.extend(p.params.clone());
         }
         need.sort();

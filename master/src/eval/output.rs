@@ -237,6 +237,18 @@ fn markdown(cfg: &Config, report: &EvalReport, plots: &[String]) -> String {
                 continue;
             }
             let _ = writeln!(md, "## {}, mu = {mu}\n", p.id);
+            if let Some(map) = &p.map {
+                // a foreign plant: say what ran in this plant's place
+                let fmu = p.fmu.as_ref().map_or_else(
+                    || "the system files' plant FMU".to_string(),
+                    |f| format!("`{}`", f.display()),
+                );
+                let _ = writeln!(
+                    md,
+                    "Plant: {fmu}, its variables through the map `{}`.\n",
+                    map.display()
+                );
+            }
             md.push_str(MAIN_HEADER);
             for r in rows {
                 md.push_str(&main_line(r, &cfg.reference_controller));

@@ -612,6 +612,28 @@ pub(super) fn apply_overrides(
     for o in overrides {
         let s = Spanned::new(0..0, o.target.clone());
         let key = format!("--set {}", o.target);
+        if let Some((inst, var)) = o.target.split_once('.') {
+            let ii = scope.names.iter().position(|n| n == inst);
+            let replaced = ii.and_then(|ii| scope.replaced[ii].as_ref().map(|f| (ii, f)));
+            if let Some((ii, fmu)) = replaced {
+                let model = scope.models[ii];
+                if model.variable(var).is_none() {
+                    // a foreign FMU (--fmu/--map): where the name comes from matters more
+                    // than a did-you-mean among its names
+                    ctx.push(
+                        &key,
+                        None,
+                        format!(
+                            "the FMU loaded for '{inst}' ({fmu}) has no variable '{var}'{}; if \
+                             it has one under another name, add {var} = \"ITS_NAME\" to the \
+                             [variables] of the map of '{inst}'",
+                            suggestion(var, model.names())
+                        ),
+                    );
+                    continue;
+                }
+            }
+        }
         if let Some(r) = scope.resolve(ctx, &key, &s) {
             let var = scope.var(r);
             let what = if var.causality == Causality::Parameter {
