@@ -474,6 +474,29 @@ fn amplitude_units(
     Ok(out)
 }
 
+/// Checks a plant's map against its FMU once, before the runs: its warnings (an entry naming
+/// a variable the FMU lacks) are printed once, not hidden in every run's summary.json, and a
+/// map none of whose names the FMU has (a map for another FMU, or a forgotten `--fmu`) is an
+/// error.
+fn check_map(id: &str, fmu: &Path, map: &crate::map::VarMap) -> Result<(), String> {
+    let mut model = crate::fmu::read_model(fmu).map_err(|e| format!("plant {id}: {e}"))?;
+    let warnings = model
+        .apply_map(map)
+        .map_err(|e| format!("plant {id}: {}", e.join("; ")))?;
+    if !map.entries.is_empty() && warnings.len() == map.entries.len() {
+        return Err(format!(
+            "plant {id}: map {}: {} has none of the variables it names (is this the FMU the map \
+             is for? eval's --fmu {id}=FMU sets the plant's FMU)",
+            map.file.display(),
+            fmu.display()
+        ));
+    }
+    for w in warnings {
+        eprintln!("warning: plant {id}: {w}");
+    }
+    Ok(())
+}
+
 /// Runs the matrix of `cfg` and writes eval.json, table.md, table.csv and the plots into
 /// `opts.out`.
 pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
@@ -502,7 +525,11 @@ pub fn eval(cfg: &Config, opts: &EvalOptions) -> Result<EvalReport, String> {
         };
         if let Some(m) = &p.map {
             // a malformed map stops the evaluation here, not in each of its runs
-            crate::map::VarMap::load(m).map_err(|e| format!("plant {}: map: {e}", p.id))?;
+            let map =
+                crate::map::VarMap::load(m).map_err(|e| format!("plant {}: map: {e}", p.id))?;
+            if let Some(fmu) = &p.fmu {
+                check_map(&p.id, fmu, &map)?;
+            }
         }
         let sets = crate::system::params_overrides(&on_plant(&p.params))?;
         plant_sets.insert(

@@ -463,4 +463,21 @@ fn eval_refuses_bad_maps_and_plant_ids_before_running() {
         err.contains("--map carsm=m.toml: unknown plant 'carsm' (did you mean 'carsim'?)"),
         "{err}"
     );
+    // a map for another FMU (here: CarSim's names on our reference plant, the --fmu
+    // forgotten) would rename nothing and run our plant: refused
+    if have_dist(&["reference"]) {
+        let shipped = root().join("scenarios/maps/carsim.toml");
+        write(&format!(
+            "fmu = \"{}\"\n",
+            root().join("dist/reference.fmu").display()
+        ));
+        let (code, err) = eval(&[format!("--map=carsim={}", shipped.display())]);
+        assert_eq!(code, Some(2), "{err}");
+        assert!(
+            err.contains(
+                "reference.fmu has none of the variables it names (is this the FMU the map is for?"
+            ),
+            "{err}"
+        );
+    }
 }
