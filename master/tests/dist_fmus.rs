@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use common::*;
@@ -13,13 +13,6 @@ use master::sim::{self, RunOptions, Status};
 use master::system::{self, LoadOptions};
 
 const G: f64 = 9.80665;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
 
 fn dist(name: &str) -> Option<PathBuf> {
     let p = root().join("dist").join(format!("{name}.fmu"));

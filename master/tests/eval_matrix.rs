@@ -6,7 +6,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use common::*;
@@ -14,25 +14,6 @@ use master::metrics::MetricOptions;
 use master::sim::{self, RunOptions, Status};
 use master::system::{self, LoadOptions, Override};
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn have_dist() -> bool {
-    let missing: Vec<_> = ["driver", "baseline", "plant7", "policy", "safety_filter"]
-        .iter()
-        .map(|n| root().join("dist").join(format!("{n}.fmu")))
-        .filter(|p| !p.is_file())
-        .collect();
-    if !missing.is_empty() {
-        eprintln!("skipped: {missing:?} missing (run `cargo run --release -p packaging`)");
-    }
-    missing.is_empty()
-}
 
 fn set(t: &str, v: &str) -> Override {
     Override {
@@ -48,7 +29,7 @@ fn set(t: &str, v: &str) -> Override {
 /// slip limits.
 #[test]
 fn rl_safety_filter_systems_run_with_the_filter_in_charge() {
-    if !have_dist() {
+    if !have_dist(&["driver", "baseline", "plant7", "policy", "safety_filter"]) {
         return;
     }
     for m in ["fmvss126", "jturn", "dlc", "free"] {
@@ -153,7 +134,7 @@ fn read_json(p: &Path) -> Value {
 /// slowly increasing steer, and table.md, table.csv and the plots are written.
 #[test]
 fn eval_small_matrix_schema_and_known_relations() {
-    if !have_dist() {
+    if !have_dist(&["driver", "baseline", "plant7", "policy", "safety_filter"]) {
         return;
     }
     let dir = fresh_dir("eval");
@@ -344,7 +325,7 @@ fn eval_small_matrix_schema_and_known_relations() {
 /// while the open-loop run (no filter instance) runs as before.
 #[test]
 fn eval_plant_sets_reach_only_runs_with_the_instance() {
-    if !have_dist() {
+    if !have_dist(&["driver", "baseline", "plant7", "policy", "safety_filter"]) {
         return;
     }
     let dir = fresh_dir("eval_plant_set");

@@ -8,31 +8,12 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use common::foreign::{carsim_map, carsim_reference};
 use common::*;
 use serde_json::Value;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn have_dist(names: &[&str]) -> bool {
-    let missing: Vec<_> = names
-        .iter()
-        .map(|n| root().join("dist").join(format!("{n}.fmu")))
-        .filter(|p| !p.is_file())
-        .collect();
-    if !missing.is_empty() {
-        eprintln!("skipped: {missing:?} missing (run `cargo run --release -p packaging`)");
-    }
-    missing.is_empty()
-}
 
 fn yawguard(args: &[&std::ffi::OsStr]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_yawguard"))

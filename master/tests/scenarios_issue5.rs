@@ -2,29 +2,14 @@
 //! the baseline ESC with plant7, their metrics, and `yawguard report` on the run.
 //! Skipped with a note when dist/ lacks the FMUs (`cargo run --release -p packaging`).
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
+
+use common::{have_dist, root};
 
 use master::sim::{self, RunOptions, Status};
 use master::system::{self, LoadOptions};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn have_dist() -> bool {
-    let missing: Vec<_> = ["driver", "baseline", "plant7"]
-        .iter()
-        .map(|n| root().join("dist").join(format!("{n}.fmu")))
-        .filter(|p| !p.is_file())
-        .collect();
-    if !missing.is_empty() {
-        eprintln!("skipped: {missing:?} missing (run `cargo run --release -p packaging`)");
-    }
-    missing.is_empty()
-}
 
 fn run(name: &str, out: &Path) -> serde_json::Map<String, serde_json::Value> {
     let file = root().join("scenarios").join(format!("{name}.toml"));
@@ -54,7 +39,7 @@ fn num(m: &serde_json::Map<String, serde_json::Value>, k: &str) -> f64 {
 
 #[test]
 fn fmvss126_baseline_beats_open_loop_and_reports() {
-    if !have_dist() {
+    if !have_dist(&["driver", "baseline", "plant7"]) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -9,6 +9,28 @@ pub use c_fmu::*;
 
 pub mod foreign;
 
+/// The workspace root (the parent of master/).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// Whether dist/ holds `<name>.fmu` for every name; says which are missing (the test that
+/// asks then skips: `cargo run --release -p packaging` builds them).
+pub fn have_dist(names: &[&str]) -> bool {
+    let missing: Vec<_> = names
+        .iter()
+        .map(|n| root().join("dist").join(format!("{n}.fmu")))
+        .filter(|p| !p.is_file())
+        .collect();
+    if !missing.is_empty() {
+        eprintln!("skipped: {missing:?} missing (run `cargo run --release -p packaging`)");
+    }
+    missing.is_empty()
+}
+
 /// A fresh directory under the scratch directory.
 pub fn fresh_dir(label: &str) -> PathBuf {
     let d = tempfile::Builder::new()
