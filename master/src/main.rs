@@ -413,7 +413,7 @@ fn main() -> ExitCode {
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
-                    ExitCode::from(1)
+                    ExitCode::from(if e.before_any_run { 2 } else { 1 })
                 }
             }
         }

@@ -516,6 +516,7 @@ fn run_set(
     set: &str,
     maneuvers: &[ManeuverSpec],
     work: &Path,
+    started: &mut bool,
 ) -> Result<SetRun, String> {
     let dir = opts.out.join(set);
     let sys_dir = dir.join("systems");
@@ -608,6 +609,7 @@ fn run_set(
                 messages.push(w);
             }
         }
+        *started = true;
         let outcome = sim::run(
             sys,
             &RunOptions {
@@ -695,8 +697,34 @@ fn unit_of(name: &str) -> &'static str {
     }
 }
 
+/// Why [`generate`] stopped: with `before_any_run`, the options, an FMU or a map were refused
+/// before any trace ran (the CLI exits 2, as `run` does); otherwise a run failed (exit 1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TracesError {
+    /// What went wrong.
+    pub message: String,
+    /// Whether no trace had started running yet.
+    pub before_any_run: bool,
+}
+
+impl std::fmt::Display for TracesError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for TracesError {}
+
 /// Generate both sets (see the module documentation).
-pub fn generate(opts: &TracesOptions) -> Result<(), String> {
+pub fn generate(opts: &TracesOptions) -> Result<(), TracesError> {
+    let mut started = false;
+    generate_sets(opts, &mut started).map_err(|message| TracesError {
+        message,
+        before_any_run: !started,
+    })
+}
+
+fn generate_sets(opts: &TracesOptions, started: &mut bool) -> Result<(), String> {
     for p in [&opts.reference, &opts.driver] {
         if !p.is_file() {
             return Err(format!(
@@ -799,7 +827,7 @@ pub fn generate(opts: &TracesOptions) -> Result<(), String> {
         if maneuvers.is_empty() {
             continue;
         }
-        let run = run_set(opts, set, &maneuvers, work.path())?;
+        let run = run_set(opts, set, &maneuvers, work.path(), started)?;
         for m in &run.messages {
             if !printed.contains(m) {
                 eprintln!("{m}");

@@ -197,7 +197,7 @@ fn traces_refuse_bad_maps_and_leave_out_what_the_plant_lacks() {
         &[fmu.clone(), format!("--map=plant={}", shipped.display())],
     );
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(
         stderr.contains("has no parameter 'vx0', the initial speed of every trace")
             && stderr.contains("vx0 = \"ITS_NAME\""),
@@ -211,7 +211,7 @@ fn traces_refuse_bad_maps_and_leave_out_what_the_plant_lacks() {
         &[fmu.clone(), format!("--map=plant={}", bad.display())],
     );
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(
         stderr.contains(&format!("error: --map plant: {}:", bad.display())),
         "{stderr}"
@@ -224,7 +224,7 @@ fn traces_refuse_bad_maps_and_leave_out_what_the_plant_lacks() {
         &[fmu.clone(), format!("--map=plant={}", nowhere.display())],
     );
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(
         stderr.contains(&format!("{}: cannot read the map", nowhere.display())),
         "{stderr}"
@@ -232,7 +232,7 @@ fn traces_refuse_bad_maps_and_leave_out_what_the_plant_lacks() {
     // an instance the trace systems lack
     let r = run("plnt", &[format!("--map=plnt={}", map.display())]);
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{stderr}");
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(
         stderr.contains(
             "the trace systems have the instances 'plant' and 'driver' (did you mean 'plant'?)"

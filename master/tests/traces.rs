@@ -177,5 +177,7 @@ fn same_seed_same_traces_byte_for_byte() {
     // unknown maneuver names are refused
     let mut bad = opts("d", 1);
     bad.only = vec!["nope".into()];
-    assert!(generate(&bad).unwrap_err().contains("no such maneuver"));
+    let e = generate(&bad).unwrap_err();
+    assert!(e.message.contains("no such maneuver"), "{e}");
+    assert!(e.before_any_run, "refused before any run");
 }
