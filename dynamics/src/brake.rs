@@ -59,6 +59,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::params::Params;
 use crate::scalar::{exp, max_c, Scalar};
+use crate::vehicle::{Input, State};
 
 /// The coefficients of the line for one step length: they depend on the parameters only.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -240,6 +241,44 @@ impl<T: Scalar> BrakeLine<T> {
         }
         mean
     }
+}
+
+impl BrakeLine<f64> {
+    /// The same line, its pressure and the commands on their way kept, with the
+    /// coefficients of `p` for a step of length `h` (a no-op when that is its step already).
+    pub fn set_step(&mut self, p: &Params<f64>, h: f64) {
+        if (self.coef.step - h).abs() > 1e-12 * h {
+            let last: Vec<[f64; 4]> = self.history.iter().copied().collect();
+            *self =
+                BrakeLine::with_history(BrakeCoefficients::from_params(p, h), self.pressure, &last);
+        }
+    }
+}
+
+/// Vehicle7 over `h` with `line` in front of its brake input (the commands held over `h`):
+/// [`crate::substeps`]`(h, max_step)` equal sub-steps, the line stepped on each; with the
+/// line off, exactly [`crate::step_substeps`].
+pub fn step_substeps_braked(
+    p: &Params<f64>,
+    x: &State<f64>,
+    u: &Input<f64>,
+    line: &mut BrakeLine<f64>,
+    h: f64,
+    max_step: f64,
+) -> State<f64> {
+    if line.is_off() {
+        return crate::step_substeps(p, x, u, h, max_step);
+    }
+    let n = crate::substeps(h, max_step);
+    let dt = h / n as f64;
+    line.set_step(p, dt);
+    let mut x = *x;
+    let mut wheel = *u;
+    for _ in 0..n {
+        wheel.brake_pressure = line.step(u.brake_pressure);
+        x = crate::step(p, &x, &wheel, dt);
+    }
+    x
 }
 
 #[cfg(test)]

@@ -65,7 +65,7 @@ pub mod tyre;
 pub mod vehicle;
 pub mod wheel;
 
-pub use brake::{BrakeCoefficients, BrakeLine};
+pub use brake::{step_substeps_braked, BrakeCoefficients, BrakeLine};
 pub use jacobian::{
     step_jacobian, step_jacobian_with, step_param_jacobian, step_param_jacobian_with,
     BrakeJacobian, StepJacobian,

@@ -196,29 +196,14 @@ impl FmuModel for Plant7 {
     }
 
     fn do_step(&mut self, _log: &Log, _t: f64, h: f64) -> Result<StepOutcome, String> {
-        if self.brake.is_off() {
-            self.state = dynamics::step_substeps(
-                &self.params,
-                &self.state,
-                &self.input,
-                h,
-                MAX_INTERNAL_STEP,
-            );
-        } else {
-            let n = dynamics::substeps(h, MAX_INTERNAL_STEP);
-            let dt = h / n as f64;
-            if (self.brake.coefficients().step - dt).abs() > 1e-12 * dt {
-                // another internal step: the line's coefficients for it, from where it is
-                let coef = dynamics::BrakeCoefficients::from_params(&self.params, dt);
-                let last: Vec<[f64; 4]> = self.brake.history().copied().collect();
-                self.brake = BrakeLine::with_history(coef, self.brake.pressure(), &last);
-            }
-            let mut u = self.input;
-            for _ in 0..n {
-                u.brake_pressure = self.brake.step(self.input.brake_pressure);
-                self.state = dynamics::step(&self.params, &self.state, &u, dt);
-            }
-        }
+        self.state = dynamics::step_substeps_braked(
+            &self.params,
+            &self.state,
+            &self.input,
+            &mut self.brake,
+            h,
+            MAX_INTERNAL_STEP,
+        );
         self.evaluate();
         Ok(StepOutcome::Done)
     }
