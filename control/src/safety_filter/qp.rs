@@ -24,6 +24,17 @@
 //! and ax slacks of the rest). Block 0's bounds and rate limit are one interval
 //! [max(0, P_-1 - rate T), min(p_max, P_-1 + rate T)].
 //!
+//! Screening (exact): the bounds and rate limits confine each block's pressures to a box
+//! around the pressures applied last (block 0 within rate T of them, each further block
+//! within rate T of the one before, all in [0, p_max]). A tracking, slip or ax row whose
+//! left side cannot exceed its right side anywhere in that box holds with a zero slack for
+//! every P the QP allows, so it is left out, and so is a slack no row is left with (its cost
+//! makes it zero at the optimum), and a bound the rate limit already implies. The solution
+//! is the same QP's; the QP Clarabel sees has the rows that can be active, usually a few
+//! (bench_safety_filter: 97 % of the model rows left out, 10.7 -> 5.6 interior-point
+//! iterations). Its sparsity pattern then depends on which rows are left; [`QpCache`] keeps
+//! a solver for each of the last few patterns.
+//!
 //! Brakes only make slip ratios and ax negative, so the braking side is the one constrained.
 //! The slip slacks carry a linear term besides the quadratic one (an exact penalty: where
 //! the linearised limits can be met, they are). Always feasible (P = P_-1 with large slacks),
@@ -49,7 +60,9 @@ pub struct QpSettings {
     pub rate_limit: f64,
     /// Clarabel's iteration limit.
     pub max_iterations: u32,
-    /// Clarabel's duality-gap and feasibility tolerances (absolute and relative).
+    /// Clarabel's duality-gap and feasibility tolerances (absolute and relative). J is of
+    /// order 1e-4..1e-2 and a pressure error of 1 bar costs about 1e-5 in it, so the default
+    /// 1e-5 leaves about 0.1 bar on a wheel at a bound (1e-4 left 0.3-0.5 bar).
     pub tolerance: f64,
     /// Move blocking: the number of distinct pressure vectors over the horizon (interval 0,
     /// ..., the last block holding the rest); the horizon length gives full freedom.
@@ -61,7 +74,7 @@ impl Default for QpSettings {
         QpSettings {
             rate_limit: 2000.0,
             max_iterations: 30,
-            tolerance: 1e-4,
+            tolerance: 1e-5,
             blocks: 2,
         }
     }
@@ -79,12 +92,15 @@ pub struct QpSolution {
     pub kappa: Vec<[f64; 4]>,
     /// The slip slacks (of the intervals P acts on, after the dead time).
     pub slack: Vec<[f64; 4]>,
+    /// The size of the QP Clarabel solved (after the screening): variables and rows.
+    pub size: (usize, usize),
 }
 
 /// An affine function of the QP variables: (column, coefficient) entries and an offset.
 type Affine = (Vec<(usize, f64)>, f64);
 
 /// Row builder for the constraint matrix (triplets) and its right-hand side.
+#[derive(Default)]
 struct Rows {
     i: Vec<usize>,
     j: Vec<usize>,
@@ -105,15 +121,13 @@ impl Rows {
         self.b.push(rhs);
     }
 
-    /// lo <= sum a_c z_c + off <= hi with slack column `slack` widening both sides:
-    /// row  a z - slack <= hi - off, row -a z - slack <= off - lo.
-    fn two_sided(&mut self, a: &[(usize, f64)], off: f64, lim: f64, slack: usize) {
-        let mut up: Vec<(usize, f64)> = a.to_vec();
-        up.push((slack, -1.0));
-        self.push(&up, lim - off);
-        let mut dn: Vec<(usize, f64)> = a.iter().map(|&(c, v)| (c, -v)).collect();
-        dn.push((slack, -1.0));
-        self.push(&dn, lim + off);
+    /// The rows of `other` after these.
+    fn append(&mut self, other: Rows) {
+        let r0 = self.b.len();
+        self.i.extend(other.i.iter().map(|r| r + r0));
+        self.j.extend(other.j);
+        self.v.extend(other.v);
+        self.b.extend(other.b);
     }
 }
 
@@ -123,19 +137,23 @@ pub fn block_of(k: usize, blocks: usize) -> usize {
     k.min(blocks - 1)
 }
 
-/// A Clarabel solver kept between invocations: when the next QP has the same sparsity
-/// pattern (the same horizon and blocks), its data are updated in place instead of building
-/// a new solver (saves the setup: symbolic factorisation, ordering, equilibration). Not part
+/// Clarabel solvers kept between invocations, one per sparsity pattern met recently (most
+/// recent first, at most [`CACHED_PATTERNS`]): when the next QP has a pattern met before,
+/// its data are updated in place instead of building a new solver (saves the setup: symbolic
+/// factorisation, ordering, equilibration). The pattern is the horizon, the blocks and which
+/// constraint rows the screening kept (see [`solve_cached`]), so a few patterns recur. Not part
 /// of the filter's state: cloning or deserialising gives an empty cache.
 #[derive(Default)]
 pub struct QpCache {
-    solver: Option<CachedSolver>,
-    assembly: Option<Assembly>,
+    entries: Vec<CachedSolver>,
 }
 
+/// How many sparsity patterns [`QpCache`] keeps a solver for.
+pub const CACHED_PATTERNS: usize = 8;
+
 struct CachedSolver {
-    /// The [`Assembly::id`] of the matrices it was built for.
-    pattern: u64,
+    /// Where the triplets of its matrices go (and the triplets' pattern, its key).
+    assembly: Assembly,
     settings_key: (u32, u64),
     solver: DefaultSolver<f64>,
 }
@@ -145,8 +163,6 @@ struct CachedSolver {
 struct Assembly {
     /// The triplets' rows and columns: objective, constraints.
     key: (Vec<usize>, Vec<usize>, Vec<usize>, Vec<usize>),
-    /// A number unique to this pattern (within the process).
-    id: u64,
     h: Compressed,
     a: Compressed,
 }
@@ -206,10 +222,8 @@ impl Assembly {
         ai: &[usize],
         aj: &[usize],
     ) -> Self {
-        static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
         Assembly {
             key: (hi.to_vec(), hj.to_vec(), ai.to_vec(), aj.to_vec()),
-            id: NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
             h: Compressed::new(nv, nv, hi, hj),
             a: Compressed::new(nrows, nv, ai, aj),
         }
@@ -229,15 +243,7 @@ impl Clone for QpCache {
 
 impl std::fmt::Debug for QpCache {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "QpCache({})",
-            if self.solver.is_some() {
-                "solver"
-            } else {
-                "empty"
-            }
-        )
+        write!(f, "QpCache({} solvers)", self.entries.len())
     }
 }
 
@@ -274,6 +280,24 @@ pub fn solve(
     )
 }
 
+/// [`solve`] without the screening (every row and slack in the QP).
+#[cfg(test)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn solve_unscreened(
+    m: &Model,
+    prep: &Prepared,
+    w: &Weights,
+    h: &Horizon,
+    x0: &State<f64>,
+    pbar: &[[f64; 4]],
+    p_max: f64,
+    qs: &QpSettings,
+) -> Option<QpSolution> {
+    let prefix = fixed_prefix(m, h, x0, pbar);
+    let mut cache = QpCache::default();
+    solve_screened(m, prep, w, h, &prefix, pbar, p_max, qs, &mut cache, false)
+}
+
 /// [`solve`] from the states x_0..x_s of the intervals the decision cannot change
 /// ([`fixed_prefix`]), with a solver kept in `cache` between calls.
 #[allow(clippy::too_many_arguments)]
@@ -287,6 +311,24 @@ pub fn solve_cached(
     p_max: f64,
     qs: &QpSettings,
     cache: &mut QpCache,
+) -> Option<QpSolution> {
+    solve_screened(m, prep, w, h, prefix, pbar, p_max, qs, cache, true)
+}
+
+/// [`solve_cached`] with the screening of rows that cannot be active (`screen`) or without it
+/// (every row: the same solution, for the test that says so).
+#[allow(clippy::too_many_arguments)]
+fn solve_screened(
+    m: &Model,
+    prep: &Prepared,
+    w: &Weights,
+    h: &Horizon,
+    prefix: &[[f64; NX]],
+    pbar: &[[f64; 4]],
+    p_max: f64,
+    qs: &QpSettings,
+    cache: &mut QpCache,
+    screen: bool,
 ) -> Option<QpSolution> {
     let n = pbar.len();
     let nb = qs.blocks.clamp(1, n);
@@ -394,36 +436,68 @@ pub fn solve_cached(
         &mut hv,
     );
 
-    let mut rows = Rows {
-        i: Vec::new(),
-        j: Vec::new(),
-        v: Vec::new(),
-        b: Vec::new(),
-    };
     let rate = qs.rate_limit * h.interval;
+    // the box the bounds and rate limits imply for each block's pressures: block 0 within the
+    // rate of the pressures applied last, each further block within the rate of the one
+    // before, all within [0, p_max]
+    let mut lo = vec![[0.0; 4]; nb];
+    let mut up = vec![[0.0; 4]; nb];
+    for wh in 0..4 {
+        let prev = h.previous[wh];
+        lo[0][wh] = (prev - rate).max(0.0);
+        up[0][wh] = p_max.min(prev + rate);
+        for b in 1..nb {
+            lo[b][wh] = (lo[b - 1][wh] - rate).max(0.0);
+            up[b][wh] = (up[b - 1][wh] + rate).min(p_max);
+        }
+    }
+    let mut rows = Rows::default();
     for b in 0..nb {
         for wh in 0..4 {
             let c = ip(b, wh);
             if b == 0 {
                 // the bounds and the rate limit from the pressure applied last, intersected
-                let prev = h.previous[wh];
-                rows.push(&[(c, 1.0)], p_max.min(prev + rate));
-                rows.push(&[(c, -1.0)], -(prev - rate).max(0.0));
+                rows.push(&[(c, 1.0)], up[0][wh]);
+                rows.push(&[(c, -1.0)], -lo[0][wh]);
             } else {
-                rows.push(&[(c, 1.0)], p_max);
-                rows.push(&[(c, -1.0)], 0.0);
+                // a bound the rate limit from the previous block implies is left out
                 let cp = ip(b - 1, wh);
+                if !screen || up[b - 1][wh] + rate > p_max {
+                    rows.push(&[(c, 1.0)], p_max);
+                }
+                if !screen || lo[b - 1][wh] - rate < 0.0 {
+                    rows.push(&[(c, -1.0)], 0.0);
+                }
                 rows.push(&[(c, 1.0), (cp, -1.0)], rate);
                 rows.push(&[(c, -1.0), (cp, 1.0)], rate);
             }
         }
     }
-    // (t_k >= 0 and a >= 0 would hold at the optimum without their rows, their cost being
-    // purely quadratic; without them Clarabel's answers at the tolerance were worse: a
-    // cornering test's passive wheels got 0.25 bar instead of about 0)
-    for c in (start..n).map(it).chain((0..4).map(is)).chain([ia]) {
-        rows.push(&[(c, -1.0)], 0.0);
-    }
+    // the rows of the model's outputs, screened: a row sum_c e_c P_c - slack <= rhs whose
+    // left side cannot exceed rhs anywhere in the box (the largest of e_c lo_c, e_c up_c
+    // summed) holds for every P the other rows allow, with a zero slack: it is left out, and
+    // a slack no row is left with is left out too (its cost makes it zero at the optimum).
+    // The QP's solution is the same; its size is that of the rows that can be active
+    // (usually a few: the rate limit keeps P within a few bar of the pressures applied last).
+    let mut model_rows = Rows::default();
+    let mut used = vec![false; nv];
+    let mut screened = |e: &[(usize, f64)], slack: usize, rhs: f64| {
+        let most: f64 = e
+            .iter()
+            .map(|&(c, v)| {
+                let (b, wh) = (c / 4, c % 4);
+                (v * lo[b][wh]).max(v * up[b][wh])
+            })
+            .sum();
+        // a row at the edge of the box is kept (rounding)
+        if screen && most.is_finite() && most < rhs - 1e-12 * (1.0 + rhs.abs()) {
+            return;
+        }
+        let mut entries = e.to_vec();
+        entries.push((slack, -1.0));
+        model_rows.push(&entries, rhs);
+        used[slack] = true;
+    };
     // an output y = c^T x_k, affine in the block pressures: (entries, offset)
     let affine = |c: &[(usize, f64)], k: usize, ybar: f64| {
         let mut e = Vec::with_capacity(4 * nb);
@@ -439,14 +513,19 @@ pub fn solve_cached(
         }
         (e, off)
     };
+    let neg =
+        |e: &[(usize, f64)]| -> Vec<(usize, f64)> { e.iter().map(|&(c, v)| (c, -v)).collect() };
     let mut kappa_rows: Vec<[Affine; 4]> = Vec::with_capacity(n);
     for k in 0..n {
         let xe = &lin.x[k + 1];
         let acts = k >= start;
-        // yaw rate, two-sided around the target with the tolerance
+        // yaw rate, two-sided around the target with the tolerance:
+        // e - t <= tol - off', -e - t <= tol + off' (off' = off - target)
         if acts {
             let (e, off) = affine(&[(l.r, 1.0)], k + 1, xe[l.r]);
-            rows.two_sided(&e, off - h.target[k], w.yaw_tolerance, it(k));
+            let off = off - h.target[k];
+            screened(&e, it(k), w.yaw_tolerance - off);
+            screened(&neg(&e), it(k), w.yaw_tolerance + off);
         }
         // slip ratios: brakes only make them negative, so the braking side is the constraint
         // kappa >= -lim - s
@@ -463,9 +542,7 @@ pub fn solve_cached(
             continue;
         }
         for (wh, (e, off)) in kappa_rows[k].iter().enumerate() {
-            let mut dn: Vec<(usize, f64)> = e.iter().map(|&(c, v)| (c, -v)).collect();
-            dn.push((is(wh), -1.0));
-            rows.push(&dn, w.slip_limit(wh) + off);
+            screened(&neg(e), is(wh), w.slip_limit(wh) + off);
         }
         // mean ax over interval k (x_k and x_{k+1}); brakes decelerate: a >= -lim - slack
         let (a, d0, d1) = mean_ax(l, &lin.x[k], xe, h.interval);
@@ -480,36 +557,80 @@ pub fn solve_cached(
             }
             off += off0;
         }
-        let mut dn: Vec<(usize, f64)> = e.iter().map(|&(c, v)| (c, -v)).collect();
-        dn.push((ia, -1.0));
-        rows.push(&dn, w.ax_limit + off);
+        screened(&neg(&e), ia, w.ax_limit + off);
     }
+    // the variables left: every block pressure, the slacks of the rows left
+    for u in used.iter_mut().take(4 * nb) {
+        *u = true;
+    }
+    let mut col = vec![usize::MAX; nv];
+    let mut kept = 0;
+    for (c, u) in used.iter().enumerate() {
+        if *u {
+            col[c] = kept;
+            kept += 1;
+        }
+    }
+    // (t_k >= 0 and a >= 0 would hold at the optimum without their rows, their cost being
+    // purely quadratic; without them Clarabel's answers at the tolerance were worse: a
+    // cornering test's passive wheels got 0.25 bar instead of about 0)
+    for (c, _) in used.iter().enumerate().skip(4 * nb).filter(|(_, &u)| u) {
+        rows.push(&[(c, -1.0)], 0.0);
+    }
+    rows.append(model_rows);
+    let remap = |v: &mut Vec<usize>| v.iter_mut().for_each(|c| *c = col[*c]);
+    remap(&mut rows.j);
+    let keep: Vec<bool> = hi
+        .iter()
+        .zip(&hj)
+        .map(|(&a, &b)| used[a] && used[b])
+        .collect();
+    let pick = |v: &[usize]| -> Vec<usize> {
+        v.iter()
+            .zip(&keep)
+            .filter(|(_, &k)| k)
+            .map(|(&c, _)| col[c])
+            .collect()
+    };
+    let (hi, hj) = (pick(&hi), pick(&hj));
+    let hv: Vec<f64> = hv
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .map(|(&v, _)| v)
+        .collect();
+    let q: Vec<f64> = q
+        .iter()
+        .zip(&used)
+        .filter(|(_, &u)| u)
+        .map(|(&v, _)| v)
+        .collect();
 
     let nrows = rows.b.len();
     let cones = [SupportedConeT::NonnegativeConeT(nrows)];
-    // the triplets' positions in compressed columns: sorted once per sparsity pattern (the
-    // pattern depends on the problem's size only, in practice once per run)
-    let same = matches!(&cache.assembly, Some(a) if a.key.0 == hi && a.key.1 == hj && a.key.2 == rows.i && a.key.3 == rows.j);
-    if !same {
-        cache.assembly = Some(Assembly::new(nv, nrows, &hi, &hj, &rows.i, &rows.j));
-    }
-    let asm = cache.assembly.as_ref()?;
-    let (hm, am) = asm.matrices(&hv, &rows.v);
-    let pattern = asm.id;
     let settings_key = (qs.max_iterations, qs.tolerance.to_bits());
-    let reuse =
-        matches!(&cache.solver, Some(c) if c.pattern == pattern && c.settings_key == settings_key);
-    if reuse {
-        let c = cache.solver.as_mut()?;
+    // a solver for this pattern from the cache (moved to the front), or a new one
+    let found = cache.entries.iter().position(|c| {
+        c.settings_key == settings_key
+            && c.assembly.key.0 == hi
+            && c.assembly.key.1 == hj
+            && c.assembly.key.2 == rows.i
+            && c.assembly.key.3 == rows.j
+    });
+    if let Some(i) = found {
+        let mut c = cache.entries.remove(i);
+        let (hm, am) = c.assembly.matrices(&hv, &rows.v);
         let updated = c.solver.update_P(&hm.nzval).is_ok()
             && c.solver.update_A(&am.nzval).is_ok()
             && c.solver.update_q(&q).is_ok()
             && c.solver.update_b(&rows.b).is_ok();
         if !updated {
-            cache.solver = None;
             return None;
         }
+        cache.entries.insert(0, c);
     } else {
+        let assembly = Assembly::new(kept, nrows, &hi, &hj, &rows.i, &rows.j);
+        let (hm, am) = assembly.matrices(&hv, &rows.v);
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(qs.max_iterations)
@@ -524,15 +645,19 @@ pub fn solve_cached(
             .build()
             .ok()?;
         let solver = DefaultSolver::new(&hm, &q, &am, &rows.b, &cones, settings).ok()?;
-        cache.solver = Some(CachedSolver {
-            pattern,
-            settings_key,
-            solver,
-        });
+        cache.entries.insert(
+            0,
+            CachedSolver {
+                assembly,
+                settings_key,
+                solver,
+            },
+        );
+        cache.entries.truncate(CACHED_PATTERNS);
     }
-    let cached = cache.solver.as_mut()?;
-    cached.solver.solve();
-    let sol = &cached.solver.solution;
+    let solver = &mut cache.entries[0].solver;
+    solver.solve();
+    let sol = &solver.solution;
     if !matches!(
         sol.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved
@@ -540,24 +665,31 @@ pub fn solve_cached(
     {
         return None;
     }
-    let z = &sol.x;
+    let z = |c: usize| {
+        if used[c] {
+            sol.x[col[c]]
+        } else {
+            0.0
+        }
+    };
     let p: Vec<[f64; 4]> = (0..n)
-        .map(|k| std::array::from_fn(|wh| z[ip(block_of(k, nb), wh)].clamp(0.0, p_max)))
+        .map(|k| std::array::from_fn(|wh| z(ip(block_of(k, nb), wh)).clamp(0.0, p_max)))
         .collect();
     let kappa = kappa_rows
         .iter()
         .map(|kr| {
             std::array::from_fn(|wh| {
                 let (e, off) = &kr[wh];
-                off + e.iter().map(|&(c, v)| v * z[c]).sum::<f64>()
+                off + e.iter().map(|&(c, v)| v * z(c)).sum::<f64>()
             })
         })
         .collect();
-    let slack = vec![std::array::from_fn(|wh| z[is(wh)]); n];
+    let slack = vec![std::array::from_fn(|wh| z(is(wh))); n];
     Some(QpSolution {
         p,
         iterations: sol.iterations,
         kappa,
         slack,
+        size: (kept, nrows),
     })
 }

@@ -292,6 +292,63 @@ fn qp_linearised_slip_limits_hold() {
     }
 }
 
+/// The screening leaves the QP's solution as it is: with and without it (every row in the
+/// QP), at a tight tolerance, the pressures agree, for proposals that are safe (most rows
+/// left out), in the wrong direction under understeer, and heavy enough to lock the wheels
+/// (slip rows active), with and without hydraulics in the prediction.
+#[test]
+fn qp_screening_keeps_the_solution() {
+    let f = filter(Mode::Qp);
+    let m = f.model();
+    let p = m.params;
+    let prep = Prepared { p4: p.cast() };
+    let mut qs = f.config.qp;
+    qs.tolerance = 1e-9;
+    let w = f.config.weights;
+    let mut screened_out = 0;
+    for (swa, ai, previous, rate) in [
+        (1.0, [0.0, 8.0, 0.0, 8.0], [0.0, 6.0, 0.0, 6.0], 2000.0),
+        (1.5, [0.0, 80.0, 0.0, 80.0], [0.0, 60.0, 0.0, 70.0], 2000.0),
+        (0.5, [150.0; 4], [150.0; 4], 40_000.0),
+        (1.2, [40.0, 0.0, 30.0, 0.0], [35.0, 0.0, 20.0, 5.0], 2000.0),
+    ] {
+        qs.rate_limit = rate;
+        let x = cornering(&p, 22.0, swa);
+        for actuator in [
+            Actuator::none(),
+            Actuator::new(0.03, 3, 0.005, previous, vec![previous; 3]),
+        ] {
+            let n = if actuator.is_identity() { 6 } else { 10 };
+            let h = Horizon {
+                swa: vec![swa; n],
+                target: vec![x.yaw_rate + 0.05; n],
+                ai,
+                previous,
+                interval: 0.005,
+                actuator,
+            };
+            let pbar = vec![ai; n];
+            let a = qp::solve(&m, &prep, &w, &h, &x, &pbar, 200.0, &qs).unwrap();
+            let b = qp::solve_unscreened(&m, &prep, &w, &h, &x, &pbar, 200.0, &qs).unwrap();
+            assert!(a.size.0 <= b.size.0 && a.size.1 <= b.size.1);
+            screened_out += b.size.1 - a.size.1;
+            for (pa, pb) in a.p.iter().zip(&b.p) {
+                for (u, v) in pa.iter().zip(pb) {
+                    assert!(
+                        (u - v).abs() < 1e-3,
+                        "swa {swa} ai {ai:?}: {:?} vs {:?} (sizes {:?} {:?})",
+                        a.p[0],
+                        b.p[0],
+                        a.size,
+                        b.size
+                    );
+                }
+            }
+        }
+    }
+    assert!(screened_out > 50, "rows left out: {screened_out}");
+}
+
 #[test]
 fn bad_settings_are_refused() {
     let s = set();
