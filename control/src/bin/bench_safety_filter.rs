@@ -1,17 +1,22 @@
 //! Time per invocation of the safety filter at its default settings, both modes.
 //!
-//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp]]`
-//! (default 3 rounds, both modes; a mode alone for profiling)
+//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp|both [braked|bare]]]`
+//! (default 3 rounds, both modes, the braked plant; a mode alone for profiling)
 //!
 //! A closed loop on Vehicle7 (the nominal reference-vehicle parameters, as the FMU's default
-//! parameter file): a 100 deg sine with dwell at 80 km/h (0.7 Hz, 500 ms dwell, from 1 s),
-//! the target yaw rate of `control::target`, and as the AI the baseline ESC (with the same
-//! car's brake data) with its left and right wheels swapped (a wrong-direction yaw moment); the filter runs every 5 ms and
-//! its output brakes the plant. Every active invocation (not passive below `min_speed`) is
-//! timed (wall clock, `Instant`); per mode and round the median, p90, p99 and max are
-//! printed, the mean CPU time of an invocation (the thread's schedstat, robust against other
-//! processes on the core; it includes two reads of that file), the mean iterations, and the
-//! invocations per status.
+//! parameter file) with, by default, the brake line of those parameters in front of its brake
+//! input (`dynamics::step_substeps_braked`: the reference plant's 40 ms dead time and 30 ms
+//! lag), the same line the filter predicts with; `bare`: Vehicle7 without it (the bench
+//! before 2026-12-18 evening: the filter then predicts hydraulics the plant lacks, brakes
+//! too hard, and in the gradient mode the car fell below `min_speed` at 4.3 s). A 100 deg
+//! sine with dwell at 80 km/h (0.7 Hz, 500 ms dwell, from 1 s), the target yaw rate of
+//! `control::target`, and as the AI the baseline ESC (with the same car's brake data) with
+//! its left and right wheels swapped (a wrong-direction yaw moment); the filter runs every
+//! 5 ms and its output brakes the plant; 9 s, 1800 invocations. Every active invocation (not
+//! passive below `min_speed`) is timed (wall clock, `Instant`); per mode and round the median,
+//! p90, p99 and max are printed, the mean CPU time of an invocation (the thread's schedstat,
+//! robust against other processes on the core; it includes two reads of that file), the mean
+//! iterations, the invocations per status and the lowest speed.
 //! Rounds alternate the modes, so both see the same machine load.
 
 use std::time::Instant;
@@ -21,7 +26,7 @@ use control::fault::Fault;
 use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status};
 use control::target::{TargetParams, TargetYawRate};
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
-use dynamics::{outputs, Input, Measurement, State};
+use dynamics::{outputs, step_substeps_braked, BrakeLine, Input, Measurement, State};
 
 fn steering(t: f64) -> f64 {
     let a = 100f64.to_radians();
@@ -56,9 +61,11 @@ struct Stats {
     cpu: f64,
     status: [usize; 3],
     iterations: u64,
+    /// The lowest vx of the run [m/s].
+    min_vx: f64,
 }
 
-fn run(mode: Mode) -> Stats {
+fn run(mode: Mode, braked: bool) -> Stats {
     let set = nominal_vehicle7(&RefParams::default());
     let p = *set.params();
     let mut f = SafetyFilter::new(
@@ -72,12 +79,18 @@ fn run(mode: Mode) -> Stats {
     let mut ai = Baseline::new(BaselineParams::default(), BrakeModel::from_params(&p));
     let mut target = TargetYawRate::new(TargetParams::for_vehicle(&p));
     let mut x = State::straight(&p, 80.0 / 3.6);
+    // the plant's brake line: the parameter set's (off for `bare`)
+    let mut line = BrakeLine::from_params(&p, 1e-3);
+    if !braked {
+        line = BrakeLine::new(dynamics::BrakeCoefficients::new(0.0, 0.0, 1e-3));
+    }
     let mut cmd = [0.0; 4];
     let mut st = Stats {
         times_us: Vec::with_capacity(1800),
         status: [0; 3],
         iterations: 0,
         cpu: 0.0,
+        min_vx: f64::INFINITY,
     };
     for n in 0..9000 {
         let t = n as f64 * 1e-3;
@@ -87,7 +100,16 @@ fn run(mode: Mode) -> Stats {
             brake_pressure: cmd,
             drive_torque: [0.0; 4],
         };
-        let o = outputs(&p, &x, &u);
+        // the plant's outputs with the pressures at its wheels
+        let o = outputs(
+            &p,
+            &x,
+            &Input {
+                brake_pressure: if braked { line.pressure() } else { cmd },
+                ..u
+            },
+        );
+        st.min_vx = st.min_vx.min(o.vx);
         let r_tar = target.step(swa, o.vx, 1e-3);
         let b = ai.step(
             &BaselineInput {
@@ -132,13 +154,15 @@ fn run(mode: Mode) -> Stats {
                 eprintln!("fallback at t = {t:.3} s");
             }
         }
-        x = dynamics::step(
+        x = step_substeps_braked(
             &p,
             &x,
             &Input {
                 brake_pressure: cmd,
                 ..u
             },
+            &mut line,
+            1e-3,
             1e-3,
         );
     }
@@ -159,7 +183,13 @@ fn main() {
         None => vec![Mode::Gradient, Mode::Qp],
         Some("gradient") => vec![Mode::Gradient],
         Some("qp") => vec![Mode::Qp],
-        Some(m) => panic!("mode '{m}': expected gradient or qp"),
+        Some("both") => vec![Mode::Gradient, Mode::Qp],
+        Some(m) => panic!("mode '{m}': expected gradient, qp or both"),
+    };
+    let braked = match std::env::args().nth(3).as_deref() {
+        None | Some("braked") => true,
+        Some("bare") => false,
+        Some(m) => panic!("plant '{m}': expected braked or bare"),
     };
     let c = Config::default();
     println!(
@@ -172,16 +202,24 @@ fn main() {
         c.qp.max_iterations
     );
     println!(
-        "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)"
+        "plant: Vehicle7 {}",
+        if braked {
+            "with the parameter set's brake line (braked)"
+        } else {
+            "without a brake line (bare)"
+        }
+    );
+    println!(
+        "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)  min_vx"
     );
     for round in 0..rounds {
         for &mode in &modes {
-            let st = run(mode);
+            let st = run(mode, braked);
             let mut act = st.times_us.clone();
             act.sort_by(f64::total_cmp);
             let active = act.len();
             println!(
-                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>11.1}  {:>4.1}  ({}/{}/{})",
+                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>11.1}  {:>4.1}  ({}/{}/{})  {:.1}",
                 format!("{mode:?}"),
                 round,
                 active,
@@ -193,7 +231,8 @@ fn main() {
                 st.iterations as f64 / (st.status[0] + st.status[1] + st.status[2]) as f64,
                 st.status[0],
                 st.status[1],
-                st.status[2]
+                st.status[2],
+                st.min_vx
             );
         }
     }
