@@ -201,6 +201,86 @@ impl Model {
     }
 }
 
+/// Directions per forward pass of [`Model::sensitivities`] (the QP's default: 2 blocks x 4
+/// wheels and the offset, one pass).
+pub const SENSITIVITY_CHUNK: usize = 9;
+
+type DChunk = DualSVec64<SENSITIVITY_CHUNK>;
+
+/// A roll-out with its forward sensitivities along some input directions.
+#[derive(Clone, Debug)]
+pub struct Sensitivities {
+    /// x_0..x_N (from `start` on the dual numbers' real parts: the same as
+    /// [`Model::rollout_from`] to rounding).
+    pub x: Vec<[f64; NX]>,
+    /// The first interval whose inputs have directions (the states up to x_start have none).
+    pub start: usize,
+    /// `d[j][k]` = d x_k / d e_j (zero for k <= `start`).
+    pub d: Vec<Vec<[f64; NX]>>,
+}
+
+impl Model {
+    /// [`Model::rollout_from`] with forward sensitivities: the wheel pressures of interval k
+    /// are `q[k]`, and along direction j they change by `dq[j][k]` per unit of e_j; the result
+    /// holds d x_k / d e_j for every k and j (forward-mode dual numbers through
+    /// `dynamics::step`, in passes of [`SENSITIVITY_CHUNK`] directions). Exact like the chained
+    /// step Jacobians of [`Model::linearise_from`] (equal to rounding) for a few directions at
+    /// the cost of the model's right-hand side in dual numbers, without the state-sized matrix
+    /// products: what the QP needs (its block pressures and one offset direction).
+    pub fn sensitivities(
+        &self,
+        prefix: &[[f64; NX]],
+        swa: &[f64],
+        q: &[[f64; 4]],
+        dq: &[Vec<[f64; 4]>],
+    ) -> Sensitivities {
+        let h = self.h();
+        let n = q.len();
+        let start = prefix.len() - 1;
+        let pd: Params<DChunk> = self.params.cast();
+        let mut out = Sensitivities {
+            x: prefix.to_vec(),
+            start,
+            d: vec![vec![[0.0; NX]; n + 1]; dq.len()],
+        };
+        // at least one pass, for the states
+        let passes = dq.len().div_ceil(SENSITIVITY_CHUNK).max(1);
+        for pass in 0..passes {
+            let dirs = pass * SENSITIVITY_CHUNK..((pass + 1) * SENSITIVITY_CHUNK).min(dq.len());
+            let mut x: State<DChunk> = State::from_array(&prefix[start].map(DChunk::from_re));
+            for k in start..n {
+                let pressure: [DChunk; 4] = std::array::from_fn(|w| {
+                    let mut e = nalgebra::SVector::<f64, SENSITIVITY_CHUNK>::zeros();
+                    for (c, j) in dirs.clone().enumerate() {
+                        e[c] = dq[j][k][w];
+                    }
+                    DChunk::new(q[k][w], Derivative::some(e))
+                });
+                let u = Input {
+                    steering_wheel_angle: DChunk::from_re(swa[k]),
+                    brake_pressure: pressure,
+                    drive_torque: [DChunk::from_re(0.0); 4],
+                };
+                for _ in 0..self.substeps {
+                    x = dynamics::step(&pd, &x, &u, h);
+                }
+                let xa = x.to_array();
+                if pass == 0 {
+                    out.x.push(xa.map(|v| v.re));
+                }
+                for (c, j) in dirs.clone().enumerate() {
+                    for (o, v) in out.d[j][k + 1].iter_mut().zip(&xa) {
+                        if let Derivative(Some(e)) = &v.eps {
+                            *o = e[c];
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
 type D4 = DualSVec64<4>;
 
 /// Predicted slip ratios of the four wheels at state `x` with steering `swa`, and each one's
@@ -370,6 +450,53 @@ mod tests {
         for k in 3..7 {
             assert_eq!(tail.a(k), whole.a(k));
             assert_eq!(tail.b(k), whole.b(k));
+        }
+    }
+
+    /// The forward sensitivities equal the chained interval Jacobians applied to the same
+    /// input directions (S_(k+1) = A_k S_k + B_k dQ_k), over more directions than one pass
+    /// holds, and the states equal the roll-out's.
+    #[test]
+    fn sensitivities_equal_the_chained_jacobians() {
+        let m = model(2);
+        let x = turning_state(&m, 22.0, 1.0, [10.0, 0.0, 5.0, 0.0]);
+        let n = 7;
+        let swa: Vec<f64> = (0..n).map(|k| 1.0 + 0.02 * k as f64).collect();
+        let q: Vec<[f64; 4]> = (0..n)
+            .map(|k| [30.0 + k as f64, 5.0, 10.0 + 2.0 * k as f64, 2.0])
+            .collect();
+        let prefix = m.rollout(&x, &swa[..2], &q[..2]);
+        let ndir = SENSITIVITY_CHUNK + 3;
+        let dq: Vec<Vec<[f64; 4]>> = (0..ndir)
+            .map(|j| {
+                (0..n)
+                    .map(|k| std::array::from_fn(|w| ((j + 2 * k + 3 * w) % 5) as f64 * 0.3 - 0.4))
+                    .collect()
+            })
+            .collect();
+        let sens = m.sensitivities(&prefix, &swa, &q, &dq);
+        let lin = m.linearise_from(&prefix, &swa, &q);
+        assert_eq!(sens.start, 2);
+        for (a, b) in sens.x.iter().zip(&lin.x) {
+            for (u, v) in a.iter().zip(b) {
+                assert!((u - v).abs() <= 1e-12 * (1.0 + v.abs()), "{u} vs {v}");
+            }
+        }
+        for (j, dj) in dq.iter().enumerate() {
+            let mut s = Vx::zeros();
+            for (k, dqk) in dj.iter().enumerate().skip(2) {
+                let dqk = SMatrix::<f64, 4, 1>::from_column_slice(dqk);
+                s = lin.a(k) * s + lin.b(k) * dqk;
+                for i in 0..NX {
+                    let (fw, ch) = (sens.d[j][k + 1][i], s[i]);
+                    assert!(
+                        (fw - ch).abs() <= 1e-9 * (1.0 + ch.abs()),
+                        "direction {j}, x_{} [{i}]: {fw} vs {ch}",
+                        k + 1
+                    );
+                }
+            }
+            assert!(sens.d[j][..=2].iter().flatten().all(|&v| v == 0.0));
         }
     }
 

@@ -1,8 +1,11 @@
 //! Hard-constraint mode (not in the paper): one QP per invocation, real-time-iteration style.
 //!
-//! The model is linearised along the warm-start roll-out (P_bar, x_bar; exact interval
-//! Jacobians A_k, B_k) and condensed: S_{j+1,j} = B_j, S_{k+1,j} = A_k S_{k,j} with
-//! S_{k,j} = d x_k / d P_j, so the predicted yaw rate, slip ratios and mean ax are affine in
+//! The model is linearised along the warm-start roll-out (P_bar, x_bar) and condensed: the
+//! exact sensitivities d x_k / d P_b of the states to the block pressures (and to the offset
+//! of the warm start) by forward-mode dual numbers through the model
+//! ([`Model::sensitivities`]; the same as chaining the interval Jacobians A_k, B_k,
+//! S_{k+1} = A_k S_k + B_k dQ_k, to rounding, without the state-sized matrix products), so
+//! the predicted yaw rate, slip ratios and mean ax are affine in
 //! P. Move blocking keeps the QP small: `blocks` distinct pressure vectors (default 2: the
 //! applied interval, and one for the rest of the horizon). The QP in
 //! z = (P_b, t_k, s_w, a) (block pressures, yaw-rate slacks per interval, slip slacks per
@@ -50,7 +53,7 @@ use dynamics::{State, NX};
 
 use super::gradient::fixed_prefix;
 use super::loss::{mean_ax, Horizon, Weights, AX_SCALE, P_REF, SLIP_SCALE, YAW_RATE_SCALE};
-use super::predict::{slip_ratios, Bx, Model, Vx};
+use super::predict::{slip_ratios, Bx, Model};
 use super::Prepared;
 
 /// Settings of the QP mode.
@@ -337,8 +340,6 @@ fn solve_screened(
     // super::actuator; L = identity without them); Q_0..Q_(s-1) do not depend on P (rows of
     // L zero), so the Jacobians start at interval s
     let qbar = h.actuator.wheel_pressures(pbar);
-    let lin = m.linearise_from(prefix, &h.swa, &qbar);
-    let start = lin.start;
     let lm = h.actuator.sensitivity(n);
     // mult[j][b] = sum over the intervals i of block b of L_ji; lp[j] = (L P_bar)_j
     let mult: Vec<Vec<f64>> = lm
@@ -355,22 +356,37 @@ fn solve_screened(
         .iter()
         .map(|row| std::array::from_fn(|w| row.iter().zip(pbar).map(|(c, p)| c * p[w]).sum()))
         .collect();
-    // block sensitivities G[k][b] = sum over intervals j < k of d x_k / d Q_j mult[j][b] and
-    // the offsets shift[k] = sum_j d x_k / d Q_j (L P_bar)_j, by the forward recursion
-    // (d x_{k+1} / d Q_j = A_k d x_k / d Q_j for j < k, B_k for j = k):
-    // G[k+1][b] = A_k G[k][b] + B_k mult[k][b], shift[k+1] = A_k shift[k] + B_k (L P_bar)_k,
-    // zero up to `start` (mult[j], lp[j] = 0 for j < start)
-    let mut g: Vec<Vec<Bx>> = vec![vec![Bx::zeros(); nb]; n + 1];
-    let mut shift: Vec<[f64; NX]> = vec![[0.0; NX]; n + 1];
-    for k in start..n {
-        let (ak, bk) = (lin.a(k), lin.b(k));
-        for b in 0..nb {
-            g[k + 1][b] = ak * g[k][b] + bk * mult[k][b];
+    // the warm start's roll-out and its block sensitivities G[k][b] = d x_k / d P_b (the
+    // directions d Q_j / d P_bw = mult[j][b] on wheel w) and the offsets
+    // shift[k] = sum_j d x_k / d Q_j (L P_bar)_j (the direction d Q_j = (L P_bar)_j), by
+    // forward-mode dual numbers through the model from `start` on (Model::sensitivities; zero
+    // up to `start`: mult[j], lp[j] = 0 for j < start)
+    let start = prefix.len() - 1;
+    let mut dq: Vec<Vec<[f64; 4]>> = Vec::with_capacity(4 * nb + 1);
+    for b in 0..nb {
+        for wh in 0..4 {
+            dq.push(
+                mult.iter()
+                    .map(|mj| {
+                        let mut v = [0.0; 4];
+                        v[wh] = mj[b];
+                        v
+                    })
+                    .collect(),
+            );
         }
-        let pk = nalgebra::SMatrix::<f64, 4, 1>::from_column_slice(&lp[k]);
-        let d = ak * Vx::from_column_slice(&shift[k]) + bk * pk;
-        shift[k + 1] = std::array::from_fn(|i| d[i]);
     }
+    dq.push(lp);
+    let sens = m.sensitivities(prefix, &h.swa, &qbar, &dq);
+    let g: Vec<Vec<Bx>> = (0..=n)
+        .map(|k| {
+            (0..nb)
+                .map(|b| Bx::from_fn(|i, wh| sens.d[4 * b + wh][k][i]))
+                .collect()
+        })
+        .collect();
+    let shift = &sens.d[4 * nb];
+    let xs = &sens.x;
     // variables: block pressures, yaw-rate slacks per interval from `start` on, slip slacks
     // per wheel, ax slack; the intervals before `start` (the dead time) do not depend on P:
     // their terms are constants and they get no rows (an unavoidable violation there must
@@ -517,7 +533,7 @@ fn solve_screened(
         |e: &[(usize, f64)]| -> Vec<(usize, f64)> { e.iter().map(|&(c, v)| (c, -v)).collect() };
     let mut kappa_rows: Vec<[Affine; 4]> = Vec::with_capacity(n);
     for k in 0..n {
-        let xe = &lin.x[k + 1];
+        let xe = &xs[k + 1];
         let acts = k >= start;
         // yaw rate, two-sided around the target with the tolerance:
         // e - t <= tol - off', -e - t <= tol + off' (off' = off - target)
@@ -545,7 +561,7 @@ fn solve_screened(
             screened(&neg(e), is(wh), w.slip_limit(wh) + off);
         }
         // mean ax over interval k (x_k and x_{k+1}); brakes decelerate: a >= -lim - slack
-        let (a, d0, d1) = mean_ax(l, &lin.x[k], xe, h.interval);
+        let (a, d0, d1) = mean_ax(l, &xs[k], xe, h.interval);
         let idx = [l.vx, l.vy, l.r];
         let c1: Vec<(usize, f64)> = (0..3).map(|i| (idx[i], d1[i])).collect();
         let (mut e, mut off) = affine(&c1, k + 1, a);
