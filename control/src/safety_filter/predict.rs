@@ -202,8 +202,8 @@ impl Model {
 }
 
 /// Directions per forward pass of [`Model::sensitivities`] (the QP's default: 2 blocks x 4
-/// wheels and the offset, one pass).
-pub const SENSITIVITY_CHUNK: usize = 9;
+/// wheels, one pass).
+pub const SENSITIVITY_CHUNK: usize = 8;
 
 type DChunk = DualSVec64<SENSITIVITY_CHUNK>;
 

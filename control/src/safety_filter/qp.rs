@@ -283,7 +283,8 @@ pub fn solve(
     )
 }
 
-/// [`solve`] without the screening (every row and slack in the QP).
+/// [`solve`] the long way: without the screening (every row and slack in the QP), the
+/// offset of the warm start by its own sensitivity direction.
 #[cfg(test)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn solve_unscreened(
@@ -318,8 +319,9 @@ pub fn solve_cached(
     solve_screened(m, prep, w, h, prefix, pbar, p_max, qs, cache, true)
 }
 
-/// [`solve_cached`] with the screening of rows that cannot be active (`screen`) or without it
-/// (every row: the same solution, for the test that says so).
+/// [`solve_cached`] with the screening of rows that cannot be active and the offset from the
+/// block sensitivities (`screen`), or the long way (every row, the offset by its own
+/// direction: the same solution, for the test that says so).
 #[allow(clippy::too_many_arguments)]
 fn solve_screened(
     m: &Model,
@@ -376,7 +378,14 @@ fn solve_screened(
             );
         }
     }
-    dq.push(lp);
+    // a warm start constant over each block (the shifted blocked solution, the AI proposal:
+    // always, in practice) has L P_bar = sum_b mult[.][b] P_bar_b, so shift[k] =
+    // sum_b G[k][b] P_bar_b without its own direction
+    // (the reference path, `screen` off, takes the offset's own direction)
+    let blocked = screen && (0..n).all(|k| pbar[k] == pbar[block_of(k, nb)]);
+    if !blocked {
+        dq.push(lp);
+    }
     let sens = m.sensitivities(prefix, &h.swa, &qbar, &dq);
     let g: Vec<Vec<Bx>> = (0..=n)
         .map(|k| {
@@ -385,7 +394,19 @@ fn solve_screened(
                 .collect()
         })
         .collect();
-    let shift = &sens.d[4 * nb];
+    let shift: Vec<[f64; NX]> = if blocked {
+        g.iter()
+            .map(|gk| {
+                std::array::from_fn(|i| {
+                    (0..nb)
+                        .map(|b| (0..4).map(|wh| gk[b][(i, wh)] * pbar[b][wh]).sum::<f64>())
+                        .sum()
+                })
+            })
+            .collect()
+    } else {
+        sens.d[4 * nb].clone()
+    };
     let xs = &sens.x;
     // variables: block pressures, yaw-rate slacks per interval from `start` on, slip slacks
     // per wheel, ax slack; the intervals before `start` (the dead time) do not depend on P:

@@ -293,7 +293,8 @@ fn qp_linearised_slip_limits_hold() {
 }
 
 /// The screening leaves the QP's solution as it is: with and without it (every row in the
-/// QP), at a tight tolerance, the pressures agree, for proposals that are safe (most rows
+/// QP, and the warm start's offset by its own sensitivity direction instead of from the
+/// blocks'), at a tight tolerance, the pressures agree, for proposals that are safe (most rows
 /// left out), in the wrong direction under understeer, and heavy enough to lock the wheels
 /// (slip rows active), with and without hydraulics in the prediction.
 #[test]
