@@ -226,7 +226,7 @@ impl Model {
     /// `dynamics::step`, in passes of [`SENSITIVITY_CHUNK`] directions). Exact like the chained
     /// step Jacobians of [`Model::linearise_from`] (equal to rounding) for a few directions at
     /// the cost of the model's right-hand side in dual numbers, without the state-sized matrix
-    /// products: what the QP needs (its block pressures and one offset direction).
+    /// products: what the QP needs (its block pressures, 8 directions by default).
     pub fn sensitivities(
         &self,
         prefix: &[[f64; NX]],

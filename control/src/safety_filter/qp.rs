@@ -1,8 +1,9 @@
 //! Hard-constraint mode (not in the paper): one QP per invocation, real-time-iteration style.
 //!
 //! The model is linearised along the warm-start roll-out (P_bar, x_bar) and condensed: the
-//! exact sensitivities d x_k / d P_b of the states to the block pressures (and to the offset
-//! of the warm start) by forward-mode dual numbers through the model
+//! exact sensitivities d x_k / d P_b of the states to the block pressures (the offset of
+//! the warm start from them, or by a direction of its own when the warm start is not
+//! constant over the blocks) by forward-mode dual numbers through the model
 //! ([`Model::sensitivities`]; the same as chaining the interval Jacobians A_k, B_k,
 //! S_{k+1} = A_k S_k + B_k dQ_k, to rounding, without the state-sized matrix products), so
 //! the predicted yaw rate, slip ratios and mean ax are affine in
