@@ -341,7 +341,7 @@ fn solve_screened(
     let l = &m.layout;
     // the model is driven by the wheel pressures Q = Q0 + L P (brake hydraulics,
     // super::actuator; L = identity without them); Q_0..Q_(s-1) do not depend on P (rows of
-    // L zero), so the Jacobians start at interval s
+    // L zero), so the sensitivities start at interval s
     let qbar = h.actuator.wheel_pressures(pbar);
     let lm = h.actuator.sensitivity(n);
     // mult[j][b] = sum over the intervals i of block b of L_ji; lp[j] = (L P_bar)_j
