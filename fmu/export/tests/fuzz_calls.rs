@@ -6,12 +6,15 @@
 //! valid fmi2Status, and the layer refuses what it must. `YAWGUARD_FUZZ_CALLS` sets the
 //! number of calls (default 20 000 here; scripts/reliability.sh runs 1 000 000).
 
+mod common;
+
+use common::{callbacks, quiet_logger};
 use fmu_export::entry;
 use fmu_export::ffi::*;
 use fmu_export::{Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use rand::{RngExt, SeedableRng};
 use serde::{Deserialize, Serialize};
-use std::ffi::{c_char, c_int, c_void, CString};
+use std::ffi::{c_char, c_int, CString};
 
 #[derive(Clone, Serialize, Deserialize, Debug, PartialEq)]
 struct Fuzzed {
@@ -88,44 +91,6 @@ impl FmuModel for Fuzzed {
     }
 }
 
-unsafe extern "C" fn quiet_logger(
-    _env: *mut c_void,
-    _name: *const c_char,
-    _status: c_int,
-    _category: *const c_char,
-    _message: *const c_char,
-) {
-}
-
-fn callbacks() -> Fmi2CallbackFunctions {
-    Fmi2CallbackFunctions {
-        // SAFETY: see tests/state_machine.rs: the layer passes no variadic arguments.
-        logger: Some(unsafe {
-            std::mem::transmute::<
-                unsafe extern "C" fn(
-                    *mut c_void,
-                    *const c_char,
-                    c_int,
-                    *const c_char,
-                    *const c_char,
-                ),
-                unsafe extern "C" fn(
-                    *mut c_void,
-                    *const c_char,
-                    c_int,
-                    *const c_char,
-                    *const c_char,
-                    ...
-                ),
-            >(quiet_logger)
-        }),
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: std::ptr::null_mut(),
-    }
-}
-
 fn valid(s: Fmi2Status) -> bool {
     matches!(
         s,
@@ -155,7 +120,7 @@ fn random_call_sequences_never_crash() {
     let res = CString::new("file:///tmp/fuzz%20dir/resources/").unwrap();
     let text = CString::new("some text").unwrap();
     // outlives every instance; dropped at the end (valgrind counts no leak of the test's own)
-    let cb_box = Box::new(callbacks());
+    let cb_box = Box::new(callbacks(quiet_logger));
     let cb: &Fmi2CallbackFunctions = &cb_box;
     let specials = [
         f64::NAN,

@@ -2,6 +2,9 @@
 //! state, on a small test model; and the C entry points' handling of panics, NULL pointers,
 //! wrong GUIDs and FMU states.
 
+mod common;
+
+use common::callbacks;
 use fmu_export::entry;
 use fmu_export::ffi::*;
 use fmu_export::instance::{describe, shared_table, Instance, State};
@@ -501,41 +504,11 @@ unsafe extern "C" fn test_logger(
     MESSAGES.lock().unwrap().push((status, cat, msg));
 }
 
-fn callbacks() -> Fmi2CallbackFunctions {
-    Fmi2CallbackFunctions {
-        // SAFETY: stable Rust cannot define a C-variadic function; our FMUs never pass
-        // variadic arguments (the message is preformatted), so the extra ones are ignored.
-        logger: Some(unsafe {
-            std::mem::transmute::<
-                unsafe extern "C" fn(
-                    *mut c_void,
-                    *const c_char,
-                    c_int,
-                    *const c_char,
-                    *const c_char,
-                ),
-                unsafe extern "C" fn(
-                    *mut c_void,
-                    *const c_char,
-                    c_int,
-                    *const c_char,
-                    *const c_char,
-                    ...
-                ),
-            >(test_logger)
-        }),
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: std::ptr::null_mut(),
-    }
-}
-
 fn c_instantiate(guid: &str, logging: bool) -> Fmi2Component {
     let name = CString::new("entry").unwrap();
     let g = CString::new(guid).unwrap();
     let res = CString::new("file:///tmp/some%20dir/resources").unwrap();
-    let cb = Box::leak(Box::new(callbacks()));
+    let cb = Box::leak(Box::new(callbacks(test_logger)));
     unsafe {
         entry::instantiate::<Integrator>(
             name.as_ptr(),
@@ -675,7 +648,7 @@ fn instantiate_refuses_wrong_guid_and_model_exchange() {
     assert!(logged_containing("GUID '{wrong}' does not match"));
     let name = CString::new("me").unwrap();
     let g = CString::new(guid()).unwrap();
-    let cb = callbacks();
+    let cb = callbacks(test_logger);
     let c = unsafe {
         entry::instantiate::<Integrator>(
             name.as_ptr(),
@@ -717,7 +690,7 @@ fn categories_follow_logging_on_and_set_debug_logging() {
     let name = CString::new("cats").unwrap();
     let g = CString::new(guid()).unwrap();
     let bad_uri = CString::new("http://example/res-cats").unwrap();
-    let cb = Box::leak(Box::new(callbacks()));
+    let cb = Box::leak(Box::new(callbacks(test_logger)));
     let count = |text: &str| {
         MESSAGES
             .lock()
