@@ -22,17 +22,48 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(into = "Saved", from = "Saved")]
 pub struct Reference {
-    vehicle: ReferenceVehicle,
+    /// The simulator; none before the first initialisation (where it starts, the
+    /// straight-running equilibrium, depends on the parameters and `vx0` set before it, so it
+    /// is solved there and not at instantiation).
+    vehicle: Option<ReferenceVehicle>,
+    /// The vehicle at the start equilibrium of the last initialisation, with what it was
+    /// solved for: an initialisation with the same parameters and `vx0` (the export layer
+    /// runs `initialize` before reads in initialisation mode and again at its end) starts
+    /// from a copy of it instead of solving the equilibrium again. Not serialised.
+    start: Option<Start>,
     params: RefParams,
     input: Input<f64>,
     out: RefOutputs,
     vx0: f64,
+    /// How many times this instance solved the start equilibrium (for the tests).
+    solves: u32,
+}
+
+/// A vehicle at its start equilibrium and what that equilibrium was solved for.
+#[derive(Debug, Clone)]
+struct Start {
+    params: RefParams,
+    vx0: f64,
+    vehicle: ReferenceVehicle,
+}
+
+impl Start {
+    /// Solved for exactly these values (bit for bit: a changed parameter solves again).
+    fn is_for(&self, params: &RefParams, vx0: f64) -> bool {
+        self.vx0.to_bits() == vx0.to_bits()
+            && self
+                .params
+                .v
+                .iter()
+                .zip(&params.v)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+    }
 }
 
 /// The serialised form of [`Reference`]: what determines it; outputs are recomputed.
 #[derive(Serialize, Deserialize)]
 struct Saved {
-    vehicle: SavedReference,
+    vehicle: Option<SavedReference>,
     params: Vec<f64>,
     input: [f64; NU],
     vx0: f64,
@@ -41,7 +72,7 @@ struct Saved {
 impl From<Reference> for Saved {
     fn from(r: Reference) -> Self {
         Saved {
-            vehicle: r.vehicle.save(),
+            vehicle: r.vehicle.as_ref().map(ReferenceVehicle::save),
             params: r.params.v.to_vec(),
             input: r.input.to_array(),
             vx0: r.vx0,
@@ -51,18 +82,23 @@ impl From<Reference> for Saved {
 
 impl From<Saved> for Reference {
     fn from(s: Saved) -> Self {
-        let vehicle = ReferenceVehicle::restore(&s.vehicle);
+        let vehicle = s.vehicle.as_ref().map(ReferenceVehicle::restore);
         let mut params = RefParams::escort();
         for (d, v) in params.v.iter_mut().zip(&s.params) {
             *d = *v;
         }
-        let out = vehicle.outputs();
+        let out = vehicle
+            .as_ref()
+            .map(ReferenceVehicle::outputs)
+            .unwrap_or_default();
         Reference {
             vehicle,
+            start: None,
             params,
             input: Input::from_array(&s.input),
             out,
             vx0: s.vx0,
+            solves: 0,
         }
     }
 }
@@ -162,8 +198,28 @@ const EXTRA_WHEELS: &[WheelOut<RefOutputs>] = &[
 ];
 
 impl Reference {
-    fn evaluate(&mut self) {
-        self.vehicle.outputs_into(&mut self.out);
+    /// The vehicle at the start equilibrium for the current parameters and `vx0` at
+    /// `start_time`, solved only if the last one was for other values.
+    fn vehicle_at_start(&mut self, start_time: f64) -> ReferenceVehicle {
+        let reuse = self
+            .start
+            .as_ref()
+            .filter(|s| s.is_for(&self.params, self.vx0));
+        let mut vehicle = match reuse {
+            Some(s) => s.vehicle.clone(),
+            None => {
+                let v = ReferenceVehicle::straight(self.params, self.vx0, start_time);
+                self.solves += 1;
+                self.start = Some(Start {
+                    params: self.params,
+                    vx0: self.vx0,
+                    vehicle: v.clone(),
+                });
+                v
+            }
+        };
+        vehicle.time = start_time;
+        vehicle
     }
 }
 
@@ -216,45 +272,49 @@ impl FmuModel for Reference {
             |m, i, x| {
                 m.params.v[i] = x;
                 // a tunable parameter changed while running takes effect at once
-                m.vehicle.set_params(m.params);
+                if let Some(v) = m.vehicle.as_mut() {
+                    v.set_params(m.params);
+                }
             },
         ));
         vars
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        let params = RefParams::escort();
-        let vehicle = ReferenceVehicle::new(params);
-        let out = vehicle.outputs();
+        // no vehicle yet: its start depends on the parameters and vx0 still to be set
         Ok(Reference {
-            vehicle,
-            params,
+            vehicle: None,
+            start: None,
+            params: RefParams::escort(),
             input: Input::default(),
-            out,
+            out: RefOutputs::default(),
             vx0: 0.0,
+            solves: 0,
         })
     }
 
     fn initialize(&mut self, _log: &Log, start_time: f64) -> Result<(), String> {
-        self.vehicle.set_params(self.params);
-        self.vehicle.reset_straight(self.vx0, start_time);
+        let mut vehicle = self.vehicle_at_start(start_time);
         // the inputs set before initialisation are the held inputs at the start
-        let u = self.input;
-        self.vehicle.hold_input(&u);
-        self.evaluate();
+        vehicle.hold_input(&self.input);
+        vehicle.outputs_into(&mut self.out);
+        self.vehicle = Some(vehicle);
         Ok(())
     }
 
     fn do_step(&mut self, _log: &Log, _t: f64, h: f64) -> Result<StepOutcome, String> {
+        let Some(vehicle) = self.vehicle.as_mut() else {
+            return Err("fmi2DoStep before initialisation".into());
+        };
         let u = self.input;
-        self.vehicle.step(&u, h);
-        if self.vehicle.state.iter().any(|v| !v.is_finite()) {
+        vehicle.step(&u, h);
+        if vehicle.state.iter().any(|v| !v.is_finite()) {
             return Err(format!(
                 "the reference vehicle's state is not finite at t = {} s",
-                self.vehicle.time
+                vehicle.time
             ));
         }
-        self.evaluate();
+        vehicle.outputs_into(&mut self.out);
         Ok(StepOutcome::Done)
     }
 }
@@ -266,3 +326,112 @@ pub const VEHICLE: &str = REF_VEHICLE;
 pub const INTERNAL_STEP: f64 = MAX_SUBSTEP;
 
 export_fmu!(Reference);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmu_export::instance::{describe, Instance};
+
+    fn vr(name: &str) -> u32 {
+        Reference::variables()
+            .iter()
+            .find(|v| v.desc.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .desc
+            .value_reference
+    }
+
+    fn instance() -> Instance<Reference> {
+        let guid = describe::<Reference>().unwrap().1.guid;
+        let ctx = Context {
+            instance_name: "reference".into(),
+            resources: None,
+        };
+        Instance::new(&guid, ctx, Log::silent()).unwrap()
+    }
+
+    /// The start equilibrium as solved from scratch for `params` and `vx0`.
+    fn fresh_state(params: RefParams, vx0: f64) -> Vec<f64> {
+        let mut v = ReferenceVehicle::new(RefParams::escort());
+        v.set_params(params);
+        v.reset_straight(vx0, 0.0);
+        v.state.to_vec()
+    }
+
+    fn state(i: &Instance<Reference>) -> Vec<f64> {
+        i.model().vehicle.as_ref().unwrap().state.to_vec()
+    }
+
+    /// Instantiation solves nothing, a run through initialisation mode the way the master
+    /// does it (outputs read, inputs set, outputs read again, exit) solves the equilibrium
+    /// once, and a changed parameter or vx0 solves it again; every start is the one a fresh
+    /// solve gives, bit for bit.
+    #[test]
+    fn equilibrium_solved_once_per_initialisation_and_again_on_a_change() {
+        let mut i = instance();
+        assert_eq!(i.model().solves, 0);
+        assert!(i.model().vehicle.is_none());
+        let (vx0, mass, swa, yaw) = (
+            vr("vx0"),
+            vr("sprung_mass"),
+            vr("steering_wheel_angle"),
+            vr("yaw_rate"),
+        );
+        i.setup_experiment(0.0, Some(1.0)).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.set_real(&[vx0], &[22.0]).unwrap();
+        let mut y = [0.0];
+        i.get_real(&[yaw], &mut y).unwrap();
+        i.set_real(&[swa], &[0.3]).unwrap();
+        i.get_real(&[yaw], &mut y).unwrap();
+        i.exit_initialization_mode().unwrap();
+        assert_eq!(i.model().solves, 1);
+        assert_eq!(state(&i), fresh_state(RefParams::escort(), 22.0));
+        assert_eq!(
+            i.model().vehicle.as_ref().unwrap().input(),
+            &i.model().input
+        );
+
+        // a changed parameter is honoured: solved again, for the new value
+        i.reset().unwrap();
+        i.setup_experiment(0.0, Some(1.0)).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.set_real(&[vx0], &[22.0]).unwrap();
+        i.get_real(&[yaw], &mut y).unwrap();
+        assert_eq!(i.model().solves, 1);
+        let mut p = RefParams::escort();
+        let m = p.v[RefParams::index_of("sprung_mass").unwrap()] * 1.2;
+        p.set_by_name("sprung_mass", m).unwrap();
+        i.set_real(&[mass], &[m]).unwrap();
+        i.get_real(&[yaw], &mut y).unwrap();
+        assert_eq!(i.model().solves, 2);
+        assert_eq!(state(&i), fresh_state(p, 22.0));
+        i.set_real(&[vx0], &[25.0]).unwrap();
+        i.exit_initialization_mode().unwrap();
+        assert_eq!(i.model().solves, 3);
+        assert_eq!(state(&i), fresh_state(p, 25.0));
+        i.do_step(0.0, 0.001).unwrap();
+    }
+
+    /// A state serialised before initialisation (no vehicle yet) and after reads back as
+    /// the same state.
+    #[test]
+    fn serialised_state_round_trips_before_and_after_initialisation() {
+        let mut i = instance();
+        let bytes = i.serialize(&i.snapshot().unwrap()).unwrap();
+        let s = i.deserialize(&bytes).unwrap();
+        i.restore(&s).unwrap();
+        assert!(i.model().vehicle.is_none());
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.set_real(&[vr("vx0")], &[20.0]).unwrap();
+        i.exit_initialization_mode().unwrap();
+        i.do_step(0.0, 0.001).unwrap();
+        let before = state(&i);
+        let bytes = i.serialize(&i.snapshot().unwrap()).unwrap();
+        i.do_step(0.001, 0.001).unwrap();
+        let s = i.deserialize(&bytes).unwrap();
+        i.restore(&s).unwrap();
+        assert_eq!(state(&i), before);
+    }
+}

@@ -145,6 +145,13 @@ pub struct SavedReference {
 impl ReferenceVehicle {
     /// A vehicle at rest at the origin with parameters `params`.
     pub fn new(params: RefParams) -> Self {
+        Self::straight(params, 0.0, 0.0)
+    }
+
+    /// A vehicle with parameters `params` running straight at `vx0` [m/s] at time `t0`: what
+    /// [`ReferenceVehicle::new`] and then [`ReferenceVehicle::reset_straight`] give, with the
+    /// equilibrium solved once instead of twice.
+    pub fn straight(params: RefParams, vx0: f64, t0: f64) -> Self {
         let derived = Derived::new(&params);
         let mut v = ReferenceVehicle {
             params,
@@ -160,7 +167,7 @@ impl ReferenceVehicle {
             kinematic_cache: None,
             known: RefCell::new(None),
         };
-        v.reset_straight(0.0, 0.0);
+        v.reset_straight(vx0, t0);
         v
     }
 
