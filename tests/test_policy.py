@@ -111,3 +111,51 @@ def test_broken_policy_file_is_refused(slave_factory, tmp_path):
     with pytest.raises(Exception):
         s.fmu.exitInitializationMode()
     assert s.logged("policy.json"), s.messages
+
+
+def test_policy_read_once_per_instance_and_a_changed_file_honoured(slave_factory, tmp_path):
+    """The policy file is read once per initialisation although the export layer initialises
+    before every read in initialisation mode and again at its end (the master's
+    initialisation reads outputs, sets inputs and reads again); a policy_file set after the
+    policy was read, in initialisation mode or after fmi2Reset, is the one used. (fmi2Reset
+    starts a fresh model, which reads its file again.)"""
+    d = tmp_path / "other"
+    d.mkdir()
+    spec = json.loads(POLICY.read_text())
+    for a in spec["action"]:
+        a["high"] = 0.5 * a["high"]
+    other = d / "policy.json"
+    other.write_text(json.dumps(spec))
+    shutil.copy(POLICY.parent / spec["weights"], d / spec["weights"])
+    obs = observations(1, seed=5)
+    s = slave_factory("policy", logging_on=True)
+
+    def reads():
+        return [m for _, _, m in s.messages if m.startswith("policy: ")]
+
+    def initialise(file_in_init_mode=None):
+        s.fmu.setupExperiment(startTime=0.0)
+        s.fmu.enterInitializationMode()
+        s.get(ACT[0])
+        for name in OBS:
+            s.set(name, obs[name][0])
+        s.get(ACT[0])
+        if file_in_init_mode:
+            s.fmu.setString([s.vr["policy_file"]], [file_in_init_mode])
+            s.get(ACT[0])
+        s.fmu.exitInitializationMode()
+        s.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        return np.array([s.get(a) for a in ACT])
+
+    base = initialise()
+    assert len(reads()) == 1 and "other" not in reads()[0], reads()
+    assert base.max() > 1.0, base
+    # set in initialisation mode after the default file was read: read, and used
+    s.fmu.reset()
+    halved = initialise(file_in_init_mode=str(other))
+    assert str(other) in reads()[-1], reads()
+    np.testing.assert_allclose(halved, 0.5 * base, rtol=0, atol=1e-12)
+    # after fmi2Reset the start value (the packaged policy) is back
+    s.fmu.reset()
+    np.testing.assert_array_equal(initialise(), base)
+    assert "other" not in reads()[-1], reads()

@@ -6,7 +6,10 @@
 //! The policy is read at initialisation from the file the `policy_file` parameter names,
 //! relative to the FMU's resources/ (default `policy.json`, the committed policy packaged
 //! there: stage 2 of `scenarios/train_reference.toml`, trained on the reference plant; see
-//! RESULTS.md section 4) or absolute: another policy drops in without rebuilding.
+//! RESULTS.md section 4) or absolute: another policy drops in without rebuilding. It is read
+//! once per instance: the export layer's further `initialize` calls (before reads in
+//! initialisation mode, and at its end) read it again only if `policy_file` names another
+//! file by then (fmi2Reset starts a fresh model, which reads it at its initialisation).
 //! The pressures at t + h are the policy's action for the inputs set at t, held over the
 //! step; the policy was trained to act every `decision_period` seconds (its policy.json),
 //! so a system file steps it with `every = decision_period / step`. No control logic here.
