@@ -199,8 +199,33 @@ pub fn run_job(job: &Job, stop: Option<f64>) -> JobResult {
     }
 }
 
+/// One line for a finished run, for when no progress bar shows: `[done/total elapsed]`,
+/// the status, the run's wall time and its directory, and the reason when it failed.
+fn finished_line(done: usize, total: usize, elapsed_s: f64, wall_s: f64, r: &JobResult) -> String {
+    let status = match r.status {
+        Status::Completed => "completed",
+        Status::Discarded => "stopped by fmi2Discard",
+        Status::Failed => "FAILED",
+    };
+    let secs = elapsed_s.max(0.0).round() as u64;
+    let mut line = format!(
+        "[{done}/{total} {}m{:02}s] {status} in {wall_s:.1} s: {}",
+        secs / 60,
+        secs % 60,
+        r.job.out.display()
+    );
+    if r.status == Status::Failed {
+        line.push_str(": ");
+        line.push_str(r.message.as_deref().unwrap_or("no message"));
+    }
+    line
+}
+
 /// Runs the jobs on a rayon pool of `workers` threads (each run steps serially on its
-/// thread); `progress` shows a bar on stderr. The results are in the order of `jobs`.
+/// thread). `progress` shows a bar on stderr when stderr is a terminal; without one (no
+/// bar asked for, or stderr a file or pipe, where the bar would draw nothing) a line per
+/// finished run goes to stderr instead ([`finished_line`]). The results are in the order of
+/// `jobs`.
 pub fn run_all(jobs: &[Job], workers: usize, stop: Option<f64>, progress: bool) -> Vec<JobResult> {
     let bar = if progress {
         let b = indicatif::ProgressBar::new(jobs.len() as u64);
@@ -213,12 +238,29 @@ pub fn run_all(jobs: &[Job], workers: usize, stop: Option<f64>, progress: bool) 
     } else {
         indicatif::ProgressBar::hidden()
     };
+    // a hidden bar prints nothing, not even its println lines
+    let lines = bar.is_hidden();
+    let started = std::time::Instant::now();
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let workers = workers.clamp(1, jobs.len().max(1));
     let run = || -> Vec<JobResult> {
         jobs.par_iter()
             .map(|job| {
+                let t0 = std::time::Instant::now();
                 let r = run_job(job, stop);
-                if r.status == Status::Failed {
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if lines {
+                    eprintln!(
+                        "{}",
+                        finished_line(
+                            n,
+                            jobs.len(),
+                            started.elapsed().as_secs_f64(),
+                            t0.elapsed().as_secs_f64(),
+                            &r
+                        )
+                    );
+                } else if r.status == Status::Failed {
                     bar.println(format!(
                         "run {} failed: {}",
                         job.out.display(),
@@ -263,5 +305,29 @@ mod tests {
         assert_eq!(jobs[9].fmus[0].path, PathBuf::from("other.fmu"));
         assert!("plant".parse::<FmuOverride>().is_err());
         assert!("=x.fmu".parse::<FmuOverride>().is_err());
+    }
+
+    #[test]
+    fn finished_lines_name_the_run_and_a_failure_its_reason() {
+        let job = plan(&[PathBuf::from("a.toml")], &[], &[], &[], Path::new("out"))
+            .pop()
+            .unwrap();
+        let mut r = JobResult {
+            job,
+            status: Status::Completed,
+            message: None,
+            metrics: Default::default(),
+            instances: Vec::new(),
+        };
+        assert_eq!(
+            finished_line(3, 12, 125.4, 9.87, &r),
+            "[3/12 2m05s] completed in 9.9 s: out/a"
+        );
+        r.status = Status::Failed;
+        r.message = Some("fmi2DoStep returned fmi2Error".into());
+        assert_eq!(
+            finished_line(12, 12, 0.2, 0.1, &r),
+            "[12/12 0m00s] FAILED in 0.1 s: out/a: fmi2DoStep returned fmi2Error"
+        );
     }
 }

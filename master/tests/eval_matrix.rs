@@ -172,6 +172,25 @@ fn eval_small_matrix_schema_and_known_relations() {
     let rows = j["rows"].as_array().unwrap();
     // 3 controllers x 2 friction values + 2 amplitudes x 2 directions x 2 controllers
     assert_eq!(rows.len(), 6 + 8);
+    // without the bar, a line per finished run on stderr: the slowly increasing steer's two
+    // runs, then every row's
+    let err = String::from_utf8_lossy(&o.stderr);
+    let done: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("] completed in "))
+        .collect();
+    assert!(
+        done.iter()
+            .any(|l| l.starts_with("[2/2 ") && l.contains("sis_")),
+        "{err}"
+    );
+    for r in rows {
+        let d = r["run_dir"].as_str().unwrap();
+        assert!(
+            done.iter().any(|l| l.ends_with(d)),
+            "no line for {d}: {err}"
+        );
+    }
     let keys = [
         "plant",
         "maneuver",
