@@ -19,7 +19,9 @@ rm -rf "$out"
 mkdir -p "$out"
 base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline \
     --vehicle-file "$out/vehicle.toml")
-SF_PLANT7=${SF_PLANT7---set safety_filter.brake_lag=0 --set safety_filter.brake_dead_time=0 --set safety_filter.horizon=6}
+# the *_sf files are written for plant7 (no brake hydraulics: the filter predicts without them); on the
+# reference plant the filter gets its defaults back (the calibrated brake line), SF_REFERENCE
+SF_REFERENCE=${SF_REFERENCE---set safety_filter.brake_lag=@start --set safety_filter.brake_dead_time=@start --set safety_filter.horizon=@start}
 pol=()
 if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 for m in fmvss126 jturn dlc free; do
@@ -34,9 +36,8 @@ for m in fmvss126 jturn dlc free; do
         "$bin/yawguard" run "scenarios/${m}_policy.toml" --out "$out/$p/${m}_policy" \
             "${fmu[@]}" $pl $drv "${pol[@]}" > /dev/null
         sys="scenarios/${m}_policy_sf.toml"
-        # on plant7 (no brake hydraulics) the filter predicts without them (SF_PLANT7)
         sf=()
-        if [ "$p" = plant7 ]; then read -r -a sf <<< "${SF_PLANT7:-}"; fi
+        if [ "$p" = reference ]; then read -r -a sf <<< "${SF_REFERENCE:-}"; fi
         # shellcheck disable=SC2086
         "$bin/yawguard" run "$sys" \
             --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" "${sf[@]}" > /dev/null

@@ -20,10 +20,11 @@ base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline
 for plant in plant7 reference; do
     fmu=()
     extra=""
-    # plant7 has no brake hydraulics: the filter predicts without them there
-    sf="--set safety_filter.brake_lag=0 --set safety_filter.brake_dead_time=0 --set safety_filter.horizon=6"
+    # the *_sf files are written for plant7 (no brake hydraulics: the filter predicts without
+    # them); on the reference plant the filter gets its defaults back (the calibrated brake line)
+    sf=
     if [ "$plant" = reference ]; then
-        sf=
+        sf="--set safety_filter.brake_lag=@start --set safety_filter.brake_dead_time=@start --set safety_filter.horizon=@start"
         fmu=(--fmu plant=dist/reference.fmu)
         extra="$drv $base"
     fi

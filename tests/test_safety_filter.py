@@ -139,10 +139,6 @@ def yawguard():
     return ROOT / "target" / "release" / "yawguard"
 
 
-PLANT7_FILTER = ["--set", "safety_filter.brake_lag=0", "--set", "safety_filter.brake_dead_time=0",
-                 "--set", "safety_filter.horizon=6"]
-
-
 def master_run(yawguard, tmp_path, system, *args):
     out = tmp_path / system
     subprocess.run([str(yawguard), "run", str(ROOT / "scenarios" / f"{system}.toml"),
@@ -154,9 +150,8 @@ def test_faulty_ai_fails_fmvss126_without_the_filter_and_passes_with_it(yawguard
     alone = master_run(yawguard, tmp_path, "fmvss126_faulty")["metrics"]
     assert alone["fmvss126_pass"] is False
     for mode in ["0", "1"]:
-        # plant7 has no brake hydraulics: the filter predicts without them
-        s = master_run(yawguard, tmp_path, "fmvss126_faulty_sf", "--set", f"safety_filter.mode={mode}",
-                       *PLANT7_FILTER)
+        # (plant7 has no brake hydraulics: the system file has the filter predict without them)
+        s = master_run(yawguard, tmp_path, "fmvss126_faulty_sf", "--set", f"safety_filter.mode={mode}")
         m = s["metrics"]
         assert m["fmvss126_pass"] is True, (mode, m)
         assert m["yaw_rate_rmse"] < 0.5 * alone["yaw_rate_rmse"]

@@ -197,7 +197,12 @@ impl fmt::Display for Value {
     }
 }
 
-/// A `--set inst.var=value` override (value as text, parsed by the variable's type).
+/// The `--set` value that leaves a variable at its FMU's start value (drops the system file's
+/// setting of it).
+pub use stages::START_VALUE;
+
+/// A `--set inst.var=value` override (value as text, parsed by the variable's type;
+/// [`START_VALUE`], `@start`, drops the variable's setting so the FMU's start value holds).
 #[derive(Debug, Clone)]
 pub struct Override {
     /// `instance.variable` (or just `variable` for `simulate`).

@@ -117,6 +117,68 @@ fn rl_safety_filter_systems_run_with_the_filter_in_charge() {
     }
 }
 
+/// The `*_sf.toml` files are written for plant7 (no brake hydraulics): their filter predicts
+/// without them (brake_lag = brake_dead_time = 0, horizon 6), and `--set inst.var=@start`
+/// drops those settings again (the filter's defaults, for a plant with hydraulics).
+#[test]
+fn sf_systems_predict_without_hydraulics_and_start_restores_the_defaults() {
+    if !have_dist(&[
+        "driver",
+        "baseline",
+        "fault",
+        "plant7",
+        "policy",
+        "safety_filter",
+    ]) {
+        return;
+    }
+    let names = ["brake_lag", "brake_dead_time", "horizon"];
+    let mut files: Vec<_> = std::fs::read_dir(root().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with("_sf.toml"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 8, "{files:?}");
+    let settings = |file: &Path, overrides: Vec<Override>| {
+        let out = fresh_dir("sf_settings");
+        let opts = LoadOptions {
+            overrides,
+            ..Default::default()
+        };
+        let sys = system::load(file, &out, &opts).unwrap_or_else(|e| panic!("{e}"));
+        let sf = sys
+            .instances
+            .iter()
+            .find(|i| i.name == "safety_filter")
+            .unwrap();
+        assert!(sys
+            .instances
+            .iter()
+            .any(|i| i.name == "plant" && i.fmu.model.model_name == "plant7"));
+        sf.settings
+            .iter()
+            .map(|(v, x)| (sf.fmu.model.variables[*v].name.clone(), x.clone()))
+            .filter(|(n, _)| names.contains(&n.as_str()))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    for f in &files {
+        let s = settings(f, Vec::new());
+        let want = [
+            ("brake_dead_time", system::Value::Real(0.0)),
+            ("brake_lag", system::Value::Real(0.0)),
+            ("horizon", system::Value::Int(6)),
+        ]
+        .map(|(n, v)| (n.to_string(), v));
+        assert_eq!(s, want.into(), "{}", f.display());
+        let back = names
+            .iter()
+            .map(|n| set(&format!("safety_filter.{n}"), system::START_VALUE))
+            .collect();
+        assert!(settings(f, back).is_empty(), "{}", f.display());
+    }
+}
+
 fn yawguard() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_yawguard"));
     c.current_dir(root());

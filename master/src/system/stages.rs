@@ -600,8 +600,14 @@ pub(super) fn instance_settings(
     all
 }
 
+/// The `--set` value that leaves a variable at its FMU's start value: the system file's
+/// setting of it (and the overrides before) are dropped, e.g. a plant7 scenario's
+/// plant-specific setting of another instance when `--fmu` puts another plant in.
+pub const START_VALUE: &str = "@start";
+
 /// Applies the `--set` overrides (a parameter or a start value by the variable's
-/// causality) on top of the file's settings; their problems carry no line number.
+/// causality) on top of the file's settings; their problems carry no line number. A value
+/// of [`START_VALUE`] removes the variable's setting instead.
 pub(super) fn apply_overrides(
     overrides: &[Override],
     scope: &Scope,
@@ -635,6 +641,11 @@ pub(super) fn apply_overrides(
             }
         }
         if let Some(r) = scope.resolve(ctx, &key, &s) {
+            if o.value == START_VALUE {
+                // the FMU's own start value: the file's setting (and earlier overrides) go
+                settings[r.inst].retain(|(vi, _)| *vi != r.var);
+                continue;
+            }
             let var = scope.var(r);
             let what = if var.causality == Causality::Parameter {
                 "parameter"
