@@ -3,6 +3,10 @@
 #   default    the default run: yawguard calibrate --traces runs/traces --out runs/bench_calibrate/default
 #   windows    what the window length L and stride s do to time and accuracy (12 epochs each)
 #   structure  the model-structure bound: fit on the validation traces themselves
+#   ablation   which reference effect is the gap: the full reference against variants with
+#              one effect removed (open-loop replay, no fitting; learn example
+#              structure_ablation), then the structure bound against the traces of the
+#              variants in $ABLATE (default "no_lat_relax rigid_roll")
 #   summary    the table of every run above that exists
 # Traces: runs/traces (made with `yawguard traces` when missing; needs dist/*.fmu, see README).
 set -euo pipefail
@@ -40,8 +44,17 @@ structure)
     ln -sfn "$(realpath "$TRACES/validation")" "$s/validation"
     run structure --traces "$s"
     ;;
+ablation)
+    cargo build --release --quiet -p learn --example structure_ablation
+    A=target/release/examples/structure_ablation
+    "$A" "$TRACES"
+    for v in ${ABLATE:-no_lat_relax rigid_roll}; do
+        "$A" "$TRACES" --write "$v" "$OUT/ablation_$v"
+        run "structure_$v" --traces "$OUT/ablation_$v"
+    done
+    ;;
 summary) ;;
-*) echo "unknown mode '$mode' (default, windows, structure, summary)" >&2; exit 2 ;;
+*) echo "unknown mode '$mode' (default, windows, structure, ablation, summary)" >&2; exit 2 ;;
 esac
 python3 - "$OUT" <<'PY'
 import json, pathlib, sys
