@@ -35,39 +35,49 @@ pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) ->
 }
 
 /// The dual directions of one stage: the state entries the right-hand side depends on (all
-/// but the ground-frame position x, y, which nothing depends on) and the steering input.
-/// Brake pressures and drive torques enter only their own wheel's spin equation; their
+/// but the ground-frame position x, y, which nothing depends on, and the lagged slips when
+/// both relaxation lengths are 0: then nothing depends on them and their derivatives are 0,
+/// so their rows and columns of the step Jacobian are those of the identity) and the steering
+/// input. Brake pressures and drive torques enter only their own wheel's spin equation; their
 /// columns come from [`spin_input_partials`].
 const STAGE_SEEDS: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, NX];
 
-/// Number of dual directions per stage.
-pub const STAGE_DIRECTIONS: usize = STAGE_SEEDS.len();
+/// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
+const STAGE_SEEDS_RELAX: [usize; 15] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, NX];
 
-type StageDual = DualSVec64<STAGE_DIRECTIONS>;
+/// Number of dual directions per stage without / with tyre relaxation.
+pub const STAGE_DIRECTIONS: [usize; 2] = [STAGE_SEEDS.len(), STAGE_SEEDS_RELAX.len()];
 
-/// Derivatives of 12 state-sized quantities w.r.t. (state, input): 12 x 21.
+/// True when a relaxation length is not 0, i.e. the lagged slips are live states.
+fn relaxation_on(p: &Params<f64>) -> bool {
+    p.relaxation_length_front() != 0.0 || p.relaxation_length_rear() != 0.0
+}
+
+/// Derivatives of 16 state-sized quantities w.r.t. (state, input): 16 x 25.
 type Mat = SMatrix<f64, NX, NXU>;
 
-/// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du].
-fn stage_partials(
-    pd: &Params<StageDual>,
+/// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du],
+/// with one dual direction per entry of `seeds`.
+fn stage_partials<const N: usize>(
+    pd: &Params<DualSVec64<N>>,
     p1: &Params<Dual64>,
     s: &[f64; NX],
     u: &Input<f64>,
+    seeds: &[usize; N],
 ) -> ([f64; NX], Mat) {
     let ua = u.to_array();
     let value = |v: usize| if v < NX { s[v] } else { ua[v - NX] };
-    let seed = |v: usize| match STAGE_SEEDS.iter().position(|&c| c == v) {
-        Some(k) => StageDual::from_re(value(v)).derivative(k),
-        None => StageDual::from_re(value(v)),
+    let seed = |v: usize| match seeds.iter().position(|&c| c == v) {
+        Some(k) => DualSVec64::<N>::from_re(value(v)).derivative(k),
+        None => DualSVec64::<N>::from_re(value(v)),
     };
-    let xd: [StageDual; NX] = std::array::from_fn(seed);
-    let ud: [StageDual; NU] = std::array::from_fn(|j| seed(NX + j));
+    let xd: [DualSVec64<N>; NX] = std::array::from_fn(seed);
+    let ud: [DualSVec64<N>; NU] = std::array::from_fn(|j| seed(NX + j));
     let f = derivative(pd, &State::from_array(&xd), &Input::from_array(&ud));
     let mut m = Mat::zeros();
     for (r, fi) in f.iter().enumerate() {
         let e = eps_vec(fi);
-        for (k, &v) in STAGE_SEEDS.iter().enumerate() {
+        for (k, &v) in seeds.iter().enumerate() {
             m[(r, v)] = e[k];
         }
     }
@@ -94,7 +104,22 @@ pub fn step_jacobian_with(
     u: &Input<f64>,
     h: f64,
 ) -> StepJacobian {
-    let pd: Params<StageDual> = p.cast();
+    if relaxation_on(p) {
+        stages(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
+    } else {
+        stages(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
+    }
+}
+
+fn stages<const N: usize>(
+    method: Integrator,
+    pd: &Params<DualSVec64<N>>,
+    p: &Params<f64>,
+    x: &State<f64>,
+    u: &Input<f64>,
+    h: f64,
+    seeds: &[usize; N],
+) -> StepJacobian {
     let p1: Params<Dual64> = p.cast();
     let (a, b) = method.tableau();
     let x0 = x.to_array();
@@ -111,7 +136,7 @@ pub fn step_jacobian_with(
             }
             ds += dk[j] * ha;
         }
-        let (ki, f) = stage_partials(&pd, &p1, &si, u);
+        let (ki, f) = stage_partials(pd, &p1, &si, u, seeds);
         let dki = if ai.iter().all(|&aij| aij == 0.0) {
             // s_i = x: ds_i/dz = [I 0], so dk_i/dz = [df/ds | df/du]
             f
@@ -136,26 +161,35 @@ pub fn step_jacobian_with(
 }
 
 /// State directions of [`BrakeJacobian`]: every state the right-hand side depends on (all
-/// but the ground-frame position x, y); no input directions (the brake columns come from
+/// but the ground-frame position x, y, and the lagged slips when both relaxation lengths are
+/// 0, as for [`STAGE_SEEDS`]); no input directions (the brake columns come from
 /// [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
-type BrakeDual = DualSVec64<10>;
+/// [`BRAKE_SEEDS`] with the four lagged slips.
+const BRAKE_SEEDS_RELAX: [usize; 14] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
 
-/// Derivatives of 12 state-sized quantities w.r.t. (state, 4 brake pressures): 12 x 16.
-type BrakeMat = SMatrix<f64, NX, 16>;
+/// Derivatives of 16 state-sized quantities w.r.t. (state, 4 brake pressures): 16 x 20.
+type BrakeMat = SMatrix<f64, NX, { NX + 4 }>;
+
+/// The parameters as dual numbers of the directions [`BrakeJacobian`] carries.
+#[derive(Clone, Debug)]
+enum BrakeDuals {
+    Plain(Box<Params<DualSVec64<10>>>),
+    Relax(Box<Params<DualSVec64<14>>>),
+}
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
 /// for a controller that predicts with the model and decides brake pressures (the safety
 /// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
-/// and drive-torque directions are not carried (10 dual directions instead of 11, a 12 x 16
-/// chain rule instead of 12 x 21). The next state is [`crate::step`]'s (the dual numbers' real
-/// parts can differ from it in the last bit).
+/// and drive-torque directions are not carried (10 dual directions instead of 11, 14 instead
+/// of 15 with tyre relaxation; a 16 x 20 chain rule instead of 16 x 25). The next state is
+/// [`crate::step`]'s (the dual numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
     p: Params<f64>,
-    pd: Params<BrakeDual>,
+    pd: BrakeDuals,
     p1: Params<Dual64>,
     method: Integrator,
 }
@@ -165,7 +199,11 @@ impl BrakeJacobian {
     pub fn new(p: &Params<f64>) -> Self {
         BrakeJacobian {
             p: *p,
-            pd: p.cast(),
+            pd: if relaxation_on(p) {
+                BrakeDuals::Relax(Box::new(p.cast()))
+            } else {
+                BrakeDuals::Plain(Box::new(p.cast()))
+            },
             p1: p.cast(),
             method: Integrator::default(),
         }
@@ -179,9 +217,24 @@ impl BrakeJacobian {
         u: &Input<f64>,
         h: f64,
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        match &self.pd {
+            BrakeDuals::Plain(pd) => self.step_n(pd, &BRAKE_SEEDS, x, u, h),
+            BrakeDuals::Relax(pd) => self.step_n(pd, &BRAKE_SEEDS_RELAX, x, u, h),
+        }
+    }
+
+    fn step_n<const N: usize>(
+        &self,
+        pd: &Params<DualSVec64<N>>,
+        seeds: &[usize; N],
+        x: &State<f64>,
+        u: &Input<f64>,
+        h: f64,
+    ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        type D<const M: usize> = DualSVec64<M>;
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
-        let ud: Input<BrakeDual> = Input::from_array(&u.to_array().map(BrakeDual::from_re));
+        let ud: Input<D<N>> = Input::from_array(&u.to_array().map(D::<N>::from_re));
         // at most four stages (the schemes of `Integrator`)
         let mut dk = [BrakeMat::zeros(); 4];
         let mut k = [[0.0; NX]; 4];
@@ -196,16 +249,16 @@ impl BrakeJacobian {
                 ds += dk[j] * ha;
             }
             // [df/ds | df/dp] at the stage point
-            let xd: [BrakeDual; NX] =
-                std::array::from_fn(|v| match BRAKE_SEEDS.iter().position(|&c| c == v) {
-                    Some(c) => BrakeDual::from_re(si[v]).derivative(c),
-                    None => BrakeDual::from_re(si[v]),
+            let xd: [D<N>; NX] =
+                std::array::from_fn(|v| match seeds.iter().position(|&c| c == v) {
+                    Some(c) => D::<N>::from_re(si[v]).derivative(c),
+                    None => D::<N>::from_re(si[v]),
                 });
-            let f = derivative(&self.pd, &State::from_array(&xd), &ud);
+            let f = derivative(pd, &State::from_array(&xd), &ud);
             let mut fs = SMatrix::<f64, NX, NX>::zeros();
             for (r, fi) in f.iter().enumerate() {
                 let e = eps_vec(fi);
-                for (c, &v) in BRAKE_SEEDS.iter().enumerate() {
+                for (c, &v) in seeds.iter().enumerate() {
                     fs[(r, v)] = e[c];
                 }
             }

@@ -16,6 +16,9 @@
 //! - brake line (`brake_lag`, `brake_dead_time`, [`crate::brake`]): 0, no hydraulics, so the
 //!   default car behaves as before the line existed; the reference car's mapping and the
 //!   calibrated set carry values (REFERENCE-DATA.md: about 40 ms dead time, 13-50 ms lag).
+//! - lateral relaxation lengths (`relaxation_length_front`, `relaxation_length_rear`): 0,
+//!   quasi-static slip angles, so the default car behaves as before the lagged slips existed
+//!   (the reference car's mapping carries its PAC2002 lengths at the static loads).
 //! - the rest (roll-stiffness split, load-transfer lag, aero side force / yaw moment slopes,
 //!   damping, rolling resistance, regularisation speeds): engineering estimates, marked as such
 //!   in their descriptions; they are meant to be calibrated or left as they are.
@@ -240,6 +243,12 @@ parameters! {
         "first-order lag time constant of the brake line after its dead time (0: none; dynamics::brake)";
     brake_dead_time: WheelBrake, "s", 0.0, [0.0, 0.2], false,
         "brake line dead time between pressure command and wheel, fractional steps allowed (0: none; dynamics::brake)";
+    // ---- tyre lateral relaxation (lagged slip angles, crate::vehicle), at the end for the
+    // same reason; 0 = quasi-static slip angles (the model as it was before)
+    relaxation_length_front: Tyre, "m", 0.0, [0.0, 2.0], false,
+        "lateral relaxation length sigma of each front tyre: sigma d(tan a)/dt = v_y - |v_x| tan a (0: none, quasi-static slip)";
+    relaxation_length_rear: Tyre, "m", 0.0, [0.0, 2.0], false,
+        "lateral relaxation length sigma of each rear tyre (0: none, quasi-static slip)";
 }
 
 /// A value for every parameter, generic over the scalar so derivatives can be taken w.r.t.

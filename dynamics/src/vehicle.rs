@@ -1,6 +1,22 @@
 //! Vehicle7: the 7-DOF double-track model (body vx, vy, yaw rate + four wheel spins, plus the
-//! pose and the two load-transfer filter states), composed of the subsystem modules in one
-//! data flow per evaluation: steering -> loads -> slips -> tyres -> wheels -> aero -> body.
+//! pose, the two load-transfer filter states and the four lagged slip angles), composed of the
+//! subsystem modules in one data flow per evaluation: steering -> loads -> slips -> tyres ->
+//! wheels -> aero -> body.
+//!
+//! # Tyre lateral relaxation
+//!
+//! A tyre builds up side force over a rolling distance, not at once (Pacejka 2006, sect. 7.2;
+//! the reference plant's PAC2002 tyres have it). Per tyre the state `tan_slip_angle` is the
+//! lagged tan(slip angle) a' that the Magic Formula sees, with
+//! sigma d(tan a')/dt = v_y,w - d tan a', d = the slip denominator (|v_x,w| held above
+//! `slip_v_low`, [`crate::wheel::slip_denominator`], as the reference holds it), sigma the
+//! axle's `relaxation_length_front` / `_rear`. In steady state tan a' = v_y,w / d, the
+//! quasi-static slip; at speed v the side force lags the kinematic slip by sigma / v (0.5 m at
+//! 20 m/s: 25 ms). An axle with sigma = 0 (the default) uses the quasi-static slip, and its
+//! two states are unused and constant: the model is then exactly the one without relaxation
+//! (and its derivative w.r.t. that length is 0, so a calibration must start it above 0).
+//! Explicit steps need h v / sigma below about 2 (Heun): sigma above 2 cm at 1 ms and 40 m/s.
+//! The `slip_angle` outputs stay the kinematic slip angles (as the reference's `slip_angle`).
 //!
 //! Everything is generic over [`Scalar`]; [`step`] is one fixed step of Heun's 2nd-order
 //! Runge-Kutta scheme (or classical RK4 with [`step_with`]) with the input held over the step
@@ -13,11 +29,14 @@ use crate::params::Params;
 use crate::scalar::{max_c, sin_cos, Scalar};
 use crate::steering::{compliance_angle, kinematic_angles};
 use crate::tyre::{cornering_stiffness, pneumatic_trail, TyreForces, TyreModel};
-use crate::wheel::{brake_torques, slips, spin_acceleration};
+use crate::wheel::{brake_torques, slip_denominator, slips, spin_acceleration};
 use crate::GRAVITY;
 
 /// Number of state variables.
-pub const NX: usize = 12;
+pub const NX: usize = 16;
+
+/// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
+pub const LAGGED_SLIP: usize = 12;
 /// Number of input variables.
 pub const NU: usize = 9;
 
@@ -35,6 +54,10 @@ pub const STATE_NAMES: [&str; NX] = [
     "wheel_speed_rr",
     "ax_load",
     "ay_load",
+    "tan_slip_angle_fl",
+    "tan_slip_angle_fr",
+    "tan_slip_angle_rl",
+    "tan_slip_angle_rr",
 ];
 
 /// Names of the input vector entries, in [`Input::to_array`] order (CONVENTIONS.md names).
@@ -50,8 +73,9 @@ pub const INPUT_NAMES: [&str; NU] = [
     "drive_torque_rr",
 ];
 
-/// The integrated state: observable body and wheel states, the pose, and the internal
-/// load-transfer filter states. Wheel order FL, FR, RL, RR; ISO 8855 axes.
+/// The integrated state: observable body and wheel states, the pose, the internal
+/// load-transfer filter states and the lagged slip angles. Wheel order FL, FR, RL, RR; ISO
+/// 8855 axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T> {
     /// Longitudinal velocity of the CG, body axes [m/s].
@@ -72,6 +96,9 @@ pub struct State<T> {
     pub ax_load: T,
     /// Filtered lateral acceleration that drives the load transfer [m/s^2].
     pub ay_load: T,
+    /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
+    /// an axle whose relaxation length is 0) \[1\].
+    pub tan_slip_angle: [T; 4],
 }
 
 impl<T: Copy> State<T> {
@@ -79,6 +106,7 @@ impl<T: Copy> State<T> {
     #[inline(always)]
     pub fn to_array(&self) -> [T; NX] {
         let w = self.wheel_speed;
+        let a = self.tan_slip_angle;
         [
             self.vx,
             self.vy,
@@ -92,6 +120,10 @@ impl<T: Copy> State<T> {
             w[3],
             self.ax_load,
             self.ay_load,
+            a[0],
+            a[1],
+            a[2],
+            a[3],
         ]
     }
 
@@ -108,6 +140,7 @@ impl<T: Copy> State<T> {
             wheel_speed: [a[6], a[7], a[8], a[9]],
             ax_load: a[10],
             ay_load: a[11],
+            tan_slip_angle: [a[12], a[13], a[14], a[15]],
         }
     }
 }
@@ -126,6 +159,7 @@ impl<T: Scalar> State<T> {
             wheel_speed: [w; 4],
             ax_load: T::c(0.0),
             ay_load: T::c(0.0),
+            tan_slip_angle: [T::c(0.0); 4],
         }
     }
 
@@ -261,6 +295,8 @@ struct Prepared<T> {
     drive: [T; 4],
     inv_tau: T,
     tyre: TyreModel<T>,
+    /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
+    inv_sigma: [Option<T>; 2],
 }
 
 #[inline(always)]
@@ -280,6 +316,10 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         drive: u.drive_torque,
         inv_tau: p.load_transfer_lag().recip(),
         tyre: TyreModel::new(p),
+        // a length of 0 switches the lag off whatever its derivative parts (the derivative
+        // w.r.t. it is then 0: the model without relaxation does not depend on it)
+        inv_sigma: [p.relaxation_length_front(), p.relaxation_length_rear()]
+            .map(|s| (s.re() != 0.0).then(|| s.recip())),
     }
 }
 
@@ -289,6 +329,7 @@ struct Eval<T> {
     delta: [T; 2],
     fz: [T; 4],
     kappa: [T; 4],
+    /// Kinematic (quasi-static) tan(slip angle).
     tan_alpha: [T; 4],
     tyre: [TyreForces<T>; 4],
     aero: AeroForces<T>,
@@ -323,6 +364,8 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
     let mut fyb = [zero; 4];
     let mut mzb = [zero; 4];
     let mut domega = [zero; 4];
+    let mut tan_tyre = [zero; 4];
+    let mut dlag = [zero; 4];
     for i in 0..4 {
         let (px, py) = pre.pos[i];
         let vxc = vx - r * py;
@@ -334,9 +377,17 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
             (vxc, vyc)
         };
         (kappa[i], tan_alpha[i]) = slips(p, s[6 + i], vxw, vyw);
+        tan_tyre[i] = match pre.inv_sigma[i / 2] {
+            None => tan_alpha[i],
+            Some(inv_sigma) => {
+                let lagged = s[LAGGED_SLIP + i];
+                dlag[i] = (vyw - slip_denominator(p, vxw) * lagged) * inv_sigma;
+                lagged
+            }
+        };
     }
     // the four tyres in one (SIMD) evaluation of the formula
-    let tyre = pre.tyre.forces4(fz, tan_alpha, kappa);
+    let tyre = pre.tyre.forces4(fz, tan_tyre, kappa);
     for i in 0..4 {
         let (px, py) = pre.pos[i];
         let f = tyre[i];
@@ -372,6 +423,10 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         domega[3],
         (b.ax - ax_load) * pre.inv_tau,
         (b.ay - ay_load) * pre.inv_tau,
+        dlag[0],
+        dlag[1],
+        dlag[2],
+        dlag[3],
     ];
     Eval {
         dx,
@@ -546,8 +601,9 @@ pub struct Measurement<T> {
 ///
 /// Body velocities and wheel speeds are taken as measured, the load-transfer filters start at
 /// the measured accelerations (so the normal loads are those the measured accelerations imply),
-/// the pose starts at the origin. The returned outputs are the augmented state z: road-wheel
-/// angles from the input, slip angles and ratios, normal loads, tyre and aero forces.
+/// the lagged slip angles at the kinematic ones (their steady state), the pose at the origin.
+/// The returned outputs are the augmented state z: road-wheel angles from the input, slip
+/// angles and ratios, normal loads, tyre and aero forces.
 pub fn init_state<T: Scalar>(
     p: &Params<T>,
     u: &Input<T>,
@@ -564,9 +620,21 @@ pub fn init_state<T: Scalar>(
         wheel_speed: m.wheel_speed,
         ax_load: m.ax,
         ay_load: m.ay,
+        tan_slip_angle: [zero; 4],
+    };
+    let x = State {
+        tan_slip_angle: kinematic_tan_slip(p, &x, u),
+        ..x
     };
     let z = outputs(p, &x, u);
     (x, z)
+}
+
+/// The kinematic (quasi-static) tan(slip angle) of each tyre at state `x` with input `u`:
+/// the steady state of the lagged slips (they do not depend on the lagged slips themselves).
+pub fn kinematic_tan_slip<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; 4] {
+    let pre = prepare(p, u);
+    evaluate(p, &pre, &x.to_array()).tan_alpha
 }
 
 /// Wheel speeds [rad/s] at zero slip for body velocities (vx, vy, r) and steering input `u`

@@ -15,7 +15,7 @@ use dynamics::{
 };
 
 const STATE_SCALE: [f64; NX] = [
-    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0,
+    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 0.1, 0.1, 0.1, 0.1,
 ];
 const INPUT_SCALE: [f64; NU] = [0.1, 10.0, 10.0, 10.0, 10.0, 50.0, 50.0, 50.0, 50.0];
 
@@ -73,6 +73,7 @@ fn points() -> Vec<Point> {
             wheel_speed: wheels(vx, &d, [0.3, 0.85, 1.12, 1.0]),
             ax_load: -4.0,
             ay_load: 7.0,
+            tan_slip_angle: [0.0; 4],
         },
         u: Input {
             steering_wheel_angle: 1.5,
@@ -94,6 +95,7 @@ fn points() -> Vec<Point> {
             wheel_speed: [5.0, 6.0, 5.5, 7.0],
             ax_load: -2.0,
             ay_load: 0.5,
+            tan_slip_angle: [0.0; 4],
         },
         u: Input {
             steering_wheel_angle: 0.5,
@@ -115,6 +117,33 @@ fn points() -> Vec<Point> {
             ..pts[2].x
         },
         u: pts[2].u,
+    });
+    // 6. tyre relaxation on, lagged slips away from the kinematic ones, at high slip, with
+    //    compliance steer (the lag and the compliance angle both act on the front tyres)
+    let mut r = q;
+    r[P::relaxation_length_front] = 0.45;
+    r[P::relaxation_length_rear] = 0.3;
+    pts.push(Point {
+        name: "relaxation + compliance, high slip",
+        p: r,
+        x: State {
+            tan_slip_angle: [0.05, -0.02, 0.12, 0.08],
+            ..pts[2].x
+        },
+        u: pts[2].u,
+    });
+    // 7. relaxation on at low speed (slip denominator held at slip_v_low)
+    let mut r2 = d;
+    r2[P::relaxation_length_front] = 0.5;
+    r2[P::relaxation_length_rear] = 0.05;
+    pts.push(Point {
+        name: "relaxation, low speed",
+        p: r2,
+        x: State {
+            tan_slip_angle: [0.1, 0.2, -0.05, 0.0],
+            ..pts[3].x
+        },
+        u: pts[3].u,
     });
     pts
 }
@@ -198,6 +227,12 @@ fn parameter_jacobian_matches_finite_differences() {
             let mut worst = (0.0f64, "");
             for (k, info) in PARAM_INFO.iter().enumerate() {
                 let v = pt.p.v[k];
+                if v == 0.0 && info.name.starts_with("relaxation_length") {
+                    // 0 switches the lag off (the model without it): derivative 0 by
+                    // definition, and no two-sided difference exists
+                    assert!(cols[k].iter().all(|&c| c == 0.0), "{}", info.name);
+                    continue;
+                }
                 let sigma = v.abs().max(1e-2 * (info.max - info.min));
                 let f = |w: f64| {
                     let mut q = pt.p;

@@ -371,3 +371,67 @@ fn standstill_is_finite() {
         assert!(y.vx.abs() < 0.5);
     }
 }
+
+/// Tyre lateral relaxation: after a steering step at 20 m/s the side force lags the
+/// quasi-static model's, the lagged slips settle at the kinematic ones with the time constant
+/// sigma / v, and the steady corner is the quasi-static model's; InitState starts the lagged
+/// slips at their steady state.
+#[test]
+fn relaxation_lags_the_side_force_and_keeps_the_steady_state() {
+    let q = Params::defaults();
+    let mut p = q;
+    p[P::relaxation_length_front] = 0.5;
+    p[P::relaxation_length_rear] = 0.4;
+    let v0 = 20.0;
+    let u = Input::steer(30f64.to_radians());
+    let run = |p: &Params<f64>, n: usize| {
+        let mut x = State::straight(p, v0);
+        let mut ay = Vec::new();
+        for _ in 0..n {
+            x = dynamics::step(p, &x, &u, H);
+            ay.push(out(p, &x, &u).ay);
+        }
+        (x, ay)
+    };
+    let (xq, ayq) = run(&q, 4000);
+    let (xr, ayr) = run(&p, 4000);
+    // 10 ms after the step (less than the front tyres' sigma / v = 25 ms) the relaxed car has
+    // built up clearly less lateral acceleration
+    assert!(ayr[9] < 0.7 * ayq[9], "{} vs {}", ayr[9], ayq[9]);
+    // the lagged slips follow the kinematic ones: a first-order lag of sigma / v, so long
+    // after the step they agree but for sigma / v times the (slow, the car coasts) change of
+    // the kinematic slip
+    let kin = dynamics::kinematic_tan_slip(&p, &xr, &u);
+    for (i, (a, k)) in xr.tan_slip_angle.iter().zip(kin).enumerate() {
+        assert!((a - k).abs() < 3e-3 * k.abs(), "tyre {i}: {a} vs {k}");
+    }
+    // the steady corner is the quasi-static one (speed decays slowly in both the same way)
+    assert!(
+        (xr.yaw_rate - xq.yaw_rate).abs() < 1e-3 * xq.yaw_rate.abs(),
+        "{} vs {}",
+        xr.yaw_rate,
+        xq.yaw_rate
+    );
+    // InitState: lagged slips at the kinematic ones, so a steady state stays steady
+    let o = out(&p, &xr, &u);
+    let m = Measurement {
+        ax: o.ax,
+        ay: o.ay,
+        vx: o.vx,
+        vy: o.vy,
+        yaw_rate: o.yaw_rate,
+        wheel_speed: o.wheel_speed,
+    };
+    let (x0, _) = init_state(&p, &u, &m);
+    let d = derivative(&p, &x0, &u);
+    for i in 0..4 {
+        assert!(
+            d[dynamics::LAGGED_SLIP + i].abs() < 1e-4,
+            "{i}: {}",
+            d[12 + i]
+        );
+    }
+    // sigma = 0 on both axles: the states are unused and constant
+    let xs = dynamics::step(&q, &State::straight(&q, v0), &u, H);
+    assert_eq!(xs.tan_slip_angle, [0.0; 4]);
+}

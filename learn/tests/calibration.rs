@@ -112,8 +112,13 @@ fn gradient_matches_central_differences() {
     // through it and covers its own parameters (the brake pulse of trace 1 starts at 1.5 s)
     p[dynamics::P::brake_lag] = 0.025;
     p[dynamics::P::brake_dead_time] = 0.0317;
+    // tyre lateral relaxation on (the lagged slips, 4 more states, carry the duals too)
+    p[dynamics::P::relaxation_length_front] = 0.45;
+    p[dynamics::P::relaxation_length_rear] = 0.3;
     // every group, and more parameters than one dual chunk
     let names = [
+        "relaxation_length_front",
+        "relaxation_length_rear",
         "brake_lag",
         "brake_dead_time",
         "steering_ratio",

@@ -91,6 +91,9 @@ pub struct PlantSignals {
 }
 
 /// The plant of one environment.
+// V7 is the hot variant and holds its parameters and state inline (no pointer per step); it
+// outgrew the lint's threshold with Vehicle7's relaxation states and lengths
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum Plant {
     V7 {

@@ -13,7 +13,9 @@ use crate::lanes::{self, L4};
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
 /// dead time and lag (the same names and meaning: `crate::brake`), rolling resistance
-/// (QSY1 R0 / R), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
+/// (QSY1 R0 / R), the lateral relaxation lengths of the front and rear tyres at their static
+/// loads (PAC2002: sigma_a = 2 PTY1 R0 x / (1 + x^2), x = Fz / (PTY2 Fz0), at zero camber,
+/// at least `relaxation_length_min`), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
 /// Vehicle7's sign convention (PDY1, PDY2 negated; shifts, camber and the other PAC2002
 /// terms have no place there), drag. Vehicle7 parameters without a counterpart keep their
 /// defaults; values are clamped into Vehicle7's bounds.
@@ -38,6 +40,11 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
     let re = p.tyre_r0()
         - (lanes::atan(L4::splat(rho * p.breff())).as_array()[0] * p.dreff() + rho * p.freff())
             * (p.tyre_fz0() / d.kt);
+    let sigma_alpha = |fz: f64| {
+        let x = fz / (p.pty2() * p.tyre_fz0());
+        (2.0 * p.pty1() * p.tyre_r0() * x / (1.0 + x * x)).max(p.relaxation_length_min())
+    };
+    let fz_rear = d.fz_static.as_array()[2];
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
@@ -62,6 +69,8 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("brake_dead_time", p.brake_dead_time()),
         ("mu", p.mu()),
         ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
+        ("relaxation_length_front", sigma_alpha(fz_front)),
+        ("relaxation_length_rear", sigma_alpha(fz_rear)),
         ("tyre_fz0", p.tyre_fz0()),
         ("tyre_r0", p.tyre_r0()),
         ("pcx1", p.pcx1()),
