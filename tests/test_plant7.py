@@ -194,3 +194,27 @@ def test_brake_line_step_response(lag, dead):
     w_res, w_off = res["wheel_speed_fl"], off["wheel_speed_fl"]
     assert abs(w_res[k1] - w_res[k0]) < 0.06  # coasting (drag, rolling resistance) until the pressure arrives
     assert w_off[k0] - w_off[k1] > 0.1  # without the line the wheel slows at once
+
+
+def test_tyre_relaxation_lags_the_side_force():
+    """With relaxation_length_front/_rear set, a steering step at 20 m/s builds up lateral
+    acceleration later than the quasi-static default (the front tyres' sigma / v = 25 ms) and
+    ends in the same steady corner; by default (both 0) the plant is the quasi-static one."""
+    t0 = 0.2
+    sig = np.array(
+        [(0.0, 0.0), (t0, 0.0), (t0, math.radians(30.0)), (3.0, math.radians(30.0))],
+        dtype=[("time", float), ("steering_wheel_angle", float)],
+    )
+
+    def run(start):
+        return simulate_fmu(
+            str(fmu_path("plant7")), stop_time=3.0, output_interval=H, input=sig,
+            start_values={"vx0": 20.0, **start},
+        )
+
+    lag = run({"relaxation_length_front": 0.5, "relaxation_length_rear": 0.4})
+    off = run({})
+    k = int(round((t0 + 0.01) / H)) + 1  # 10 ms after the step
+    assert lag["ay"][k] < 0.7 * off["ay"][k], (lag["ay"][k], off["ay"][k])
+    assert off["ay"][k] > 0.5
+    assert abs(lag["yaw_rate"][-1] - off["yaw_rate"][-1]) < 1e-3 * abs(off["yaw_rate"][-1])
