@@ -5,7 +5,7 @@ use nalgebra::SMatrix;
 use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
-use crate::vehicle::{derivative, step_with, Input, Integrator, State, NU, NX};
+use crate::vehicle::{derivative, step_with, Input, Integrator, State, LAGGED_SLIP, NU, NX};
 use crate::wheel::spin_input_partials;
 
 /// Number of directions of the state+input Jacobian.
@@ -53,39 +53,39 @@ fn relaxation_on(p: &Params<f64>) -> bool {
     p.relaxation_length_front() != 0.0 || p.relaxation_length_rear() != 0.0
 }
 
-/// Derivatives of 16 state-sized quantities w.r.t. (state, input): 16 x 25.
-type Mat = SMatrix<f64, NX, NXU>;
-
-/// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du],
-/// with one dual direction per entry of `seeds`.
-fn stage_partials<const N: usize>(
+/// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du]
+/// over the first `R` states (the live ones: 12 without relaxation, all 16 with it; the rows
+/// and columns of the rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
+/// direction per entry of `seeds`.
+fn stage_partials<const N: usize, const R: usize, const C: usize>(
     pd: &Params<DualSVec64<N>>,
     p1: &Params<Dual64>,
     s: &[f64; NX],
     u: &Input<f64>,
     seeds: &[usize; N],
-) -> ([f64; NX], Mat) {
+) -> ([f64; NX], SMatrix<f64, R, C>) {
     let ua = u.to_array();
     let value = |v: usize| if v < NX { s[v] } else { ua[v - NX] };
     let seed = |v: usize| match seeds.iter().position(|&c| c == v) {
         Some(k) => DualSVec64::<N>::from_re(value(v)).derivative(k),
         None => DualSVec64::<N>::from_re(value(v)),
     };
+    let col = |v: usize| if v < NX { v } else { R + v - NX };
     let xd: [DualSVec64<N>; NX] = std::array::from_fn(seed);
     let ud: [DualSVec64<N>; NU] = std::array::from_fn(|j| seed(NX + j));
     let f = derivative(pd, &State::from_array(&xd), &Input::from_array(&ud));
-    let mut m = Mat::zeros();
-    for (r, fi) in f.iter().enumerate() {
+    let mut m = SMatrix::<f64, R, C>::zeros();
+    for (r, fi) in f.iter().enumerate().take(R) {
         let e = eps_vec(fi);
         for (k, &v) in seeds.iter().enumerate() {
-            m[(r, v)] = e[k];
+            m[(r, col(v))] = e[k];
         }
     }
     let omega = [s[6], s[7], s[8], s[9]];
     let (d_pressure, d_drive) = spin_input_partials(p1, omega, u);
     for w in 0..4 {
-        m[(6 + w, NX + 1 + w)] = d_pressure[w];
-        m[(6 + w, NX + 5 + w)] = d_drive[w];
+        m[(6 + w, R + 1 + w)] = d_pressure[w];
+        m[(6 + w, R + 5 + w)] = d_drive[w];
     }
     (f.map(|v| v.re), m)
 }
@@ -95,8 +95,9 @@ fn stage_partials<const N: usize>(
 /// Stage by stage (s_i = x + h sum a_ij k_j, k_i = f(s_i, u)): one pass of
 /// [`STAGE_DIRECTIONS`] dual directions gives the partials [df/ds | df/du] at s_i, and the
 /// chain rule ds_i/dz = [I 0] + h sum a_ij dk_j/dz, dk_i/dz = df/ds ds_i/dz + [0 df/du]
-/// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Exact (no finite
-/// differences); `next` is the `f64` step itself.
+/// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Without relaxation the
+/// chain runs over the 12 live states (the lagged slips' block is the identity). Exact (no
+/// finite differences); `next` is the `f64` step itself.
 pub fn step_jacobian_with(
     method: Integrator,
     p: &Params<f64>,
@@ -105,13 +106,13 @@ pub fn step_jacobian_with(
     h: f64,
 ) -> StepJacobian {
     if relaxation_on(p) {
-        stages(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
+        stages::<15, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
     } else {
-        stages(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
+        stages::<11, LAGGED_SLIP, { LAGGED_SLIP + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
     }
 }
 
-fn stages<const N: usize>(
+fn stages<const N: usize, const R: usize, const C: usize>(
     method: Integrator,
     pd: &Params<DualSVec64<N>>,
     p: &Params<f64>,
@@ -120,15 +121,16 @@ fn stages<const N: usize>(
     h: f64,
     seeds: &[usize; N],
 ) -> StepJacobian {
+    type M<const R: usize, const C: usize> = SMatrix<f64, R, C>;
     let p1: Params<Dual64> = p.cast();
     let (a, b) = method.tableau();
     let x0 = x.to_array();
     let mut k: Vec<[f64; NX]> = Vec::with_capacity(b.len());
-    let mut dk: Vec<Mat> = Vec::with_capacity(b.len());
+    let mut dk: Vec<M<R, C>> = Vec::with_capacity(b.len());
     for ai in a {
         // stage point and its derivative w.r.t. z
         let mut si = x0;
-        let mut ds = Mat::identity(); // [I 0]
+        let mut ds = M::<R, C>::identity(); // [I 0]
         for (j, &aij) in ai.iter().enumerate().filter(|(_, &aij)| aij != 0.0) {
             let ha = h * aij;
             for (s, kj) in si.iter_mut().zip(&k[j]) {
@@ -136,27 +138,33 @@ fn stages<const N: usize>(
             }
             ds += dk[j] * ha;
         }
-        let (ki, f) = stage_partials(pd, &p1, &si, u, seeds);
+        let (ki, f) = stage_partials::<N, R, C>(pd, &p1, &si, u, seeds);
         let dki = if ai.iter().all(|&aij| aij == 0.0) {
             // s_i = x: ds_i/dz = [I 0], so dk_i/dz = [df/ds | df/du]
             f
         } else {
-            let mut d = f.fixed_view::<NX, NX>(0, 0) * ds;
-            let mut du = d.fixed_view_mut::<NX, NU>(0, NX);
-            du += f.fixed_view::<NX, NU>(0, NX);
+            let mut d = f.fixed_view::<R, R>(0, 0) * ds;
+            let mut du = d.fixed_view_mut::<R, NU>(0, R);
+            du += f.fixed_view::<R, NU>(0, R);
             d
         };
         k.push(ki);
         dk.push(dki);
     }
-    let mut dz = Mat::identity();
+    let mut dz = M::<R, C>::identity();
     for (bi, dki) in b.iter().zip(&dk) {
         dz += dki * (h * bi);
     }
+    let mut dx = SMatrix::<f64, NX, NX>::identity();
+    dx.fixed_view_mut::<R, R>(0, 0)
+        .copy_from(&dz.fixed_view::<R, R>(0, 0));
+    let mut du = SMatrix::<f64, NX, NU>::zeros();
+    du.fixed_view_mut::<R, NU>(0, 0)
+        .copy_from(&dz.fixed_view::<R, NU>(0, R));
     StepJacobian {
         next: step_with(method, p, x, u, h),
-        dx: dz.fixed_view::<NX, NX>(0, 0).into_owned(),
-        du: dz.fixed_view::<NX, NU>(0, NX).into_owned(),
+        dx,
+        du,
     }
 }
 
@@ -168,9 +176,6 @@ const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
 /// [`BRAKE_SEEDS`] with the four lagged slips.
 const BRAKE_SEEDS_RELAX: [usize; 14] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
-
-/// Derivatives of 16 state-sized quantities w.r.t. (state, 4 brake pressures): 16 x 20.
-type BrakeMat = SMatrix<f64, NX, { NX + 4 }>;
 
 /// The parameters as dual numbers of the directions [`BrakeJacobian`] carries.
 #[derive(Clone, Debug)]
@@ -218,12 +223,18 @@ impl BrakeJacobian {
         h: f64,
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
         match &self.pd {
-            BrakeDuals::Plain(pd) => self.step_n(pd, &BRAKE_SEEDS, x, u, h),
-            BrakeDuals::Relax(pd) => self.step_n(pd, &BRAKE_SEEDS_RELAX, x, u, h),
+            BrakeDuals::Plain(pd) => {
+                self.step_n::<10, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, &BRAKE_SEEDS, x, u, h)
+            }
+            BrakeDuals::Relax(pd) => {
+                self.step_n::<14, NX, { NX + 4 }>(pd, &BRAKE_SEEDS_RELAX, x, u, h)
+            }
         }
     }
 
-    fn step_n<const N: usize>(
+    /// One step over the first `R` states (the live ones; C = R + 4), embedded in the
+    /// full-size Jacobians (identity rows and columns for the rest).
+    fn step_n<const N: usize, const R: usize, const C: usize>(
         &self,
         pd: &Params<DualSVec64<N>>,
         seeds: &[usize; N],
@@ -235,12 +246,13 @@ impl BrakeJacobian {
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
         let ud: Input<D<N>> = Input::from_array(&u.to_array().map(D::<N>::from_re));
+        type BrakeMat<const R: usize, const C: usize> = SMatrix<f64, R, C>;
         // at most four stages (the schemes of `Integrator`)
-        let mut dk = [BrakeMat::zeros(); 4];
+        let mut dk = [BrakeMat::<R, C>::zeros(); 4];
         let mut k = [[0.0; NX]; 4];
         for (i, ai) in a.iter().enumerate() {
             let mut si = x0;
-            let mut ds = BrakeMat::identity(); // [I 0]
+            let mut ds = BrakeMat::<R, C>::identity(); // [I 0]
             for (j, &aij) in ai.iter().enumerate().filter(|(_, &aij)| aij != 0.0) {
                 let ha = h * aij;
                 for (s, kj) in si.iter_mut().zip(&k[j]) {
@@ -255,8 +267,8 @@ impl BrakeJacobian {
                     None => D::<N>::from_re(si[v]),
                 });
             let f = derivative(pd, &State::from_array(&xd), &ud);
-            let mut fs = SMatrix::<f64, NX, NX>::zeros();
-            for (r, fi) in f.iter().enumerate() {
+            let mut fs = SMatrix::<f64, R, R>::zeros();
+            for (r, fi) in f.iter().enumerate().take(R) {
                 let e = eps_vec(fi);
                 for (c, &v) in seeds.iter().enumerate() {
                     fs[(r, v)] = e[c];
@@ -265,27 +277,29 @@ impl BrakeJacobian {
             let omega = [si[6], si[7], si[8], si[9]];
             let (d_pressure, _) = spin_input_partials(&self.p1, omega, u);
             let mut dki = if ai.iter().all(|&aij| aij == 0.0) {
-                let mut m = BrakeMat::zeros();
-                m.fixed_view_mut::<NX, NX>(0, 0).copy_from(&fs);
+                let mut m = BrakeMat::<R, C>::zeros();
+                m.fixed_view_mut::<R, R>(0, 0).copy_from(&fs);
                 m
             } else {
                 fs * ds
             };
             for w in 0..4 {
-                dki[(6 + w, NX + w)] += d_pressure[w];
+                dki[(6 + w, R + w)] += d_pressure[w];
             }
             k[i] = f.map(|v| v.re);
             dk[i] = dki;
         }
-        let mut dz = BrakeMat::identity();
+        let mut dz = BrakeMat::<R, C>::identity();
         for (bi, dki) in b.iter().zip(&dk) {
             dz += dki * (h * bi);
         }
-        (
-            step_with(self.method, &self.p, x, u, h),
-            dz.fixed_view::<NX, NX>(0, 0).into_owned(),
-            dz.fixed_view::<NX, 4>(0, NX).into_owned(),
-        )
+        let mut dx = SMatrix::<f64, NX, NX>::identity();
+        dx.fixed_view_mut::<R, R>(0, 0)
+            .copy_from(&dz.fixed_view::<R, R>(0, 0));
+        let mut dp = SMatrix::<f64, NX, 4>::zeros();
+        dp.fixed_view_mut::<R, 4>(0, 0)
+            .copy_from(&dz.fixed_view::<R, 4>(0, R));
+        (step_with(self.method, &self.p, x, u, h), dx, dp)
     }
 }
 

@@ -9,7 +9,9 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use dynamics::{step, step_jacobian, step_param_jacobian, Input, ParameterSet, State};
+use dynamics::{
+    step, step_jacobian, step_param_jacobian, BrakeJacobian, Input, ParameterSet, State,
+};
 
 /// A 9 s sine-with-dwell like input with some ESC-style braking, so every code path runs.
 fn input_at(t: f64) -> Input<f64> {
@@ -75,17 +77,31 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(9.0);
+    println!(
+        "bench_dynamics: Vehicle7 ({} states), default scheme (Heun), h = 1 ms, one thread; CPU: {}",
+        dynamics::NX,
+        cpu_model()
+    );
+    let set = ParameterSet::bmw_320i();
+    println!("-- default set (tyre relaxation off)");
+    bench(&set, sim_time);
+    // the lagged slips live (names looked up, so this file also builds against a tree
+    // without them, for before/after runs)
+    let mut relaxed = set.clone();
+    let front = relaxed.set_by_name("relaxation_length_front", 0.5);
+    let rear = relaxed.set_by_name("relaxation_length_rear", 0.35);
+    if front.is_ok() && rear.is_ok() {
+        println!("-- tyre relaxation on (0.5 m front, 0.35 m rear)");
+        bench(&relaxed, sim_time);
+    }
+}
+
+fn bench(set: &ParameterSet, sim_time: f64) {
     let h = dynamics::DEFAULT_STEP;
     let n = (sim_time / h).round() as usize;
-    let set = ParameterSet::bmw_320i();
     let p = *set.params();
     let inputs: Vec<Input<f64>> = (0..n).map(|k| input_at(k as f64 * h)).collect();
     let x0 = State::straight(&p, 80.0 / 3.6);
-
-    println!(
-        "bench_dynamics: Vehicle7, default scheme (Heun), h = 1 ms, one thread; CPU: {}",
-        cpu_model()
-    );
 
     // ---- f64 steps (CPU time over all repetitions: schedstat may tick at only 4 ms)
     let reps = 40;
@@ -139,10 +155,32 @@ fn main() {
         }
     });
     println!(
-        "state+input Jacobian: {:8.2} us/step wall (best), {:8.2} us/step CPU (mean)  (12 x (12 + 9), {} points)",
+        "state+input Jacobian: {:8.2} us/step wall (best), {:8.2} us/step CPU (mean)  ({nx} x ({nx} + {nu}), {} points)",
         best_j * 1e6,
         cpu / (jreps * picks.len()) as f64 * 1e6,
-        picks.len()
+        picks.len(),
+        nx = dynamics::NX,
+        nu = dynamics::NU,
+    );
+
+    // ---- the safety filter's state + brake-pressure Jacobian
+    let bj = BrakeJacobian::new(&p);
+    let mut best_b = f64::INFINITY;
+    let (_, cpu) = timed(|| {
+        for _ in 0..jreps {
+            let (wall, _) = timed(|| {
+                for &k in &picks {
+                    let j = bj.step(black_box(&states[k]), black_box(&inputs[k]), h);
+                    black_box(&j);
+                }
+            });
+            best_b = best_b.min(wall / picks.len() as f64);
+        }
+    });
+    println!(
+        "BrakeJacobian:        {:8.2} us/step wall (best), {:8.2} us/step CPU (mean)  (state + 4 pressures)",
+        best_b * 1e6,
+        cpu / (jreps * picks.len()) as f64 * 1e6,
     );
 
     // ---- parameter Jacobian (all free parameters)
@@ -161,9 +199,10 @@ fn main() {
         }
     });
     println!(
-        "parameter Jacobian:   {:8.2} us/step wall, {:8.2} us/step CPU  (12 x {} free parameters)",
+        "parameter Jacobian:   {:8.2} us/step wall, {:8.2} us/step CPU  ({} x {} free parameters)",
         wall / picks.len() as f64 * 1e6,
         cpu / picks.len() as f64 * 1e6,
+        dynamics::NX,
         free.len()
     );
 }
