@@ -249,8 +249,6 @@ parameters! {
         "lateral relaxation length sigma of each front tyre: sigma d(tan a)/dt = v_y - |v_x| tan a (0: none, quasi-static slip)";
     relaxation_length_rear: Tyre, "m", 0.0, [0.0, 2.0], false,
         "lateral relaxation length sigma of each rear tyre (0: none, quasi-static slip)";
-    relaxation_load_dependence: Tyre, "1", 0.0, [0.0, 1.5], false,
-        "growth k of the relaxation lengths with the tyre's load: sigma_i = sigma (1 + k (Fz_i / Fz_static - 1)), at least 0.2 sigma (0: constant)";
 }
 
 /// A value for every parameter, generic over the scalar so derivatives can be taken w.r.t.

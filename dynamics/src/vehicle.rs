@@ -16,9 +16,6 @@
 //! two states are unused and constant: the model is then exactly the one without relaxation
 //! (and its derivative w.r.t. that length is 0, so a calibration must start it above 0).
 //! Explicit steps need h v / sigma below about 2 (Heun): sigma above 2 cm at 1 ms and 40 m/s.
-//! With `relaxation_load_dependence` k the length of each tyre follows its load,
-//! sigma_i = sigma (1 + k (Fz_i / Fz_static - 1)) (at least 0.2 sigma), as PAC2002's grows
-//! with load (k = (1 - x^2) / (1 + x^2) at x = Fz / (PTY2 Fz0)); k = 0 is one length per axle.
 //! The `slip_angle` outputs stay the kinematic slip angles (as the reference's `slip_angle`).
 //!
 //! Everything is generic over [`Scalar`]; [`step`] is one fixed step of Heun's 2nd-order
@@ -37,10 +34,6 @@ use crate::GRAVITY;
 
 /// Number of state variables.
 pub const NX: usize = 16;
-
-/// Smallest share of its axle's relaxation length a lightly loaded tyre keeps (with
-/// `relaxation_load_dependence`): keeps the lag non-stiff when a wheel unloads.
-pub const SIGMA_SCALE_MIN: f64 = 0.2;
 
 /// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
 pub const LAGGED_SLIP: usize = 12;
@@ -304,9 +297,6 @@ struct Prepared<T> {
     tyre: TyreModel<T>,
     /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
     inv_sigma: [Option<T>; 2],
-    /// Load dependence of the relaxation lengths: k and 1 / static load of a front and a
-    /// rear tyre; `None` when k is 0.
-    sigma_load: Option<(T, [T; 2])>,
 }
 
 #[inline(always)]
@@ -330,14 +320,6 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
         inv_sigma: [p.relaxation_length_front(), p.relaxation_length_rear()]
             .map(|s| (s.re() != 0.0).then(|| s.recip())),
-        sigma_load: (p.relaxation_load_dependence().re() != 0.0).then(|| {
-            let l2 = (p.lf() + p.lr()) * 2.0;
-            let mg = p.mass() * GRAVITY;
-            (
-                p.relaxation_load_dependence(),
-                [l2 * (mg * p.lr()).recip(), l2 * (mg * p.lf()).recip()],
-            )
-        }),
     }
 }
 
@@ -399,12 +381,7 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
             None => tan_alpha[i],
             Some(inv_sigma) => {
                 let lagged = s[LAGGED_SLIP + i];
-                let mut rate = (vyw - slip_denominator(p, vxw) * lagged) * inv_sigma;
-                if let Some((k, inv_fz_static)) = pre.sigma_load {
-                    let scale = k * (fz[i] * inv_fz_static[i / 2] - 1.0) + 1.0;
-                    rate = rate * max_c(scale, SIGMA_SCALE_MIN).recip();
-                }
-                dlag[i] = rate;
+                dlag[i] = (vyw - slip_denominator(p, vxw) * lagged) * inv_sigma;
                 lagged
             }
         };

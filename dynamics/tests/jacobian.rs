@@ -123,7 +123,6 @@ fn points() -> Vec<Point> {
     let mut r = q;
     r[P::relaxation_length_front] = 0.45;
     r[P::relaxation_length_rear] = 0.3;
-    r[P::relaxation_load_dependence] = 0.8;
     pts.push(Point {
         name: "relaxation + compliance, high slip",
         p: r,
@@ -228,7 +227,7 @@ fn parameter_jacobian_matches_finite_differences() {
             let mut worst = (0.0f64, "");
             for (k, info) in PARAM_INFO.iter().enumerate() {
                 let v = pt.p.v[k];
-                if v == 0.0 && info.name.starts_with("relaxation_l") {
+                if v == 0.0 && info.name.starts_with("relaxation_length") {
                     // 0 switches the lag off (the model without it): derivative 0 by
                     // definition, and no two-sided difference exists
                     assert!(cols[k].iter().all(|&c| c == 0.0), "{}", info.name);

@@ -115,12 +115,10 @@ fn gradient_matches_central_differences() {
     // tyre lateral relaxation on (the lagged slips, 4 more states, carry the duals too)
     p[dynamics::P::relaxation_length_front] = 0.45;
     p[dynamics::P::relaxation_length_rear] = 0.3;
-    p[dynamics::P::relaxation_load_dependence] = 0.7;
     // every group, and more parameters than one dual chunk
     let names = [
         "relaxation_length_front",
         "relaxation_length_rear",
-        "relaxation_load_dependence",
         "brake_lag",
         "brake_dead_time",
         "steering_ratio",

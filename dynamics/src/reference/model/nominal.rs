@@ -15,8 +15,7 @@ use crate::lanes::{self, L4};
 /// dead time and lag (the same names and meaning: `crate::brake`), rolling resistance
 /// (QSY1 R0 / R), the lateral relaxation lengths of the front and rear tyres at their static
 /// loads (PAC2002: sigma_a = 2 PTY1 R0 x / (1 + x^2), x = Fz / (PTY2 Fz0), at zero camber,
-/// at least `relaxation_length_min`) and their growth with load there (d ln sigma_a / d ln Fz,
-/// the mean of the axles), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
+/// at least `relaxation_length_min`), the pure-slip, combined-slip and trail coefficients of the PAC2002 set in
 /// Vehicle7's sign convention (PDY1, PDY2 negated; shifts, camber and the other PAC2002
 /// terms have no place there), drag. Vehicle7 parameters without a counterpart keep their
 /// defaults; values are clamped into Vehicle7's bounds.
@@ -72,14 +71,6 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
         ("relaxation_length_front", sigma_alpha(fz_front)),
         ("relaxation_length_rear", sigma_alpha(fz_rear)),
-        ("relaxation_load_dependence", {
-            // d ln sigma_a / d ln Fz of PAC2002's length, at the static loads (mean)
-            let slope = |fz: f64| {
-                let x2 = (fz / (p.pty2() * p.tyre_fz0())).powi(2);
-                (1.0 - x2) / (1.0 + x2)
-            };
-            0.5 * (slope(fz_front) + slope(fz_rear))
-        }),
         ("tyre_fz0", p.tyre_fz0()),
         ("tyre_r0", p.tyre_r0()),
         ("pcx1", p.pcx1()),
