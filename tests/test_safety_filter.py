@@ -105,6 +105,38 @@ def test_parameter_file_is_replaceable(tmp_path):
         run_filter(s, 0.0, 0.0, ai, params_file=str(tmp_path / "missing.toml"))
 
 
+def test_brake_line_from_the_parameter_file_unless_set(tmp_path):
+    """brake_lag / brake_dead_time start at -1 (from params_file): a file with another brake
+    line changes what the filter does; an explicit value still overrides the file's."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path("safety_filter")))
+    starts = {v.name: (float(v.start), float(v.min)) for v in md.modelVariables
+              if v.name in ("brake_lag", "brake_dead_time")}
+    assert starts == {"brake_lag": (-1.0, -1.0), "brake_dead_time": (-1.0, -1.0)}
+    text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
+    lag = float(re.search(r"(?m)^brake_lag = (.*)$", text).group(1))
+    dead = float(re.search(r"(?m)^brake_dead_time = (.*)$", text).group(1))
+    assert dead > 0.04 and lag > 0.01  # the calibrated set's line
+    no_line = tmp_path / "no_line.toml"
+    no_line.write_text(re.sub(r"(?m)^brake_dead_time = .*$", "brake_dead_time = 0.0",
+                              re.sub(r"(?m)^brake_lag = .*$", "brake_lag = 0.0", text)))
+    s = cornering_state()
+    ai = [0.0, 80.0, 0.0, 80.0]
+    frm = dict(brake_lag=-1.0, brake_dead_time=-1.0, horizon=16)
+    go = lambda **p: out_pressures(run_filter(s, 1.5, s["yaw_rate"] + 0.08, ai, **p))
+    embedded = go(**frm)
+    from_no_line = go(**frm, params_file=str(no_line))
+    assert np.max(np.abs(from_no_line - embedded)) > 1.0, (from_no_line, embedded)
+    # the file's line is used exactly as if it were set: the same pressures bit for bit
+    assert np.array_equal(from_no_line, go(brake_lag=0.0, brake_dead_time=0.0, horizon=16))
+    # explicit values override the file's
+    assert np.array_equal(embedded, go(brake_lag=lag, brake_dead_time=dead, horizon=16,
+                                       params_file=str(no_line)))
+    # other negative values are refused
+    with pytest.raises(FMICallException):
+        go(brake_lag=-0.5, brake_dead_time=-1.0, horizon=16)
+
+
 def test_missing_file_is_a_clear_error(slave_factory, tmp_path):
     sl = slave_factory("safety_filter")
     vr = {v.name: v.valueReference for v in sl.md.modelVariables}

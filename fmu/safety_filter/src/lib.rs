@@ -11,9 +11,11 @@
 //! from [`default_parameter_file`]: the calibrated set of scenarios/calibrated/params.toml
 //! (generated from it, not kept as a second copy).
 //!
-//! The brake line's numbers (`brake_lag`, `brake_dead_time`) come from the same file unless
-//! the FMI parameters of those names are set, which override them (scenarios/eval.toml sets
-//! both to 0 for plant7, which has no hydraulics by default).
+//! The brake line's numbers (`brake_lag`, `brake_dead_time`) come from the same file while the
+//! FMI parameters of those names hold their start value [`FROM_FILE`] (-1); a value in
+//! [0, 1] s overrides the file's (0 and 0 for a plant without hydraulics: the scenarios on
+//! plant7 with its default, hydraulics-free parameters set both to 0); other negative values
+//! are refused at initialisation.
 //!
 //! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
 //! in the master); the outputs hold until the next step.
@@ -46,15 +48,24 @@ pub fn default_parameter_file() -> String {
     }
 }
 
-/// The embedded calibrated set's (brake_lag, brake_dead_time) \[s\]: the start values of the
-/// FMI parameters of those names (the filter takes them from its parameter file unless set).
-pub fn calibrated_hydraulics() -> (f64, f64) {
-    static HYDRAULICS: std::sync::OnceLock<(f64, f64)> = std::sync::OnceLock::new();
-    *HYDRAULICS.get_or_init(|| {
-        ParameterSet::from_toml_str(&default_parameter_file(), PARAMETER_FILE)
-            .map(|set| (set.params().brake_lag(), set.params().brake_dead_time()))
-            .unwrap_or((0.0, 0.0))
-    })
+/// The start value of the FMI parameters `brake_lag` and `brake_dead_time`: take the number
+/// from the prediction parameter file (`params_file`) instead of overriding it.
+pub const FROM_FILE: f64 = -1.0;
+
+/// The FMI value of a brake-line parameter -> the filter's override (`None`: from the file).
+fn brake_override(x: f64) -> Option<f64> {
+    (x != FROM_FILE).then_some(x)
+}
+
+/// A brake-line override that is neither [`FROM_FILE`] nor in [0, 1] s, as a clear error.
+fn check_brake_override(name: &str, v: Option<f64>) -> Result<(), String> {
+    match v {
+        Some(x) if !(0.0..=1.0).contains(&x) => Err(format!(
+            "parameter '{name}' = {x} s: must be {FROM_FILE} (from the parameter file \
+             'params_file') or in [0, 1] s"
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// The held inputs (CONVENTIONS.md names).
@@ -267,23 +278,22 @@ impl FmuModel for SafetyFilterFmu {
             real_param("pressure_rate_limit", 62, |c| c.qp.rate_limit, |c, x| c.qp.rate_limit = x, "bar/s", (1.0, 1e7), "Largest pressure rise or fall rate (hard, QP mode)"),
             real_param("qp_tolerance", 63, |c| c.qp.tolerance, |c, x| c.qp.tolerance = x, "1", (1e-12, 1e-1), "Clarabel's gap and feasibility tolerances"),
         ]);
-        // the brake line: unset, the prediction parameter file's values (start: the embedded
-        // calibrated set's); set, they override it (0 and 0 for a plant without hydraulics)
-        let (lag0, dead0) = calibrated_hydraulics();
+        // the brake line: -1 (the start value), the prediction parameter file's numbers;
+        // a value in [0, 1] s overrides them (0 and 0 for a plant without hydraulics)
         v.extend([
             V::real_parameter(
                 "brake_lag", 64,
-                move |m| m.cfg.brake_lag.unwrap_or_else(|| m.filter.as_ref().map_or(lag0, |f| f.hydraulics().0)),
-                |m, x| m.cfg.brake_lag = Some(x),
-                lag0, "s", (0.0, 1.0),
-                "Time constant of the brake line's first-order lag in the prediction (dynamics::brake). Unset: brake_lag of the prediction parameter file (start value: the embedded calibrated set's); 0: none (plant7)",
+                |m| m.cfg.brake_lag.unwrap_or(FROM_FILE),
+                |m, x| m.cfg.brake_lag = brake_override(x),
+                FROM_FILE, "s", (FROM_FILE, 1.0),
+                "Time constant of the brake line's first-order lag in the prediction (dynamics::brake). -1 (start): brake_lag of the prediction parameter file params_file; 0..1 s: overrides it (0: none, plant7 without hydraulics); other negative values are refused",
             ),
             V::real_parameter(
                 "brake_dead_time", 65,
-                move |m| m.cfg.brake_dead_time.unwrap_or_else(|| m.filter.as_ref().map_or(dead0, |f| f.hydraulics().1)),
-                |m, x| m.cfg.brake_dead_time = Some(x),
-                dead0, "s", (0.0, 1.0),
-                "Dead time of the brake line in the prediction (fractional intervals exactly); the horizon must be longer. Unset: brake_dead_time of the prediction parameter file (start value: the embedded calibrated set's); 0: none (plant7)",
+                |m| m.cfg.brake_dead_time.unwrap_or(FROM_FILE),
+                |m, x| m.cfg.brake_dead_time = brake_override(x),
+                FROM_FILE, "s", (FROM_FILE, 1.0),
+                "Dead time of the brake line in the prediction (fractional intervals exactly); the horizon must be longer. -1 (start): brake_dead_time of the prediction parameter file params_file; 0..1 s: overrides it (0: none, plant7 without hydraulics); other negative values are refused",
             ),
         ]);
         v
@@ -304,6 +314,8 @@ impl FmuModel for SafetyFilterFmu {
     }
 
     fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
+        check_brake_override("brake_lag", self.cfg.brake_lag)?;
+        check_brake_override("brake_dead_time", self.cfg.brake_dead_time)?;
         let path = self.parameter_path()?;
         let set = ParameterSet::load(&path)
             .map_err(|e| format!("prediction parameter file (parameter 'params_file'): {e}"))?;
@@ -359,5 +371,36 @@ mod tests {
             nominal_vehicle7(&RefParams::default()).params()
         );
         SafetyFilter::new(Config::default(), &set).unwrap();
+    }
+
+    /// The start values (applied at instantiate, as the export layer does) leave the brake
+    /// line to the parameter file; a value overrides it; other negatives are refused.
+    #[test]
+    fn brake_line_from_the_file_unless_set() {
+        let table = fmu_export::table::Table::new(SafetyFilterFmu::variables());
+        let ctx = Context {
+            instance_name: "sf".into(),
+            resources: None,
+        };
+        let mut m = SafetyFilterFmu::instantiate(&ctx).unwrap();
+        table.apply_starts(&mut m);
+        assert_eq!((m.cfg.brake_lag, m.cfg.brake_dead_time), (None, None));
+        let lag = table.by_name("brake_lag").unwrap();
+        let dead = table.by_name("brake_dead_time").unwrap();
+        for v in [lag, dead] {
+            match &v.desc.kind {
+                fmu_export::modeldesc::VariableKind::Real(a) => {
+                    assert_eq!((a.start, a.min), (Some(FROM_FILE), Some(FROM_FILE)))
+                }
+                k => panic!("{k:?}"),
+            }
+        }
+        m.cfg.brake_lag = brake_override(0.02);
+        assert_eq!(m.cfg.brake_lag, Some(0.02));
+        assert!(check_brake_override("brake_lag", Some(-0.5))
+            .unwrap_err()
+            .contains("-1"));
+        assert!(check_brake_override("brake_lag", None).is_ok());
+        assert!(check_brake_override("brake_lag", Some(0.0)).is_ok());
     }
 }
