@@ -1,7 +1,8 @@
 //! Time per invocation of the safety filter at its default settings, both modes.
 //!
-//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp|both [braked|bare]]]`
-//! (default 3 rounds, both modes, the braked plant; a mode alone for profiling)
+//! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp|both [braked|bare [fixed|bb]]]]`
+//! (default 3 rounds, both modes, the braked plant, the default step rule; a mode alone for
+//! profiling; `fixed` / `bb`: the gradient mode's step rule, `StepRule`)
 //!
 //! A closed loop on Vehicle7 (the nominal reference-vehicle parameters, as the FMU's default
 //! parameter file) with, by default, the brake line of those parameters in front of its brake
@@ -23,7 +24,7 @@ use std::time::Instant;
 
 use control::baseline::{Baseline, BaselineInput, BaselineParams, BrakeModel};
 use control::fault::Fault;
-use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status};
+use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status, StepRule};
 use control::target::{TargetParams, TargetYawRate};
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
 use dynamics::{outputs, step_substeps_braked, BrakeLine, Input, Measurement, State};
@@ -65,12 +66,13 @@ struct Stats {
     min_vx: f64,
 }
 
-fn run(mode: Mode, braked: bool) -> Stats {
+fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
     let set = nominal_vehicle7(&RefParams::default());
     let p = *set.params();
     let mut f = SafetyFilter::new(
         Config {
             mode,
+            step_rule: rule,
             ..Config::default()
         },
         &set,
@@ -191,7 +193,14 @@ fn main() {
         Some("bare") => false,
         Some(m) => panic!("plant '{m}': expected braked or bare"),
     };
+    let rule = match std::env::args().nth(4).as_deref() {
+        None => Config::default().step_rule,
+        Some("fixed") => StepRule::Fixed,
+        Some("bb") => StepRule::BarzilaiBorwein,
+        Some(m) => panic!("step rule '{m}': expected fixed or bb"),
+    };
     let c = Config::default();
+    println!("step rule: {rule:?}");
     println!(
         "defaults: horizon {} x {} ms ({} Heun sub-steps), {} gradient iterations, alpha {}, QP max {} iterations",
         c.horizon,
@@ -214,7 +223,7 @@ fn main() {
     );
     for round in 0..rounds {
         for &mode in &modes {
-            let st = run(mode, braked);
+            let st = run(mode, braked, rule);
             let mut act = st.times_us.clone();
             act.sort_by(f64::total_cmp);
             let active = act.len();

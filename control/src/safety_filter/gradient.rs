@@ -15,7 +15,10 @@ use dynamics::{State, NX};
 
 use super::loss::{evaluate, Horizon, Value, Weights, P_REF};
 use super::predict::{Model, Vx};
-use super::Prepared;
+use super::{Prepared, StepRule};
+
+/// Pressures over the horizon \[bar\], one row per interval.
+type Pressures = Vec<[f64; 4]>;
 
 /// J and dJ/dP at `p`.
 pub fn value_and_gradient(
@@ -87,8 +90,11 @@ pub fn value_and_gradient_from(
 }
 
 /// `iterations` steps of projected gradient descent from `p` (in place), the states over the
-/// dead time given (`prefix`, [`fixed_prefix`]): on the pressures
-/// scaled by [`P_REF`], q <- q - alpha dJ/dq, then each pressure clipped into [0, p_max].
+/// dead time given (`prefix`, [`fixed_prefix`]): on the pressures q = P / [`P_REF`],
+/// q <- q - a dJ/dq, then each pressure clipped into [0, p_max]; a = alpha, or with
+/// [`StepRule::BarzilaiBorwein`] from the second iteration on a = s.s / s.y (s the last
+/// projected step in q, y the change of dJ/dq over it) kept within [alpha, max(alpha, alpha_max)].
+/// The gradients stay exact; only the step length adapts.
 /// Returns false if a gradient was not finite (p is then left as it was before that step).
 #[allow(clippy::too_many_arguments)]
 pub fn descend(
@@ -100,14 +106,36 @@ pub fn descend(
     p: &mut [[f64; 4]],
     iterations: usize,
     alpha: f64,
+    alpha_max: f64,
+    rule: StepRule,
     p_max: f64,
 ) -> bool {
+    // the last iterate and its gradient (Barzilai-Borwein)
+    let mut last: Option<(Pressures, Pressures)> = None;
     for _ in 0..iterations {
         let (_, g) = value_and_gradient_from(m, prep, w, h, prefix, p);
         if g.iter().flatten().any(|v| !v.is_finite()) {
             return false;
         }
-        let step = alpha * P_REF * P_REF;
+        let mut a = alpha;
+        if let (StepRule::BarzilaiBorwein, Some((p_last, g_last))) = (rule, &last) {
+            // in q = P / P_REF: s = dP / P_REF, y = dg * P_REF
+            let (mut ss, mut sy) = (0.0, 0.0);
+            for ((pk, qk), (gk, hk)) in p.iter().zip(p_last).zip(g.iter().zip(g_last)) {
+                for i in 0..4 {
+                    let s = (pk[i] - qk[i]) / P_REF;
+                    ss += s * s;
+                    sy += s * (gk[i] - hk[i]) * P_REF;
+                }
+            }
+            if sy > 0.0 && ss > 0.0 {
+                a = (ss / sy).clamp(alpha, alpha_max.max(alpha));
+            }
+        }
+        if rule == StepRule::BarzilaiBorwein {
+            last = Some((p.to_vec(), g.clone()));
+        }
+        let step = a * P_REF * P_REF;
         for (pk, gk) in p.iter_mut().zip(&g) {
             for (v, d) in pk.iter_mut().zip(gk) {
                 *v = (*v - step * d).clamp(0.0, p_max);

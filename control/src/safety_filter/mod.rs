@@ -93,6 +93,39 @@ impl Mode {
     }
 }
 
+/// How the gradient mode chooses its step size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum StepRule {
+    /// alpha at every iteration ([`Config::step_size`]).
+    Fixed,
+    /// alpha at the first iteration, then the Barzilai-Borwein step s.s / s.y from the last
+    /// two iterates and gradients (a curvature estimate along the step, no extra roll-out),
+    /// kept within [alpha, [`Config::step_size_max`]]; alpha where s.y <= 0. The default
+    /// since 2026-12-18: under the calibrated brake dead time two fixed steps of 0.05 moved
+    /// a bad proposal too little (BENCHMARKS.md, "gradient mode under the dead time").
+    #[default]
+    BarzilaiBorwein,
+}
+
+impl StepRule {
+    /// The FMI integer code (0 fixed, 1 Barzilai-Borwein).
+    pub fn code(self) -> i32 {
+        match self {
+            StepRule::Fixed => 0,
+            StepRule::BarzilaiBorwein => 1,
+        }
+    }
+
+    /// From the FMI integer code.
+    pub fn from_code(c: i32) -> Option<Self> {
+        match c {
+            0 => Some(StepRule::Fixed),
+            1 => Some(StepRule::BarzilaiBorwein),
+            _ => None,
+        }
+    }
+}
+
 /// What an invocation ended with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum Status {
@@ -135,6 +168,12 @@ pub struct Config {
     pub iterations: usize,
     /// Step size alpha of the gradient descent (on pressures scaled by [`loss::P_REF`]).
     pub step_size: f64,
+    /// Step-size rule of the gradient descent.
+    #[serde(default)]
+    pub step_rule: StepRule,
+    /// Largest step of [`StepRule::BarzilaiBorwein`] (same scale as `step_size`).
+    #[serde(default = "default_step_size_max")]
+    pub step_size_max: f64,
     /// Largest pressure \[bar\].
     pub max_pressure: f64,
     /// No optimisation below this speed [m/s].
@@ -153,6 +192,10 @@ pub struct Config {
     pub brake_dead_time: Option<f64>,
 }
 
+fn default_step_size_max() -> f64 {
+    0.5
+}
+
 impl Default for Config {
     fn default() -> Self {
         Config {
@@ -164,6 +207,8 @@ impl Default for Config {
             init_mode: InitMode::AiFirst,
             iterations: 2,
             step_size: 0.05,
+            step_rule: StepRule::BarzilaiBorwein,
+            step_size_max: default_step_size_max(),
             max_pressure: 200.0,
             min_speed: 10.0,
             weights: Weights::default(),
@@ -214,6 +259,7 @@ impl Config {
         pos("interval", self.interval)?;
         pos("max_pressure", self.max_pressure)?;
         nonneg("step_size", self.step_size)?;
+        nonneg("step_size_max", self.step_size_max)?;
         nonneg("min_speed", self.min_speed)?;
         let w = &self.weights;
         for (n, v) in [
@@ -490,6 +536,8 @@ impl SafetyFilter {
                     &mut p,
                     c.iterations,
                     c.step_size,
+                    c.step_size_max,
+                    c.step_rule,
                     c.max_pressure,
                 );
                 if !ok {

@@ -501,3 +501,47 @@ fn dead_time_longer_than_the_horizon_is_refused() {
         "{e}"
     );
 }
+
+/// Under a long dead time (the calibrated set's 14 ms lag, 54 ms dead time: 11 of the 16
+/// intervals dead) the Barzilai-Borwein step reaches a lower loss in the same two
+/// iterations than the fixed step, and corrects the wrong-direction moment further; the
+/// bounds hold.
+#[test]
+fn barzilai_borwein_moves_further_under_a_dead_time() {
+    let s = set();
+    let p = *s.params();
+    let swa = 1.5;
+    let x0 = cornering(&p, 22.0, swa);
+    let target = x0.yaw_rate + 0.08;
+    let ai = [0.0, 80.0, 0.0, 80.0];
+    let solve = |rule: StepRule| {
+        let cfg = Config {
+            step_rule: rule,
+            brake_lag: Some(0.0142),
+            brake_dead_time: Some(0.0543),
+            ..Config::default()
+        };
+        let mut f = SafetyFilter::new(cfg, &s).unwrap();
+        let o = f.step(0.0, &input_at(&p, &x0, swa, target, ai));
+        assert_eq!(o.status, Status::Ok);
+        assert!(f
+            .solution()
+            .iter()
+            .flatten()
+            .all(|v| (0.0..=200.0).contains(v)));
+        o
+    };
+    let (fixed, bb) = (solve(StepRule::Fixed), solve(StepRule::BarzilaiBorwein));
+    assert!(
+        bb.cost < fixed.cost,
+        "J {} (BB) vs {} (fixed)",
+        bb.cost,
+        fixed.cost
+    );
+    assert!(
+        bb.intervention > fixed.intervention,
+        "intervention {} (BB) vs {} (fixed)",
+        bb.intervention,
+        fixed.intervention
+    );
+}

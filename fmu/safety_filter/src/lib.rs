@@ -24,6 +24,7 @@ use std::path::PathBuf;
 
 use control::safety_filter::{
     Config, Extrapolation, FilterInput, FilterOutput, InitMode, Mode, SafetyFilter, Status,
+    StepRule,
 };
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
 use dynamics::{Measurement, ParameterSet};
@@ -263,7 +264,9 @@ impl FmuModel for SafetyFilterFmu {
             int_param("extrapolation", 45, |c| c.extrapolation.code(), |c, x| c.extrapolation = Extrapolation::from_code(x).unwrap_or_default(), (0, 1), "Steering and target over the horizon: 0 hold, 1 first-order from the previous sample"),
             int_param("qp_max_iterations", 46, |c| c.qp.max_iterations as i32, |c, x| c.qp.max_iterations = x.max(0) as u32, (1, 1000), "Clarabel's iteration limit"),
             int_param("qp_blocks", 47, |c| c.qp.blocks as i32, |c, x| c.qp.blocks = x.max(1) as usize, (1, 50), "QP move blocking: distinct pressure vectors over the horizon (interval 0, ..., the rest)"),
+            int_param("step_rule", 48, |c| c.step_rule.code(), |c, x| c.step_rule = StepRule::from_code(x).unwrap_or_default(), (0, 1), "Gradient step size: 0 step_size at every iteration; 1 (default) step_size at the first, then the Barzilai-Borwein step from the last two iterates, within [step_size, step_size_max]"),
             real_param("step_size", 50, |c| c.step_size, |c, x| c.step_size = x, "1", (0.0, 100.0), "Gradient step size alpha on pressures scaled by 100 bar"),
+            real_param("step_size_max", 66, |c| c.step_size_max, |c, x| c.step_size_max = x, "1", (0.0, 100.0), "Largest gradient step of step_rule 1 (Barzilai-Borwein), same scale as step_size"),
             real_param("max_pressure", 51, |c| c.max_pressure, |c, x| c.max_pressure = x, "bar", (1.0, 400.0), "Largest pressure (hard bound in both modes)"),
             real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it)"),
             real_param("weight_yaw_rate", 53, |c| c.weights.yaw, |c, x| c.weights.yaw = x, "1", (0.0, 1e9), "Weight of yaw-rate tracking (error scale 0.01 rad/s)"),
