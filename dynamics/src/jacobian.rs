@@ -168,29 +168,41 @@ fn stages<const N: usize, const R: usize, const C: usize>(
     }
 }
 
-/// State directions of [`BrakeJacobian`]: every state the right-hand side depends on (all
-/// but the ground-frame position x, y, and the lagged slips when both relaxation lengths are
-/// 0, as for [`STAGE_SEEDS`]); no input directions (the brake columns come from
+/// State directions of [`BrakeJacobian`]'s main pass: every state the right-hand side depends
+/// on but the ground-frame position x, y (nothing depends on them) and the lagged slips (0
+/// columns without relaxation, as for [`STAGE_SEEDS`]; with it a pass of their own,
+/// [`LAG_SEEDS`]); no input directions (the brake columns come from
 /// [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
-/// [`BRAKE_SEEDS`] with the four lagged slips.
-const BRAKE_SEEDS_RELAX: [usize; 14] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15];
+/// The lagged slips (their columns in a second, sparse pass of [`BrakeJacobian`]).
+const LAG_SEEDS: [usize; 4] = [
+    LAGGED_SLIP,
+    LAGGED_SLIP + 1,
+    LAGGED_SLIP + 2,
+    LAGGED_SLIP + 3,
+];
 
-/// The parameters as dual numbers of the directions [`BrakeJacobian`] carries.
+/// The parameters as dual numbers of the directions [`BrakeJacobian`] carries: the
+/// [`BRAKE_SEEDS`] and, with tyre relaxation, the [`LAG_SEEDS`] in a pass of their own.
 #[derive(Clone, Debug)]
 enum BrakeDuals {
     Plain(Box<Params<DualSVec64<10>>>),
-    Relax(Box<Params<DualSVec64<14>>>),
+    Relax(Box<(Params<DualSVec64<10>>, Params<DualSVec64<4>>)>),
 }
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
 /// for a controller that predicts with the model and decides brake pressures (the safety
 /// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
-/// and drive-torque directions are not carried (10 dual directions instead of 11, 14 instead
-/// of 15 with tyre relaxation; a 16 x 20 chain rule instead of 16 x 25). The next state is
-/// [`crate::step`]'s (the dual numbers' real parts can differ from it in the last bit).
+/// and drive-torque directions are not carried (10 dual directions instead of 11; a 16 x 20
+/// chain rule instead of 16 x 25 with tyre relaxation). With tyre relaxation the four lagged
+/// slips' columns of df/ds come from a second pass of 4 directions seeded on them alone: a
+/// lagged slip enters only its own tyre's Magic Formula input and its own lag equation, so
+/// up to the tyre formula that pass carries no derivative parts (num-dual's sparse zero) and
+/// costs little more than a real evaluation, where 4 more directions in the main pass
+/// (14 instead of 10) widen every operation of the model. The next state is [`crate::step`]'s
+/// (the dual numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
     p: Params<f64>,
@@ -205,7 +217,7 @@ impl BrakeJacobian {
         BrakeJacobian {
             p: *p,
             pd: if relaxation_on(p) {
-                BrakeDuals::Relax(Box::new(p.cast()))
+                BrakeDuals::Relax(Box::new((p.cast(), p.cast())))
             } else {
                 BrakeDuals::Plain(Box::new(p.cast()))
             },
@@ -224,20 +236,19 @@ impl BrakeJacobian {
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
         match &self.pd {
             BrakeDuals::Plain(pd) => {
-                self.step_n::<10, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, &BRAKE_SEEDS, x, u, h)
+                self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, None, x, u, h)
             }
-            BrakeDuals::Relax(pd) => {
-                self.step_n::<14, NX, { NX + 4 }>(pd, &BRAKE_SEEDS_RELAX, x, u, h)
-            }
+            BrakeDuals::Relax(pd) => self.step_n::<NX, { NX + 4 }>(&pd.0, Some(&pd.1), x, u, h),
         }
     }
 
     /// One step over the first `R` states (the live ones; C = R + 4), embedded in the
-    /// full-size Jacobians (identity rows and columns for the rest).
-    fn step_n<const N: usize, const R: usize, const C: usize>(
+    /// full-size Jacobians (identity rows and columns for the rest); `lag`: the parameters of
+    /// the lagged slips' pass (with relaxation, R = NX).
+    fn step_n<const R: usize, const C: usize>(
         &self,
-        pd: &Params<DualSVec64<N>>,
-        seeds: &[usize; N],
+        pd: &Params<DualSVec64<10>>,
+        lag: Option<&Params<DualSVec64<4>>>,
         x: &State<f64>,
         u: &Input<f64>,
         h: f64,
@@ -245,7 +256,8 @@ impl BrakeJacobian {
         type D<const M: usize> = DualSVec64<M>;
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
-        let ud: Input<D<N>> = Input::from_array(&u.to_array().map(D::<N>::from_re));
+        let ud: Input<D<10>> = Input::from_array(&u.to_array().map(D::<10>::from_re));
+        let ul: Input<D<4>> = Input::from_array(&u.to_array().map(D::<4>::from_re));
         type BrakeMat<const R: usize, const C: usize> = SMatrix<f64, R, C>;
         // at most four stages (the schemes of `Integrator`)
         let mut dk = [BrakeMat::<R, C>::zeros(); 4];
@@ -261,17 +273,31 @@ impl BrakeJacobian {
                 ds += dk[j] * ha;
             }
             // [df/ds | df/dp] at the stage point
-            let xd: [D<N>; NX] =
-                std::array::from_fn(|v| match seeds.iter().position(|&c| c == v) {
-                    Some(c) => D::<N>::from_re(si[v]).derivative(c),
-                    None => D::<N>::from_re(si[v]),
+            let xd: [D<10>; NX] =
+                std::array::from_fn(|v| match BRAKE_SEEDS.iter().position(|&c| c == v) {
+                    Some(c) => D::<10>::from_re(si[v]).derivative(c),
+                    None => D::<10>::from_re(si[v]),
                 });
             let f = derivative(pd, &State::from_array(&xd), &ud);
             let mut fs = SMatrix::<f64, R, R>::zeros();
             for (r, fi) in f.iter().enumerate().take(R) {
                 let e = eps_vec(fi);
-                for (c, &v) in seeds.iter().enumerate() {
+                for (c, &v) in BRAKE_SEEDS.iter().enumerate() {
                     fs[(r, v)] = e[c];
+                }
+            }
+            if let Some(pl) = lag {
+                let xl: [D<4>; NX] =
+                    std::array::from_fn(|v| match LAG_SEEDS.iter().position(|&c| c == v) {
+                        Some(c) => D::<4>::from_re(si[v]).derivative(c),
+                        None => D::<4>::from_re(si[v]),
+                    });
+                let fl = derivative(pl, &State::from_array(&xl), &ul);
+                for (r, fi) in fl.iter().enumerate().take(R) {
+                    let e = eps_vec(fi);
+                    for (c, &v) in LAG_SEEDS.iter().enumerate() {
+                        fs[(r, v)] = e[c];
+                    }
                 }
             }
             let omega = [si[6], si[7], si[8], si[9]];
