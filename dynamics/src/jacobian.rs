@@ -5,7 +5,7 @@ use nalgebra::SMatrix;
 use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
-use crate::vehicle::{derivative, step_with, Input, Integrator, State, LAGGED_SLIP, NU, NX};
+use crate::vehicle::{derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX};
 use crate::wheel::spin_input_partials;
 
 /// Number of directions of the state+input Jacobian.
@@ -234,21 +234,64 @@ impl BrakeJacobian {
         u: &Input<f64>,
         h: f64,
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        self.steps(x, u, h, 1)
+    }
+
+    /// `n` (>= 1) steps of `h` from `x` with input `u` held over all of them: x_{k+n} and its
+    /// derivatives with respect to x_k and to the brake pressures, the step Jacobians of
+    /// [`BrakeJacobian::step`] chained (A <- A_j A, B <- A_j B + B_j); the per-input part of
+    /// the right-hand side ([`Rhs`]) is prepared once for all of them.
+    pub fn steps(
+        &self,
+        x: &State<f64>,
+        u: &Input<f64>,
+        h: f64,
+        n: usize,
+    ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        assert!(n >= 1, "at least one step");
         match &self.pd {
             BrakeDuals::Plain(pd) => {
-                self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, None, x, u, h)
+                let rhs = Rhs::new(&**pd, &dual_input(u));
+                self.chain(n, x, |x| {
+                    self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, &rhs, None, x, u, h)
+                })
             }
-            BrakeDuals::Relax(pd) => self.step_n::<NX, { NX + 4 }>(&pd.0, Some(&pd.1), x, u, h),
+            BrakeDuals::Relax(pd) => {
+                let rhs = Rhs::new(&pd.0, &dual_input(u));
+                let lag = Rhs::new(&pd.1, &dual_input(u));
+                self.chain(n, x, |x| {
+                    self.step_n::<NX, { NX + 4 }>(&pd.0, &rhs, Some((&pd.1, &lag)), x, u, h)
+                })
+            }
         }
     }
 
+    /// `n` steps of `one`, their Jacobians chained.
+    fn chain(
+        &self,
+        n: usize,
+        x: &State<f64>,
+        one: impl Fn(&State<f64>) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>),
+    ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+        let (mut x, mut a, mut b) = one(x);
+        for _ in 1..n {
+            let (next, ja, jb) = one(&x);
+            b = ja * b + jb;
+            a = ja * a;
+            x = next;
+        }
+        (x, a, b)
+    }
+
     /// One step over the first `R` states (the live ones; C = R + 4), embedded in the
-    /// full-size Jacobians (identity rows and columns for the rest); `lag`: the parameters of
-    /// the lagged slips' pass (with relaxation, R = NX).
+    /// full-size Jacobians (identity rows and columns for the rest); `rhs`: the main pass's
+    /// right-hand side for `u`; `lag`: the parameters and right-hand side of the lagged
+    /// slips' pass (with relaxation, R = NX).
     fn step_n<const R: usize, const C: usize>(
         &self,
         pd: &Params<DualSVec64<10>>,
-        lag: Option<&Params<DualSVec64<4>>>,
+        rhs: &Rhs<DualSVec64<10>>,
+        lag: Option<(&Params<DualSVec64<4>>, &Rhs<DualSVec64<4>>)>,
         x: &State<f64>,
         u: &Input<f64>,
         h: f64,
@@ -256,8 +299,6 @@ impl BrakeJacobian {
         type D<const M: usize> = DualSVec64<M>;
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
-        let ud: Input<D<10>> = Input::from_array(&u.to_array().map(D::<10>::from_re));
-        let ul: Input<D<4>> = Input::from_array(&u.to_array().map(D::<4>::from_re));
         type BrakeMat<const R: usize, const C: usize> = SMatrix<f64, R, C>;
         // at most four stages (the schemes of `Integrator`)
         let mut dk = [BrakeMat::<R, C>::zeros(); 4];
@@ -278,7 +319,7 @@ impl BrakeJacobian {
                     Some(c) => D::<10>::from_re(si[v]).derivative(c),
                     None => D::<10>::from_re(si[v]),
                 });
-            let f = derivative(pd, &State::from_array(&xd), &ud);
+            let f = rhs.derivative(pd, &xd);
             let mut fs = SMatrix::<f64, R, R>::zeros();
             for (r, fi) in f.iter().enumerate().take(R) {
                 let e = eps_vec(fi);
@@ -286,13 +327,13 @@ impl BrakeJacobian {
                     fs[(r, v)] = e[c];
                 }
             }
-            if let Some(pl) = lag {
+            if let Some((pl, rl)) = lag {
                 let xl: [D<4>; NX] =
                     std::array::from_fn(|v| match LAG_SEEDS.iter().position(|&c| c == v) {
                         Some(c) => D::<4>::from_re(si[v]).derivative(c),
                         None => D::<4>::from_re(si[v]),
                     });
-                let fl = derivative(pl, &State::from_array(&xl), &ul);
+                let fl = rl.derivative(pl, &xl);
                 for (r, fi) in fl.iter().enumerate().take(R) {
                     let e = eps_vec(fi);
                     for (c, &v) in LAG_SEEDS.iter().enumerate() {
@@ -327,6 +368,11 @@ impl BrakeJacobian {
             .copy_from(&dz.fixed_view::<R, 4>(0, R));
         (step_with(self.method, &self.p, x, u, h), dx, dp)
     }
+}
+
+/// An input as dual numbers without derivative parts.
+fn dual_input<const N: usize>(u: &Input<f64>) -> Input<DualSVec64<N>> {
+    Input::from_array(&u.to_array().map(DualSVec64::<N>::from_re))
 }
 
 /// Parameter directions per dual pass of [`step_param_jacobian`].

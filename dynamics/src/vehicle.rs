@@ -448,6 +448,24 @@ pub fn derivative<T: Scalar>(p: &Params<T>, x: &State<T>, u: &Input<T>) -> [T; N
     evaluate(p, &pre, &x.to_array()).dx
 }
 
+/// The right-hand side for one input held (what [`derivative`] computes from the parameters
+/// and the input alone, once): for evaluations at several states with the same input, e.g.
+/// the stages of one step.
+pub struct Rhs<T>(Prepared<T>);
+
+impl<T: Scalar> Rhs<T> {
+    /// For parameters `p` and input `u`.
+    pub fn new(p: &Params<T>, u: &Input<T>) -> Self {
+        Rhs(prepare(p, u))
+    }
+
+    /// [`derivative`] at state `s` (array order of [`State::to_array`]) with the parameters
+    /// this was made for.
+    pub fn derivative(&self, p: &Params<T>, s: &[T; NX]) -> [T; NX] {
+        evaluate(p, &self.0, s).dx
+    }
+}
+
 #[inline(always)]
 fn axpy<T: Scalar>(x: &[T; NX], a: f64, k: &[T; NX]) -> [T; NX] {
     std::array::from_fn(|i| x[i] + k[i] * a)

@@ -167,14 +167,8 @@ impl Model {
         let mut x = State::from_array(&prefix[start]);
         for (s, pk) in swa.iter().zip(p).skip(start) {
             let u = input(*s, *pk);
-            let (next, mut a, mut b) = jac.step(&x, &u, h);
+            let (next, a, b) = jac.steps(&x, &u, h, self.substeps);
             x = next;
-            for _ in 1..self.substeps {
-                let (next, ja, jb) = jac.step(&x, &u, h);
-                b = ja * b + jb;
-                a = ja * a;
-                x = next;
-            }
             lin.x.push(x.to_array());
             lin.a.push(a);
             lin.b.push(b);
