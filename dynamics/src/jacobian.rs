@@ -175,6 +175,18 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 /// [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
+/// [`BRAKE_SEEDS`] with tyre relaxation: without the yaw angle, whose column the lagged
+/// slips' pass carries (on the direction of the first lagged slip: the yaw angle enters only
+/// the ground-frame position rates, which depend on no lagged slip, so the two columns have
+/// disjoint rows).
+const BRAKE_SEEDS_RELAX: [usize; 9] = [0, 1, 2, 6, 7, 8, 9, 10, 11];
+
+/// The yaw angle's index in the state.
+const YAW: usize = 5;
+
+/// The rows of d x / dt and d y / dt (ground-frame position) in the state derivative.
+const POSITION_RATES: [usize; 2] = [3, 4];
+
 /// The lagged slips (their columns in a second, sparse pass of [`BrakeJacobian`]).
 const LAG_SEEDS: [usize; 4] = [
     LAGGED_SLIP,
@@ -188,7 +200,7 @@ const LAG_SEEDS: [usize; 4] = [
 #[derive(Clone, Debug)]
 enum BrakeDuals {
     Plain(Box<Params<DualSVec64<10>>>),
-    Relax(Box<(Params<DualSVec64<10>>, Params<DualSVec64<4>>)>),
+    Relax(Box<(Params<DualSVec64<9>>, Params<DualSVec64<4>>)>),
 }
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
@@ -253,14 +265,30 @@ impl BrakeJacobian {
             BrakeDuals::Plain(pd) => {
                 let rhs = Rhs::new(&**pd, &dual_input(u));
                 self.chain(n, x, |x| {
-                    self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(pd, &rhs, None, x, u, h)
+                    self.step_n::<10, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(
+                        pd,
+                        &rhs,
+                        &BRAKE_SEEDS,
+                        None,
+                        x,
+                        u,
+                        h,
+                    )
                 })
             }
             BrakeDuals::Relax(pd) => {
                 let rhs = Rhs::new(&pd.0, &dual_input(u));
                 let lag = Rhs::new(&pd.1, &dual_input(u));
                 self.chain(n, x, |x| {
-                    self.step_n::<NX, { NX + 4 }>(&pd.0, &rhs, Some((&pd.1, &lag)), x, u, h)
+                    self.step_n::<9, NX, { NX + 4 }>(
+                        &pd.0,
+                        &rhs,
+                        &BRAKE_SEEDS_RELAX,
+                        Some((&pd.1, &lag)),
+                        x,
+                        u,
+                        h,
+                    )
                 })
             }
         }
@@ -287,10 +315,12 @@ impl BrakeJacobian {
     /// full-size Jacobians (identity rows and columns for the rest); `rhs`: the main pass's
     /// right-hand side for `u`; `lag`: the parameters and right-hand side of the lagged
     /// slips' pass (with relaxation, R = NX).
-    fn step_n<const R: usize, const C: usize>(
+    #[allow(clippy::too_many_arguments)]
+    fn step_n<const N: usize, const R: usize, const C: usize>(
         &self,
-        pd: &Params<DualSVec64<10>>,
-        rhs: &Rhs<DualSVec64<10>>,
+        pd: &Params<DualSVec64<N>>,
+        rhs: &Rhs<DualSVec64<N>>,
+        seeds: &[usize; N],
         lag: Option<(&Params<DualSVec64<4>>, &Rhs<DualSVec64<4>>)>,
         x: &State<f64>,
         u: &Input<f64>,
@@ -314,16 +344,16 @@ impl BrakeJacobian {
                 ds += dk[j] * ha;
             }
             // [df/ds | df/dp] at the stage point
-            let xd: [D<10>; NX] =
-                std::array::from_fn(|v| match BRAKE_SEEDS.iter().position(|&c| c == v) {
-                    Some(c) => D::<10>::from_re(si[v]).derivative(c),
-                    None => D::<10>::from_re(si[v]),
+            let xd: [D<N>; NX] =
+                std::array::from_fn(|v| match seeds.iter().position(|&c| c == v) {
+                    Some(c) => D::<N>::from_re(si[v]).derivative(c),
+                    None => D::<N>::from_re(si[v]),
                 });
             let f = rhs.derivative(pd, &xd);
             let mut fs = SMatrix::<f64, R, R>::zeros();
             for (r, fi) in f.iter().enumerate().take(R) {
                 let e = eps_vec(fi);
-                for (c, &v) in BRAKE_SEEDS.iter().enumerate() {
+                for (c, &v) in seeds.iter().enumerate() {
                     fs[(r, v)] = e[c];
                 }
             }
@@ -331,12 +361,20 @@ impl BrakeJacobian {
                 let xl: [D<4>; NX] =
                     std::array::from_fn(|v| match LAG_SEEDS.iter().position(|&c| c == v) {
                         Some(c) => D::<4>::from_re(si[v]).derivative(c),
+                        None if v == YAW => D::<4>::from_re(si[v]).derivative(0),
                         None => D::<4>::from_re(si[v]),
                     });
                 let fl = rl.derivative(pl, &xl);
                 for (r, fi) in fl.iter().enumerate().take(R) {
                     let e = eps_vec(fi);
                     for (c, &v) in LAG_SEEDS.iter().enumerate() {
+                        // direction 0 carries the yaw angle too: only the position rates
+                        // depend on it, and on no lagged slip
+                        let v = if c == 0 && POSITION_RATES.contains(&r) {
+                            YAW
+                        } else {
+                            v
+                        };
                         fs[(r, v)] = e[c];
                     }
                 }
