@@ -170,37 +170,17 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 
 /// State directions of [`BrakeJacobian`]'s main pass: every state the right-hand side depends
 /// on but the ground-frame position x, y (nothing depends on them) and the lagged slips (0
-/// columns without relaxation, as for [`STAGE_SEEDS`]; with it a pass of their own,
-/// [`LAG_SEEDS`]); no input directions (the brake columns come from
+/// columns without relaxation, as for [`STAGE_SEEDS`]; with it from
+/// [`Rhs::lagged_slip_columns`]); no input directions (the brake columns come from
 /// [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
-/// [`BRAKE_SEEDS`] with tyre relaxation: without the yaw angle, whose column the lagged
-/// slips' pass carries (on the direction of the first lagged slip: the yaw angle enters only
-/// the ground-frame position rates, which depend on no lagged slip, so the two columns have
-/// disjoint rows).
-const BRAKE_SEEDS_RELAX: [usize; 9] = [0, 1, 2, 6, 7, 8, 9, 10, 11];
-
-/// The yaw angle's index in the state.
-const YAW: usize = 5;
-
-/// The rows of d x / dt and d y / dt (ground-frame position) in the state derivative.
-const POSITION_RATES: [usize; 2] = [3, 4];
-
-/// The lagged slips (their columns in a second, sparse pass of [`BrakeJacobian`]).
-const LAG_SEEDS: [usize; 4] = [
-    LAGGED_SLIP,
-    LAGGED_SLIP + 1,
-    LAGGED_SLIP + 2,
-    LAGGED_SLIP + 3,
-];
-
-/// The parameters as dual numbers of the directions [`BrakeJacobian`] carries: the
-/// [`BRAKE_SEEDS`] and, with tyre relaxation, the [`LAG_SEEDS`] in a pass of their own.
+/// The parameters as dual numbers of the [`BRAKE_SEEDS`] directions, and whether the lagged
+/// slips are live (tyre relaxation: their columns from [`Rhs::lagged_slip_columns`]).
 #[derive(Clone, Debug)]
 enum BrakeDuals {
     Plain(Box<Params<DualSVec64<10>>>),
-    Relax(Box<(Params<DualSVec64<9>>, Params<DualSVec64<4>>)>),
+    Relax(Box<Params<DualSVec64<10>>>),
 }
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
@@ -209,11 +189,10 @@ enum BrakeDuals {
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
 /// and drive-torque directions are not carried (10 dual directions instead of 11; a 16 x 20
 /// chain rule instead of 16 x 25 with tyre relaxation). With tyre relaxation the four lagged
-/// slips' columns of df/ds come from a second pass of 4 directions seeded on them alone: a
-/// lagged slip enters only its own tyre's Magic Formula input and its own lag equation, so
-/// up to the tyre formula that pass carries no derivative parts (num-dual's sparse zero) and
-/// costs little more than a real evaluation, where 4 more directions in the main pass
-/// (14 instead of 10) widen every operation of the model. The next state is [`crate::step`]'s
+/// slips' columns of df/ds come from [`Rhs::lagged_slip_columns`] (the chain rule through the
+/// tyre formula's jet in `f64`: a lagged slip enters only its own tyre's formula input and its
+/// own lag equation), not from 4 more dual directions that would widen every operation of the
+/// model. The next state is [`crate::step`]'s
 /// (the dual numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
@@ -229,7 +208,7 @@ impl BrakeJacobian {
         BrakeJacobian {
             p: *p,
             pd: if relaxation_on(p) {
-                BrakeDuals::Relax(Box::new((p.cast(), p.cast())))
+                BrakeDuals::Relax(Box::new(p.cast()))
             } else {
                 BrakeDuals::Plain(Box::new(p.cast()))
             },
@@ -277,18 +256,10 @@ impl BrakeJacobian {
                 })
             }
             BrakeDuals::Relax(pd) => {
-                let rhs = Rhs::new(&pd.0, &dual_input(u));
-                let lag = Rhs::new(&pd.1, &dual_input(u));
+                let rhs = Rhs::new(&**pd, &dual_input(u));
+                let lag = Rhs::new(&self.p, u);
                 self.chain(n, x, |x| {
-                    self.step_n::<9, NX, { NX + 4 }>(
-                        &pd.0,
-                        &rhs,
-                        &BRAKE_SEEDS_RELAX,
-                        Some((&pd.1, &lag)),
-                        x,
-                        u,
-                        h,
-                    )
+                    self.step_n::<10, NX, { NX + 4 }>(pd, &rhs, &BRAKE_SEEDS, Some(&lag), x, u, h)
                 })
             }
         }
@@ -321,7 +292,7 @@ impl BrakeJacobian {
         pd: &Params<DualSVec64<N>>,
         rhs: &Rhs<DualSVec64<N>>,
         seeds: &[usize; N],
-        lag: Option<(&Params<DualSVec64<4>>, &Rhs<DualSVec64<4>>)>,
+        lag: Option<&Rhs<f64>>,
         x: &State<f64>,
         u: &Input<f64>,
         h: f64,
@@ -357,25 +328,11 @@ impl BrakeJacobian {
                     fs[(r, v)] = e[c];
                 }
             }
-            if let Some((pl, rl)) = lag {
-                let xl: [D<4>; NX] =
-                    std::array::from_fn(|v| match LAG_SEEDS.iter().position(|&c| c == v) {
-                        Some(c) => D::<4>::from_re(si[v]).derivative(c),
-                        None if v == YAW => D::<4>::from_re(si[v]).derivative(0),
-                        None => D::<4>::from_re(si[v]),
-                    });
-                let fl = rl.derivative(pl, &xl);
-                for (r, fi) in fl.iter().enumerate().take(R) {
-                    let e = eps_vec(fi);
-                    for (c, &v) in LAG_SEEDS.iter().enumerate() {
-                        // direction 0 carries the yaw angle too: only the position rates
-                        // depend on it, and on no lagged slip
-                        let v = if c == 0 && POSITION_RATES.contains(&r) {
-                            YAW
-                        } else {
-                            v
-                        };
-                        fs[(r, v)] = e[c];
+            if let Some(rl) = lag {
+                let cols = rl.lagged_slip_columns(&self.p, &si);
+                for (c, col) in cols.iter().enumerate() {
+                    for (r, v) in col.iter().enumerate().take(R) {
+                        fs[(r, LAGGED_SLIP + c)] = *v;
                     }
                 }
             }

@@ -338,10 +338,27 @@ struct Eval<T> {
     yaw_moment: T,
 }
 
+/// The tyre formula's inputs at one evaluation (and what the rest of it needs from their
+/// computation).
+struct TyreInputs<T> {
+    delta: [T; 2],
+    trig: [(T, T); 2],
+    fz: [T; 4],
+    kappa: [T; 4],
+    /// Kinematic (quasi-static) tan(slip angle).
+    tan_alpha: [T; 4],
+    /// The tan(slip angle) the formula sees (the lagged one on a relaxed axle).
+    tan_tyre: [T; 4],
+    /// d(lagged slip)/dt.
+    dlag: [T; 4],
+    /// Longitudinal wheel-frame speeds.
+    vxw: [T; 4],
+}
+
 #[inline(always)]
-fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T> {
-    let (vx, vy, r, yaw) = (s[0], s[1], s[2], s[5]);
-    let (ax_load, ay_load) = (s[10], s[11]);
+fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> TyreInputs<T> {
+    let (vx, vy, r) = (s[0], s[1], s[2]);
+    let ay_load = s[11];
 
     // steering
     let (delta, trig) = match pre.trig_kin {
@@ -354,18 +371,15 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
     };
 
     // load transfer
-    let fz = normal_loads(p, ax_load, ay_load);
+    let fz = normal_loads(p, s[10], ay_load);
 
-    // slips, tyres, wheels
+    // slips
     let zero = T::c(0.0);
     let mut kappa = [zero; 4];
     let mut tan_alpha = [zero; 4];
-    let mut fxb = [zero; 4];
-    let mut fyb = [zero; 4];
-    let mut mzb = [zero; 4];
-    let mut domega = [zero; 4];
     let mut tan_tyre = [zero; 4];
     let mut dlag = [zero; 4];
+    let mut vxws = [zero; 4];
     for i in 0..4 {
         let (px, py) = pre.pos[i];
         let vxc = vx - r * py;
@@ -376,6 +390,7 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         } else {
             (vxc, vyc)
         };
+        vxws[i] = vxw;
         (kappa[i], tan_alpha[i]) = slips(p, s[6 + i], vxw, vyw);
         tan_tyre[i] = match pre.inv_sigma[i / 2] {
             None => tan_alpha[i],
@@ -386,6 +401,37 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
             }
         };
     }
+    TyreInputs {
+        delta,
+        trig,
+        fz,
+        kappa,
+        tan_alpha,
+        tan_tyre,
+        dlag,
+        vxw: vxws,
+    }
+}
+
+#[inline(always)]
+fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T> {
+    let (vx, vy, r, yaw) = (s[0], s[1], s[2], s[5]);
+    let (ax_load, ay_load) = (s[10], s[11]);
+    let TyreInputs {
+        delta,
+        trig,
+        fz,
+        kappa,
+        tan_alpha,
+        tan_tyre,
+        dlag,
+        ..
+    } = tyre_inputs(p, pre, s);
+    let zero = T::c(0.0);
+    let mut fxb = [zero; 4];
+    let mut fyb = [zero; 4];
+    let mut mzb = [zero; 4];
+    let mut domega = [zero; 4];
     // the four tyres in one (SIMD) evaluation of the formula
     let tyre = pre.tyre.forces4(fz, tan_tyre, kappa);
     for i in 0..4 {
@@ -463,6 +509,48 @@ impl<T: Scalar> Rhs<T> {
     /// this was made for.
     pub fn derivative(&self, p: &Params<T>, s: &[T; NX]) -> [T; NX] {
         evaluate(p, &self.0, s).dx
+    }
+}
+
+impl Rhs<f64> {
+    /// The columns d f / d (tan_slip_angle_i) of the four lagged slips at state `s` (zero on
+    /// an axle without relaxation), exactly, without dual numbers: a lagged slip enters only
+    /// its own tyre's formula input and its own lag equation, so its column is the tyre's
+    /// force-to-derivative map (the linear sums of [`derivative`]: rotation into the body
+    /// frame, 1 / mass, 1 / yaw inertia, the load filters, -radius / wheel inertia) applied
+    /// to d (Fx, Fy, Mz) / d tan a' from the formula's jet, plus the lag equation's own
+    /// -d / sigma.
+    pub fn lagged_slip_columns(&self, p: &Params<f64>, s: &[f64; NX]) -> [[f64; NX]; 4] {
+        let pre = &self.0;
+        let t = tyre_inputs(p, pre, s);
+        let jets = crate::tyre::four::local_jets4(&pre.tyre.consts, t.fz, t.tan_tyre, t.kappa);
+        let inv_m = p.mass().recip();
+        let inv_iz = p.yaw_inertia().recip();
+        let spin = -p.wheel_radius() * p.wheel_inertia().recip();
+        let mut cols = [[0.0; NX]; 4];
+        for (i, c) in cols.iter_mut().enumerate() {
+            let Some(inv_sigma) = pre.inv_sigma[i / 2] else {
+                continue;
+            };
+            // d/d tan a' (index 2 of the jet: load, tan alpha, kappa after the value)
+            let (fx, fy, mz) = (jets[i][0][2], jets[i][1][2], jets[i][2][2]);
+            let (px, py) = pre.pos[i];
+            let (bx, by) = if i < 2 {
+                let (sd, cd) = t.trig[i];
+                (fx * cd - fy * sd, fx * sd + fy * cd)
+            } else {
+                (fx, fy)
+            };
+            let (ax, ay) = (bx * inv_m, by * inv_m);
+            c[0] = ax;
+            c[1] = ay;
+            c[2] = (px * by - py * bx + mz) * inv_iz;
+            c[6 + i] = fx * spin;
+            c[10] = ax * pre.inv_tau;
+            c[11] = ay * pre.inv_tau;
+            c[LAGGED_SLIP + i] = -slip_denominator(p, t.vxw[i]) * inv_sigma;
+        }
+        cols
     }
 }
 
