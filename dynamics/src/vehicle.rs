@@ -703,6 +703,21 @@ pub struct Measurement<T> {
     pub wheel_speed: [T; 4],
 }
 
+impl<T: Copy> From<&Outputs<T>> for Measurement<T> {
+    /// The measured signals of the plant interface, read from the model's own outputs (what
+    /// a simulated sensor gives; tests and benchmarks close the loop this way).
+    fn from(o: &Outputs<T>) -> Self {
+        Measurement {
+            ax: o.ax,
+            ay: o.ay,
+            vx: o.vx,
+            vy: o.vy,
+            yaw_rate: o.yaw_rate,
+            wheel_speed: o.wheel_speed,
+        }
+    }
+}
+
 /// InitState(u, x) of the paper: a complete, consistent model state from measurements.
 ///
 /// Body velocities and wheel speeds are taken as measured, the load-transfer filters start at

@@ -303,14 +303,7 @@ fn init_state_is_consistent_with_a_running_model() {
     let x = hist[k];
     let u = input(k + 1);
     let o = out(&p, &x, &u);
-    let m = Measurement {
-        ax: o.ax,
-        ay: o.ay,
-        vx: o.vx,
-        vy: o.vy,
-        yaw_rate: o.yaw_rate,
-        wheel_speed: o.wheel_speed,
-    };
+    let m = Measurement::from(&o);
     let (x0, z) = init_state(&p, &u, &m);
     for i in 0..4 {
         assert!(
@@ -414,14 +407,7 @@ fn relaxation_lags_the_side_force_and_keeps_the_steady_state() {
     );
     // InitState: lagged slips at the kinematic ones, so a steady state stays steady
     let o = out(&p, &xr, &u);
-    let m = Measurement {
-        ax: o.ax,
-        ay: o.ay,
-        vx: o.vx,
-        vy: o.vy,
-        yaw_rate: o.yaw_rate,
-        wheel_speed: o.wheel_speed,
-    };
+    let m = Measurement::from(&o);
     let (x0, _) = init_state(&p, &u, &m);
     let d = derivative(&p, &x0, &u);
     for i in 0..4 {

@@ -125,14 +125,7 @@ fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
         let faulty = Fault::SwapLeftRight.apply(b);
         if n % 5 == 0 {
             let inp = FilterInput {
-                measurement: Measurement {
-                    ax: o.ax,
-                    ay: o.ay,
-                    vx: o.vx,
-                    vy: o.vy,
-                    yaw_rate: o.yaw_rate,
-                    wheel_speed: o.wheel_speed,
-                },
+                measurement: Measurement::from(&o),
                 steering_wheel_angle: swa,
                 yaw_rate_target: r_tar,
                 ai_pressure: faulty,

@@ -27,14 +27,7 @@ fn filter(mode: Mode) -> SafetyFilter {
 
 fn measure(p: &Params<f64>, x: &State<f64>, u: &Input<f64>) -> Measurement<f64> {
     let o = outputs(p, x, u);
-    Measurement {
-        ax: o.ax,
-        ay: o.ay,
-        vx: o.vx,
-        vy: o.vy,
-        yaw_rate: o.yaw_rate,
-        wheel_speed: o.wheel_speed,
-    }
+    Measurement::from(&o)
 }
 
 /// A left turn at `vx` with steering `swa`, settled for 1 s at 1 ms without brakes.
