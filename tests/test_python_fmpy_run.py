@@ -78,6 +78,21 @@ def test_overrides_and_stop(master_bin, tmp_path):
     assert np.max(np.abs(base["plant.yaw_rate"] - theirs["plant.yaw_rate"])) > 1e-3
 
 
+def test_start_value_override_as_the_master(master_bin, tmp_path):
+    # the plant7 filter scenario tells the filter "no brake line, horizon 6"; @start drops
+    # those settings so the FMU's defaults hold, in FMPy's run as in the master's
+    system = ROOT / "scenarios" / "fmvss126_policy_sf.toml"
+    args = ["--stop", "1.5"] + [a for v in ("brake_lag", "brake_dead_time", "horizon")
+                                for a in ("--set", f"safety_filter.{v}=@start")]
+    ours = master_run(master_bin, system, tmp_path / "master", *args)
+    theirs = fmpy_run(system, tmp_path / "fmpy", *args)
+    assert_same(ours, theirs)
+    base = fmpy_run(system, tmp_path / "base", "--stop", "1.5")
+    names = [n for n in base.dtype.names if n.startswith("safety_filter.brake_pressure_")]
+    assert names
+    assert max(np.max(np.abs(base[n] - theirs[n])) for n in names) > 1e-6
+
+
 @pytest.mark.parametrize("scheme", ["jacobi", "gauss-seidel"])
 def test_gain_offset_multirate_and_schemes(master_bin, tmp_path, scheme):
     # a system that exercises what the committed files do not: gain and offset on a

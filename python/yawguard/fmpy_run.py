@@ -2,6 +2,8 @@
 
     python -m yawguard.fmpy_run SYSTEM.toml --out DIR [--stop T] [--set inst.var=value ...]
 
+(``--set inst.var=@start`` drops the file's setting of the variable: the FMU's start value holds.)
+
 Every FMU the file names is stepped through FMPy's ``FMU2Slave`` with the master's semantics
 (master/src/system.rs, master/src/sim/), so that ``DIR/result.csv`` has the columns of
 ``yawguard run``'s result.csv and, on our FMUs, the same numbers:
@@ -43,6 +45,11 @@ from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+
+#: The ``--set`` value that drops a variable's setting so the FMU's start value holds (as the
+#: master's ``@start``).
+START_VALUE = "@start"
 
 
 class SystemError_(Exception):
@@ -216,6 +223,8 @@ class System:
             inst = self.instances[self.by_name[iname]]
             var = inst.vars[vname]
             inst.settings = [(v, x) for v, x in inst.settings if v.name != var.name]
+            if text.strip() == START_VALUE:
+                continue  # the FMU's own start value holds
             inst.settings.append((var, _text_value(var, text.strip())))
         names = [i.name for i in self.instances]
         self.order = [self.by_name[n] for n in spec.get("order", names)]
