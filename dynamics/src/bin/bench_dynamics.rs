@@ -48,6 +48,19 @@ fn thread_cpu_time() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
+/// Best wall time and mean CPU time per call of `f` at the `picks` points over `reps`
+/// repetitions \[s\].
+fn per_point(reps: usize, picks: &[usize], mut f: impl FnMut(usize)) -> (f64, f64) {
+    let mut best = f64::INFINITY;
+    let (_, cpu) = timed(|| {
+        for _ in 0..reps {
+            let (wall, _) = timed(|| picks.iter().for_each(|&k| f(k)));
+            best = best.min(wall / picks.len() as f64);
+        }
+    });
+    (best, cpu / (reps * picks.len()) as f64)
+}
+
 /// Wall-clock and CPU seconds of `f`.
 fn timed(f: impl FnOnce()) -> (f64, f64) {
     let c0 = thread_cpu_time();
@@ -137,27 +150,19 @@ fn bench(set: &ParameterSet, sim_time: f64) {
     let stride = 7;
     let picks: Vec<usize> = (0..n).step_by(stride).collect();
     let jreps = 8;
-    let mut best_j = f64::INFINITY;
-    let (_, cpu) = timed(|| {
-        for _ in 0..jreps {
-            let (wall, _) = timed(|| {
-                for &k in &picks {
-                    let j = step_jacobian(
-                        black_box(&p),
-                        black_box(&states[k]),
-                        black_box(&inputs[k]),
-                        h,
-                    );
-                    black_box(&j);
-                }
-            });
-            best_j = best_j.min(wall / picks.len() as f64);
-        }
+    let (best_j, cpu_j) = per_point(jreps, &picks, |k| {
+        let j = step_jacobian(
+            black_box(&p),
+            black_box(&states[k]),
+            black_box(&inputs[k]),
+            h,
+        );
+        black_box(&j);
     });
     println!(
         "state+input Jacobian: {:8.2} us/step wall (best), {:8.2} us/step CPU (mean)  ({nx} x ({nx} + {nu}), {} points)",
         best_j * 1e6,
-        cpu / (jreps * picks.len()) as f64 * 1e6,
+        cpu_j * 1e6,
         picks.len(),
         nx = dynamics::NX,
         nu = dynamics::NU,
@@ -165,22 +170,14 @@ fn bench(set: &ParameterSet, sim_time: f64) {
 
     // ---- the safety filter's state + brake-pressure Jacobian
     let bj = BrakeJacobian::new(&p);
-    let mut best_b = f64::INFINITY;
-    let (_, cpu) = timed(|| {
-        for _ in 0..jreps {
-            let (wall, _) = timed(|| {
-                for &k in &picks {
-                    let j = bj.step(black_box(&states[k]), black_box(&inputs[k]), h);
-                    black_box(&j);
-                }
-            });
-            best_b = best_b.min(wall / picks.len() as f64);
-        }
+    let (best_b, cpu_b) = per_point(jreps, &picks, |k| {
+        let j = bj.step(black_box(&states[k]), black_box(&inputs[k]), h);
+        black_box(&j);
     });
     println!(
         "BrakeJacobian:        {:8.2} us/step wall (best), {:8.2} us/step CPU (mean)  (state + 4 pressures)",
         best_b * 1e6,
-        cpu / (jreps * picks.len()) as f64 * 1e6,
+        cpu_b * 1e6,
     );
 
     // ---- parameter Jacobian (all free parameters)
