@@ -93,7 +93,10 @@ pub struct PlantSignals {
 /// The plant of one environment.
 // V7 is the hot variant and holds its parameters and state inline (no pointer per step); it
 // outgrew the lint's threshold with Vehicle7's relaxation states and lengths
-#[allow(clippy::large_enum_variant)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "V7 is the variant every step uses: boxing it would add an indirection there"
+)]
 #[derive(Debug, Clone)]
 enum Plant {
     V7 {
