@@ -117,8 +117,9 @@ def test_policy_read_once_per_instance_and_a_changed_file_honoured(slave_factory
     """The policy file is read once per initialisation although the export layer initialises
     before every read in initialisation mode and again at its end (the master's
     initialisation reads outputs, sets inputs and reads again); a policy_file set after the
-    policy was read, in initialisation mode or after fmi2Reset, is the one used. (fmi2Reset
-    starts a fresh model, which reads its file again.)"""
+    policy was read, in initialisation mode or after fmi2Reset, is the one used. fmi2Reset
+    keeps the policy last read: the same, unchanged file is not read again
+    (tests/test_reset.py: a file rewritten in place is)."""
     d = tmp_path / "other"
     d.mkdir()
     spec = json.loads(POLICY.read_text())
@@ -159,3 +160,8 @@ def test_policy_read_once_per_instance_and_a_changed_file_honoured(slave_factory
     s.fmu.reset()
     np.testing.assert_array_equal(initialise(), base)
     assert "other" not in reads()[-1], reads()
+    n = len(reads())
+    # reset again, the same file: the policy kept, not read again
+    s.fmu.reset()
+    np.testing.assert_array_equal(initialise(), base)
+    assert len(reads()) == n, reads()

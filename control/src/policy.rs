@@ -642,10 +642,26 @@ impl Policy {
     /// Reads a policy from its policy.json (the weights file it names is read from the same
     /// directory). Every size, name and value is checked.
     pub fn load(json: impl AsRef<Path>) -> Result<Policy, PolicyError> {
+        Self::load_with(json, |p| std::fs::read(p))
+    }
+
+    /// [`Policy::load`] with the files read by `read` (as `std::fs::read`): policy.json first,
+    /// then the weights file it names. For a caller that keeps what it read (the policy FMU
+    /// keeps the policy while both files read the same).
+    pub fn load_with(
+        json: impl AsRef<Path>,
+        mut read: impl FnMut(&Path) -> std::io::Result<Vec<u8>>,
+    ) -> Result<Policy, PolicyError> {
         let jpath = json.as_ref();
-        let text = std::fs::read_to_string(jpath).map_err(|source| PolicyError::Io {
+        let io = |source| PolicyError::Io {
             path: jpath.to_path_buf(),
             source,
+        };
+        let text = String::from_utf8(read(jpath).map_err(io)?).map_err(|_| {
+            io(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "stream did not contain valid UTF-8",
+            ))
         })?;
         let file: PolicyFile = serde_json::from_str(&text).map_err(|source| PolicyError::Json {
             path: jpath.to_path_buf(),
@@ -678,7 +694,7 @@ impl Policy {
             ));
         }
         let wpath = jpath.parent().unwrap_or(Path::new(".")).join(&file.weights);
-        let bytes = std::fs::read(&wpath).map_err(|source| PolicyError::Io {
+        let bytes = read(&wpath).map_err(|source| PolicyError::Io {
             path: wpath.clone(),
             source,
         })?;

@@ -145,8 +145,18 @@ impl ParameterSet {
 
     /// Load a parameter file.
     pub fn load(path: impl AsRef<Path>) -> Result<ParameterSet, ParamError> {
+        Self::load_with(path, |p| std::fs::read_to_string(p))
+    }
+
+    /// [`ParameterSet::load`] with the file read by `read` (as `std::fs::read_to_string`),
+    /// for a caller that keeps what it read (the safety-filter FMU keeps the set while the
+    /// file reads the same).
+    pub fn load_with(
+        path: impl AsRef<Path>,
+        read: impl FnOnce(&Path) -> std::io::Result<String>,
+    ) -> Result<ParameterSet, ParamError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+        let text = read(path).map_err(|source| ParamError::Io {
             path: path.display().to_string(),
             source,
         })?;

@@ -404,11 +404,15 @@ impl<M: FmuModel> Instance<M> {
         Ok(Fmi2Status::Ok)
     }
 
-    /// fmi2Reset: back to Instantiated with the start values, as after fmi2Instantiate.
+    /// fmi2Reset: back to Instantiated with the start values, as after fmi2Instantiate; the
+    /// model is [`FmuModel::reinstantiate`]'s (a fresh one, with whatever caches the adapter
+    /// keeps).
     pub fn reset(&mut self) -> CallResult {
         self.require("fmi2Reset", allowed::ANY_BUT_FATAL)?;
-        let mut model = M::instantiate(&self.ctx)
-            .map_err(|m| self.fail(Fmi2Status::Error, format!("fmi2Reset: {m}")))?;
+        let mut model = match self.model.reinstantiate(&self.ctx) {
+            Ok(m) => m,
+            Err(m) => return Err(self.fail(Fmi2Status::Error, format!("fmi2Reset: {m}"))),
+        };
         self.table.apply_starts(&mut model);
         self.model = model;
         self.state = S::Instantiated;

@@ -5,7 +5,10 @@
 //! The layer owns the state machine, the GUID check, resource-URI decoding, logging with
 //! categories, panic catching at every entry point, null/length checks, refusal of NaN and
 //! out-of-range values and of unknown value references, the NaN guard on outputs (after
-//! initialisation, and on every fmi2GetReal of an output), and FMU state get/set/serialize.
+//! initialisation, and on every fmi2GetReal of an output), FMU state get/set/serialize, and
+//! fmi2Reset: a fresh model from [`FmuModel::reinstantiate`] (by default `instantiate` again;
+//! an adapter overrides it to keep caches it checks before each use, such as a
+//! [`kept::FileCache`] of the file a parameter names) with the start values applied.
 //! Besides the fmi2* symbols, the library exports `yawguard_model_description_xml`,
 //! `yawguard_documentation_html` and `yawguard_generated_resources`
 //! ([`FmuModel::generated_resources`]), from which packaging writes the FMU archive: the XML
@@ -18,6 +21,7 @@
 pub mod entry;
 pub mod ffi;
 pub mod instance;
+pub mod kept;
 pub mod log;
 pub mod model;
 pub mod ranges;
@@ -25,6 +29,7 @@ pub mod table;
 pub mod uri;
 
 pub use instance::{Instance, State};
+pub use kept::{FileCache, Reads};
 pub use log::Log;
 pub use model::{Context, FmuModel, ModelInfo, StepOutcome};
 pub use modeldesc;

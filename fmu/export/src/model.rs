@@ -61,6 +61,22 @@ pub trait FmuModel:
     /// A fresh model (start values are applied from the table afterwards).
     fn instantiate(ctx: &Context) -> Result<Self, String>;
 
+    /// The model fmi2Reset continues with, made from `self` (the instance's model, in any
+    /// state but Fatal). It must be the model [`FmuModel::instantiate`] returns for `ctx`
+    /// (the layer then applies the start values, as after fmi2Instantiate) but for what the
+    /// adapter keeps from `self`: caches whose every use first checks that what they were
+    /// made from is unchanged (a file's bytes, the parameters an equilibrium was solved
+    /// for), so that after fmi2Reset every variable has its start value and a run is bit for
+    /// bit the run of a fresh instance, whatever was set or rewritten before or after the
+    /// reset. On an error the instance keeps its model and state.
+    ///
+    /// Default: `Self::instantiate(ctx)`, keeping nothing. Override it only where something
+    /// costly is kept, e.g. with `let mut m = Self::instantiate(ctx)?;` followed by moving
+    /// the caches over (`m.cache = std::mem::take(&mut self.cache);`).
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        Self::instantiate(ctx)
+    }
+
     /// Computes consistent initial values from parameters and inputs. Called at
     /// fmi2ExitInitializationMode and before reads during initialisation mode; must be
     /// idempotent.

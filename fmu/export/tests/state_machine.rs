@@ -340,6 +340,25 @@ fn start_values_come_from_the_table() {
     assert!(!b[0]);
 }
 
+/// Without a `reinstantiate` of its own a model is instantiated again at fmi2Reset: every
+/// value is the start value again, and the layer's time and state are a fresh instance's.
+#[test]
+fn reset_without_the_hook_is_a_fresh_instance() {
+    let mut i = in_state(State::StepComplete);
+    i.set_real(&[1, 3], &[2.0, 4.0]).unwrap();
+    for n in 0..10 {
+        i.do_step(n as f64 * 0.1, 0.1).unwrap();
+    }
+    i.reset().unwrap();
+    let fresh = new_inst();
+    assert_eq!(i.model(), fresh.model());
+    assert_eq!((i.state(), i.time()), (State::Instantiated, 0.0));
+    assert_eq!(
+        i.serialize(&i.snapshot().unwrap()).unwrap(),
+        fresh.serialize(&fresh.snapshot().unwrap()).unwrap()
+    );
+}
+
 #[test]
 fn stepping_integrates_and_checks_time() {
     let mut i = in_state(State::StepComplete);

@@ -6,17 +6,21 @@
 //! The policy is read at initialisation from the file the `policy_file` parameter names,
 //! relative to the FMU's resources/ (default `policy.json`, the committed policy packaged
 //! there: stage 2 of `scenarios/train_reference.toml`, trained on the reference plant; see
-//! RESULTS.md section 4) or absolute: another policy drops in without rebuilding. It is read
-//! once per instance: the export layer's further `initialize` calls (before reads in
-//! initialisation mode, and at its end) read it again only if `policy_file` names another
-//! file by then (fmi2Reset starts a fresh model, which reads it at its initialisation).
+//! RESULTS.md section 4) or absolute: another policy drops in without rebuilding. The policy
+//! read is kept ([`fmu_export::FileCache`]) across the export layer's further `initialize`
+//! calls (before reads in initialisation mode, and at its end) and across fmi2Reset, and used
+//! again only while `policy_file` names the same file and policy.json and its weights file
+//! hold the same bytes (each initialisation reads both to compare; parsing and checking them
+//! is what is saved): a policy rewritten in place is read again, as a fresh instance would.
 //! The pressures at t + h are the policy's action for the inputs set at t, held over the
 //! step; the policy was trained to act every `decision_period` seconds (its policy.json),
 //! so a system file steps it with `every = decision_period / step`. No control logic here.
 
 use control::policy::{Observation, Policy, Scratch, ACTION, ACT_DIM};
 use fmu_export::modeldesc::DefaultExperiment;
-use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable};
+use fmu_export::{
+    export_fmu, Context, FileCache, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -25,8 +29,13 @@ use std::path::PathBuf;
 pub struct PolicyFmu {
     policy_file: String,
     resources: Option<PathBuf>,
+    /// The policy of the last initialisation (part of the FMU state: a restored state steps
+    /// with it).
     policy: Option<Policy>,
-    loaded_from: Option<PathBuf>,
+    /// The last policy read, for the path and file contents it was read from; kept across
+    /// fmi2Reset.
+    #[serde(skip)]
+    read: FileCache<PathBuf, Policy>,
     #[serde(skip)]
     scratch: Option<Scratch>,
     obs: Observation,
@@ -129,18 +138,28 @@ impl FmuModel for PolicyFmu {
             policy_file: "policy.json".into(),
             resources: ctx.resources.clone(),
             policy: None,
-            loaded_from: None,
+            read: FileCache::default(),
             scratch: None,
             obs: Observation::default(),
             pressure: [0.0; ACT_DIM],
         })
     }
 
+    /// A fresh model that keeps the last policy read: it is used again only for the same
+    /// path and the same bytes of both files.
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        let mut m = Self::instantiate(ctx)?;
+        m.read = std::mem::take(&mut self.read);
+        Ok(m)
+    }
+
     fn initialize(&mut self, log: &Log, _start_time: f64) -> Result<(), String> {
         let path = self.path()?;
-        if self.policy.is_none() || self.loaded_from.as_ref() != Some(&path) {
-            let p = Policy::load(&path).map_err(|e| format!("loading the policy: {e}"))?;
-            self.scratch = None;
+        let (p, read) = self
+            .read
+            .get(path.clone(), |r| Policy::load_with(&path, |f| r.read(f)))
+            .map_err(|e| format!("loading the policy: {e}"))?;
+        if read {
             log.event(&format!(
                 "policy: {} ({:?} layers, trained for {}; acts every {} s)",
                 path.display(),
@@ -148,9 +167,9 @@ impl FmuModel for PolicyFmu {
                 p.vehicle,
                 p.decision_period
             ));
-            self.policy = Some(p);
-            self.loaded_from = Some(path);
         }
+        self.policy = Some(p.clone());
+        self.scratch = None;
         // no braking before the first step
         self.pressure = [0.0; ACT_DIM];
         Ok(())
@@ -168,3 +187,128 @@ impl FmuModel for PolicyFmu {
 }
 
 export_fmu!(PolicyFmu);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmu_export::instance::{describe, Instance};
+    use std::path::Path;
+
+    fn vr(name: &str) -> u32 {
+        PolicyFmu::variables()
+            .iter()
+            .find(|v| v.desc.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .desc
+            .value_reference
+    }
+
+    fn resources() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("resources")
+    }
+
+    fn instance() -> Instance<PolicyFmu> {
+        let guid = describe::<PolicyFmu>().unwrap().1.guid;
+        let ctx = Context {
+            instance_name: "policy".into(),
+            resources: Some(resources()),
+        };
+        Instance::new(&guid, ctx, Log::silent()).unwrap()
+    }
+
+    fn serialised(i: &Instance<PolicyFmu>) -> Vec<u8> {
+        i.serialize(&i.snapshot().unwrap()).unwrap()
+    }
+
+    /// A run: `file` set (if any), initialisation with the outputs read in it, 20 steps of
+    /// 10 ms with changing observations; the pressures' bits, or the error.
+    fn run(i: &mut Instance<PolicyFmu>, file: Option<&Path>) -> Result<Vec<u64>, String> {
+        if let Some(f) = file {
+            i.set_string(&[vr("policy_file")], &[f.display().to_string()])
+                .unwrap();
+        }
+        let act: Vec<u32> = ACTION.iter().map(|a| vr(a.name)).collect();
+        let obs = [vr("vx"), vr("yaw_rate"), vr("yaw_rate_target"), vr("vy")];
+        let mut p = [0.0; ACT_DIM];
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.get_real(&act, &mut p).map_err(|e| e.message)?;
+        i.exit_initialization_mode().map_err(|e| e.message)?;
+        let mut bits = Vec::new();
+        for k in 0..20 {
+            let x = k as f64;
+            i.set_real(&obs, &[20.0, 0.02 * x, 0.3, -0.05 * x]).unwrap();
+            i.do_step(0.01 * x, 0.01).unwrap();
+            i.get_real(&act, &mut p).unwrap();
+            bits.extend(p.iter().map(|v| v.to_bits()));
+        }
+        i.terminate().unwrap();
+        Ok(bits)
+    }
+
+    /// fmi2Reset keeps the policy read: the reset instance is a fresh one (same serialised
+    /// state) and reruns bit for bit as one without reading the policy again; a policy
+    /// rewritten in place (policy.json or only its weights), or another file, is read again
+    /// and runs as in a fresh instance.
+    #[test]
+    fn reset_keeps_the_policy_while_its_files_read_the_same() {
+        let mut i = instance();
+        let first = run(&mut i, None).unwrap();
+        assert!(first.iter().any(|b| f64::from_bits(*b) > 1.0));
+        assert_eq!(i.model().read.loads(), 1);
+        i.reset().unwrap();
+        assert_eq!(serialised(&i), serialised(&instance()));
+        assert!(i.model().policy.is_none());
+        assert_eq!(run(&mut i, None).unwrap(), first);
+        assert_eq!(i.model().read.loads(), 1, "read again though unchanged");
+
+        // a copy elsewhere: another path, read
+        let dir =
+            std::env::temp_dir().join(format!("yawguard-policy-reset-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["policy.json", "policy.safetensors"] {
+            std::fs::copy(resources().join(f), dir.join(f)).unwrap();
+        }
+        let json = dir.join("policy.json");
+        i.reset().unwrap();
+        assert_eq!(run(&mut i, Some(&json)).unwrap(), first);
+        assert_eq!(i.model().read.loads(), 2);
+
+        // policy.json rewritten in place after the reset: the pressure range halved
+        i.reset().unwrap();
+        let text = std::fs::read_to_string(&json).unwrap();
+        let mut spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+        for a in spec["action"].as_array_mut().unwrap() {
+            a["high"] = serde_json::json!(a["high"].as_f64().unwrap() * 0.5);
+        }
+        std::fs::write(&json, serde_json::to_string(&spec).unwrap()).unwrap();
+        let halved = run(&mut i, Some(&json)).unwrap();
+        assert_eq!(i.model().read.loads(), 3);
+        assert_ne!(halved, first);
+        assert_eq!(halved, run(&mut instance(), Some(&json)).unwrap());
+
+        // only the weights changed (the lowest byte of the last value) before the reset
+        let w = dir.join("policy.safetensors");
+        let mut bytes = std::fs::read(&w).unwrap();
+        let n = bytes.len();
+        bytes[n - 8] ^= 0x5a;
+        std::fs::write(&w, &bytes).unwrap();
+        i.reset().unwrap();
+        let got = run(&mut i, Some(&json)).unwrap();
+        assert_eq!(i.model().read.loads(), 4);
+        assert_eq!(got, run(&mut instance(), Some(&json)).unwrap());
+
+        // the weights removed: the error a fresh instance gives, not the kept policy
+        std::fs::remove_file(&w).unwrap();
+        i.reset().unwrap();
+        let e = run(&mut i, Some(&json)).unwrap_err();
+        assert!(e.contains("policy.safetensors"), "{e}");
+        assert_eq!(e, run(&mut instance(), Some(&json)).unwrap_err());
+
+        // and back to the packaged policy
+        i.reset().unwrap();
+        assert_eq!(run(&mut i, None).unwrap(), first);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -28,14 +28,16 @@ pub struct Reference {
     vehicle: Option<ReferenceVehicle>,
     /// The vehicle at the start equilibrium of the last initialisation, with what it was
     /// solved for: an initialisation with the same parameters and `vx0` (the export layer
-    /// runs `initialize` before reads in initialisation mode and again at its end) starts
+    /// runs `initialize` before reads in initialisation mode and again at its end; a
+    /// parameter sweep runs the next initialisation after fmi2Reset, which keeps it) starts
     /// from a copy of it instead of solving the equilibrium again. Not serialised.
     start: Option<Start>,
     params: RefParams,
     input: Input<f64>,
     out: RefOutputs,
     vx0: f64,
-    /// How many times this instance solved the start equilibrium (for the tests).
+    /// How many times this instance solved the start equilibrium, fmi2Reset included (for
+    /// the tests).
     solves: u32,
 }
 
@@ -293,6 +295,16 @@ impl FmuModel for Reference {
         })
     }
 
+    /// A fresh model that keeps the start equilibrium of the last initialisation: it is used
+    /// only for the parameters and `vx0` it was solved for (bit for bit), and a vehicle at
+    /// that equilibrium does not depend on anything else (the start time is set on the copy).
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        let mut m = Self::instantiate(ctx)?;
+        m.start = self.start.take();
+        m.solves = self.solves;
+        Ok(m)
+    }
+
     fn initialize(&mut self, _log: &Log, start_time: f64) -> Result<(), String> {
         let mut vehicle = self.vehicle_at_start(start_time);
         // the inputs set before initialisation are the held inputs at the start
@@ -411,6 +423,113 @@ mod tests {
         assert_eq!(i.model().solves, 3);
         assert_eq!(state(&i), fresh_state(p, 25.0));
         i.do_step(0.0, 0.001).unwrap();
+    }
+
+    /// The Real outputs' value references.
+    fn outputs() -> Vec<u32> {
+        Reference::variables()
+            .iter()
+            .filter(|v| {
+                v.desc.causality == fmu_export::modeldesc::Causality::Output
+                    && v.base_type() == fmu_export::table::BaseType::Real
+            })
+            .map(|v| v.desc.value_reference)
+            .collect()
+    }
+
+    /// A short run as a sweep makes it: `sets` in initialisation mode, outputs read there,
+    /// 0.1 s at 1 ms steering and braking from 10 ms on, every output read at every step;
+    /// the outputs' bits and the serialised state at the end.
+    fn run(i: &mut Instance<Reference>, sets: &[(&str, f64)]) -> (Vec<u64>, Vec<u8>) {
+        let outs = outputs();
+        let mut y = vec![0.0; outs.len()];
+        let mut bits = Vec::new();
+        i.setup_experiment(0.0, Some(0.1)).unwrap();
+        i.enter_initialization_mode().unwrap();
+        for (name, x) in sets {
+            i.set_real(&[vr(name)], &[*x]).unwrap();
+        }
+        i.get_real(&outs, &mut y).unwrap();
+        i.exit_initialization_mode().unwrap();
+        for k in 0..100 {
+            if k == 10 {
+                let u = [vr("steering_wheel_angle"), vr("brake_pressure_fl")];
+                i.set_real(&u, &[1.5, 30.0]).unwrap();
+            }
+            i.do_step(k as f64 * 0.001, 0.001).unwrap();
+            i.get_real(&outs, &mut y).unwrap();
+            bits.extend(y.iter().map(|x| x.to_bits()));
+        }
+        i.terminate().unwrap();
+        let state = i.serialize(&i.snapshot().unwrap()).unwrap();
+        (bits, state)
+    }
+
+    fn serialised(i: &Instance<Reference>) -> Vec<u8> {
+        i.serialize(&i.snapshot().unwrap()).unwrap()
+    }
+
+    /// fmi2Reset keeps the start equilibrium: the instance is then a fresh one (the same
+    /// serialised state), a rerun with the same parameters and vx0 solves nothing and gives
+    /// a fresh instance's outputs bit for bit, and a changed parameter or vx0 (set after the
+    /// reset, or changed as a tunable while running before it) is solved for again.
+    #[test]
+    fn reset_keeps_the_equilibrium_and_runs_as_a_fresh_instance() {
+        let sets = [("vx0", 22.0)];
+        let mut i = instance();
+        let first = run(&mut i, &sets);
+        assert_eq!(i.model().solves, 1);
+        i.reset().unwrap();
+        assert_eq!(serialised(&i), serialised(&instance()));
+        assert!(i.model().vehicle.is_none());
+        assert_eq!(run(&mut i, &sets), first);
+        assert_eq!(i.model().solves, 1, "the same parameters solved again");
+        let mut fresh = instance();
+        assert_eq!(run(&mut fresh, &sets), first);
+
+        // a changed parameter: solved again, the fresh instance's run
+        let m = RefParams::escort().v[RefParams::index_of("sprung_mass").unwrap()] * 1.2;
+        let heavier = [("vx0", 22.0), ("sprung_mass", m)];
+        i.reset().unwrap();
+        let got = run(&mut i, &heavier);
+        assert_eq!(i.model().solves, 2);
+        assert_ne!(got, first);
+        assert_eq!(got, run(&mut instance(), &heavier));
+        // back to the start values: the kept equilibrium is the heavier car's, so solved
+        i.reset().unwrap();
+        assert_eq!(run(&mut i, &sets), first);
+        assert_eq!(i.model().solves, 3);
+        // another vx0
+        i.reset().unwrap();
+        let faster = [("vx0", 25.0)];
+        assert_eq!(run(&mut i, &faster), run(&mut instance(), &faster));
+        assert_eq!(i.model().solves, 4);
+
+        // a tunable parameter changed while running, then reset: the start values are back
+        // and the kept equilibrium (for them) is used
+        let tunable = Reference::variables()
+            .into_iter()
+            .find(|v| {
+                v.desc.causality == fmu_export::modeldesc::Causality::Parameter
+                    && v.desc.variability == fmu_export::modeldesc::Variability::Tunable
+            })
+            .map(|v| (v.desc.name, v.desc.value_reference));
+        if let Some((name, tvr)) = tunable {
+            i.reset().unwrap();
+            i.setup_experiment(0.0, None).unwrap();
+            i.enter_initialization_mode().unwrap();
+            i.set_real(&[vr("vx0")], &[22.0]).unwrap();
+            i.exit_initialization_mode().unwrap();
+            assert_eq!(i.model().solves, 5);
+            let mut x = [0.0];
+            i.get_real(&[tvr], &mut x).unwrap();
+            i.set_real(&[tvr], &[x[0] * 0.9]).unwrap();
+            i.do_step(0.0, 0.001).unwrap();
+            i.reset().unwrap();
+            assert_eq!(serialised(&i), serialised(&instance()), "{name}");
+            assert_eq!(run(&mut i, &sets), first, "{name}");
+            assert_eq!(i.model().solves, 5, "{name}");
+        }
     }
 
     /// A state serialised before initialisation (no vehicle yet) and after reads back as

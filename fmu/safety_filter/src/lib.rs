@@ -7,7 +7,10 @@
 //! The prediction model's parameters come from a parameter file (`dynamics::param_file`
 //! format) named by `params_file`, relative to the FMU's resources/ (default
 //! `vehicle7.toml`) or absolute: replace that file, or point the parameter elsewhere, to
-//! predict with another set without rebuilding. Packaging writes `resources/vehicle7.toml`
+//! predict with another set without rebuilding. The set read is kept
+//! ([`fmu_export::FileCache`]) across initialisations and fmi2Reset and used again only while
+//! `params_file` names the same file and it holds the same bytes (each initialisation reads
+//! it to compare; parsing it is what is saved). Packaging writes `resources/vehicle7.toml`
 //! from [`default_parameter_file`]: the calibrated set of scenarios/calibrated/params.toml
 //! (generated from it, not kept as a second copy).
 //!
@@ -29,7 +32,9 @@ use control::safety_filter::{
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
 use dynamics::{Measurement, ParameterSet};
 use fmu_export::modeldesc::DefaultExperiment;
-use fmu_export::{export_fmu, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable};
+use fmu_export::{
+    export_fmu, Context, FileCache, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+};
 use serde::{Deserialize, Serialize};
 
 /// The name of the parameter file packaging puts into resources/.
@@ -92,6 +97,10 @@ pub struct SafetyFilterFmu {
     filter: Option<SafetyFilter>,
     input: Inputs,
     out: FilterOutput,
+    /// The last parameter set read, for the path and file contents it was read from; kept
+    /// across fmi2Reset.
+    #[serde(skip)]
+    read: FileCache<PathBuf, ParameterSet>,
 }
 
 type V = Variable<SafetyFilterFmu>;
@@ -313,16 +322,29 @@ impl FmuModel for SafetyFilterFmu {
                 status: Status::Passive,
                 ..Default::default()
             },
+            read: FileCache::default(),
         })
+    }
+
+    /// A fresh model that keeps the last parameter set read: it is used again only for the
+    /// same path and the same bytes.
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        let mut m = Self::instantiate(ctx)?;
+        m.read = std::mem::take(&mut self.read);
+        Ok(m)
     }
 
     fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
         check_brake_override("brake_lag", self.cfg.brake_lag)?;
         check_brake_override("brake_dead_time", self.cfg.brake_dead_time)?;
         let path = self.parameter_path()?;
-        let set = ParameterSet::load(&path)
+        let (set, _) = self
+            .read
+            .get(path.clone(), |r| {
+                ParameterSet::load_with(&path, |p| r.read_to_string(p))
+            })
             .map_err(|e| format!("prediction parameter file (parameter 'params_file'): {e}"))?;
-        let mut filter = SafetyFilter::new(self.cfg, &set)?;
+        let mut filter = SafetyFilter::new(self.cfg, set)?;
         filter.reset();
         // before the first step the clipped proposal passes
         let ai = self.input.ai.map(|p| p.clamp(0.0, self.cfg.max_pressure));
@@ -357,6 +379,8 @@ export_fmu!(SafetyFilterFmu);
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fmu_export::instance::{describe, Instance};
+    use std::path::Path;
 
     /// The generated resources/vehicle7.toml reads back as the calibrated set it was written
     /// from (not the nominal one), and a filter built from it is valid with the default
@@ -374,6 +398,102 @@ mod tests {
             nominal_vehicle7(&RefParams::default()).params()
         );
         SafetyFilter::new(Config::default(), &set).unwrap();
+    }
+
+    fn vr(name: &str) -> u32 {
+        SafetyFilterFmu::variables()
+            .iter()
+            .find(|v| v.desc.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .desc
+            .value_reference
+    }
+
+    fn instance() -> Instance<SafetyFilterFmu> {
+        let guid = describe::<SafetyFilterFmu>().unwrap().1.guid;
+        let ctx = Context {
+            instance_name: "sf".into(),
+            resources: None,
+        };
+        Instance::new(&guid, ctx, Log::silent()).unwrap()
+    }
+
+    fn serialised(i: &Instance<SafetyFilterFmu>) -> Vec<u8> {
+        i.serialize(&i.snapshot().unwrap()).unwrap()
+    }
+
+    /// A run on the parameter file `file`: a car at 20 m/s turning less than the target
+    /// while the AI brakes the front left wheel, 20 invocations of 5 ms; the outputs' bits.
+    fn run(i: &mut Instance<SafetyFilterFmu>, file: &Path) -> Vec<u64> {
+        i.set_string(&[vr("params_file")], &[file.display().to_string()])
+            .unwrap();
+        let outs: Vec<u32> = [
+            "brake_pressure_fl",
+            "brake_pressure_fr",
+            "brake_pressure_rl",
+        ]
+        .iter()
+        .chain(&[
+            "brake_pressure_rr",
+            "intervention",
+            "cost",
+            "predicted_slip_max",
+        ])
+        .map(|n| vr(n))
+        .collect();
+        let mut y = vec![0.0; outs.len()];
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        let names = ["vx", "yaw_rate", "yaw_rate_target", "steering_wheel_angle"];
+        let vrs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+        i.set_real(&vrs, &[20.0, 0.2, 0.5, 1.0]).unwrap();
+        let wheels: Vec<u32> = WHEELS
+            .iter()
+            .map(|(s, _)| vr(&format!("wheel_speed_{s}")))
+            .collect();
+        i.set_real(&wheels, &[20.0 / 0.3; 4]).unwrap();
+        i.set_real(&[vr("brake_pressure_ai_fl")], &[60.0]).unwrap();
+        i.get_real(&outs, &mut y).unwrap();
+        i.exit_initialization_mode().unwrap();
+        let mut bits = Vec::new();
+        for k in 0..20 {
+            i.do_step(k as f64 * 0.005, 0.005).unwrap();
+            i.get_real(&outs, &mut y).unwrap();
+            bits.extend(y.iter().map(|x| x.to_bits()));
+        }
+        i.terminate().unwrap();
+        bits
+    }
+
+    /// fmi2Reset keeps the parameter set read: the reset instance is a fresh one (same
+    /// serialised state) and reruns bit for bit as one without parsing the file again; the
+    /// file rewritten in place is read again and predicts as in a fresh instance.
+    #[test]
+    fn reset_keeps_the_parameter_set_while_the_file_reads_the_same() {
+        let dir = std::env::temp_dir().join(format!("yawguard-sf-reset-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join(PARAMETER_FILE);
+        std::fs::write(&file, default_parameter_file()).unwrap();
+        let mut i = instance();
+        let first = run(&mut i, &file);
+        assert_eq!(i.model().read.loads(), 1);
+        i.reset().unwrap();
+        assert_eq!(serialised(&i), serialised(&instance()));
+        assert_eq!(run(&mut i, &file), first);
+        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
+
+        // the file rewritten in place with a heavier car, after the reset
+        i.reset().unwrap();
+        let mut set = ParameterSet::from_toml_str(&default_parameter_file(), "default").unwrap();
+        let m = set.get_by_name("mass").unwrap();
+        set.set_by_name("mass", m * 1.3).unwrap();
+        set.save(&file).unwrap();
+        let heavier = run(&mut i, &file);
+        assert_eq!(i.model().read.loads(), 2);
+        assert_ne!(heavier, first);
+        assert_eq!(heavier, run(&mut instance(), &file));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// The start values (applied at instantiate, as the export layer does) leave the brake
