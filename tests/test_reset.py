@@ -86,55 +86,88 @@ def test_runs_after_reset_equal_fresh_instances_bit_for_bit(path):
     assert not same_bits(fresh[0], fresh[1]), f"{more} changed no output"
 
 
+def rewritten_in_place(name, start, file, rewrite, stop_time=0.2, output=None):
+    """Runs `name` with `start` twice on one instance (reset between), rewrites `file` in
+    place, resets and runs again; checks the runs against each other and a fresh instance's,
+    returns (first run, run after the rewrite)."""
+    r = Reused(fmu_path(name))
+    r.kw["stop_time"] = stop_time
+    if output:
+        r.kw["output"] = output
+    try:
+        base = r.run(start)
+        assert same_bits(r.run(start), base), "a rerun on the unchanged file"
+        rewrite(file)
+        after = r.run(start)
+        fresh = r.fresh(start)
+    finally:
+        r.close()
+    assert same_bits(after, fresh), "after the rewrite: not what a fresh instance reads"
+    assert not same_bits(after, base), "the rewrite changed no output"
+    return base, after
+
+
 def test_policy_file_rewritten_in_place_is_read_again_after_reset(tmp_path):
     src = ROOT / "fmu" / "policy" / "resources"
     for f in ["policy.json", "policy.safetensors"]:
         shutil.copy(src / f, tmp_path / f)
     file = tmp_path / "policy.json"
-    start = {**MEASURED, "policy_file": str(file)}
-    r = Reused(fmu_path("policy"))
-    try:
-        base = r.run(start)
-        assert same_bits(r.run(start), base)
-        # the pressure range halved, written over the same file
-        spec = json.loads(file.read_text())
+
+    def halve_the_pressure_range(f):
+        spec = json.loads(f.read_text())
         for a in spec["action"]:
             a["high"] = 0.5 * a["high"]
-        file.write_text(json.dumps(spec))
-        halved = r.run(start)
-        fresh = r.fresh(start)
-    finally:
-        r.close()
-    assert same_bits(halved, fresh)
+        f.write_text(json.dumps(spec))
+
+    base, halved = rewritten_in_place("policy", {**MEASURED, "policy_file": str(file)}, file,
+                                      halve_the_pressure_range)
     ai = [f"brake_pressure_ai_{w}" for w in WHEELS]
     got = np.array([halved[a] for a in ai])
     assert got.max() > 1.0
     np.testing.assert_allclose(got, 0.5 * np.array([base[a] for a in ai]), rtol=0, atol=1e-12)
 
 
-def test_safety_filter_parameter_file_rewritten_in_place_is_read_again_after_reset(tmp_path):
-    path = fmu_path("safety_filter")
-    d = extract(str(path))
+def packaged_resource(name, resource):
+    d = extract(str(fmu_path(name)))
     try:
-        text = (pathlib.Path(d) / "resources" / "vehicle7.toml").read_text()
+        return (pathlib.Path(d) / "resources" / resource).read_text()
     finally:
         shutil.rmtree(d, ignore_errors=True)
-    file = tmp_path / "vehicle7.toml"
-    file.write_text(text)
-    start = {**SWEEP["safety_filter"][0], "params_file": str(file)}
-    r = Reused(path)
-    try:
-        base = r.run(start)
-        assert same_bits(r.run(start), base)
-        # a heavier car in the same file
-        lines = [f"mass = {float(l.split('=')[1]) * 1.3!r}" if l.strip().startswith("mass ")
-                 else l for l in text.splitlines()]
-        assert lines != text.splitlines(), "no mass in the parameter file"
-        file.write_text("\n".join(lines) + "\n")
-        heavier = r.run(start)
-        fresh = r.fresh(start)
-    finally:
-        r.close()
-    assert same_bits(heavier, fresh)
-    assert not same_bits(heavier, base)
 
+
+def heavier(f):
+    """The parameter file with a 30 % larger mass and yaw inertia."""
+    lines = [f"{k.strip()} = {float(v) * 1.3!r}"
+             if k.strip() in ("mass", "yaw_inertia") else l
+             for l in f.read_text().splitlines()
+             for k, v in [l.split("=", 1) if "=" in l else (l, "")]]
+    f.write_text("\n".join(lines) + "\n")
+
+
+def test_safety_filter_parameter_file_rewritten_in_place_is_read_again_after_reset(tmp_path):
+    file = tmp_path / "vehicle7.toml"
+    file.write_text(packaged_resource("safety_filter", "vehicle7.toml"))
+    start = {**SWEEP["safety_filter"][0], "params_file": str(file)}
+    rewritten_in_place("safety_filter", start, file, heavier)
+
+
+def test_baseline_vehicle_file_rewritten_in_place_is_read_again_after_reset(tmp_path):
+    file = tmp_path / "car.toml"
+    file.write_text(packaged_resource("safety_filter", "vehicle7.toml"))
+    start = {**SWEEP["baseline"][0], "vehicle_file": str(file)}
+    # the car's numbers are calculated parameters (the pressures are rate-limited at first)
+    out = [f"brake_pressure_ai_{w}" for w in WHEELS] + ["yaw_moment_demand", "yaw_inertia"]
+    rewritten_in_place("baseline", start, file, heavier, output=out)
+
+
+def test_driver_replay_file_rewritten_in_place_is_read_again_after_reset(tmp_path):
+    file = tmp_path / "steering.csv"
+    file.write_text(packaged_resource("driver", "sample_steering.csv"))
+
+    def mirrored(f):
+        rows = f.read_text().splitlines()
+        f.write_text("\n".join([rows[0]] + [f"{t},{-float(a)!r}" for t, a in
+                                            (r.split(",") for r in rows[1:])]) + "\n")
+
+    start = {"vx": 20.0, "maneuver": 7, "replay_file": str(file)}
+    rewritten_in_place("driver", start, file, mirrored, stop_time=1.0)

@@ -254,7 +254,17 @@ impl SteeringTable {
 
     /// Reads and parses a CSV file.
     pub fn load(path: &std::path::Path) -> Result<Self, ReplayError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ReplayError::Io {
+        Self::load_with(path, |p| std::fs::read_to_string(p))
+    }
+
+    /// [`SteeringTable::load`] with the file read by `read` (as `std::fs::read_to_string`),
+    /// for a caller that keeps what it read (the driver FMU keeps the table while the file
+    /// reads the same).
+    pub fn load_with(
+        path: &std::path::Path,
+        read: impl FnOnce(&std::path::Path) -> std::io::Result<String>,
+    ) -> Result<Self, ReplayError> {
+        let text = read(path).map_err(|e| ReplayError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;

@@ -12,13 +12,16 @@
 //! (`dynamics::param_file`) named by the string parameter `vehicle_file` (relative to the
 //! FMU's resources/ or absolute), or, when it is empty, from the defaults of `dynamics` (the
 //! vehicle plant7 starts with). They are published as calculated parameters; a new file
-//! replaces the model without rebuilding.
+//! replaces the model without rebuilding. The set read is kept ([`fmu_export::FileCache`])
+//! across initialisations and fmi2Reset and used again only while `vehicle_file` names the
+//! same file and it holds the same bytes.
 
 use control::baseline::{Baseline, BaselineInput, BaselineParams, BrakeModel, Intervention};
 use dynamics::ParameterSet;
 use fmu_export::modeldesc::DefaultExperiment;
 use fmu_export::{
-    export_fmu, resource_file, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+    export_fmu, resource_file, Context, FileCache, FmuModel, Log, ModelInfo, Start, StepOutcome,
+    Variable,
 };
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -30,11 +33,15 @@ pub struct BaselineFmu {
     input: BaselineInput,
     vehicle_file: String,
     resources: Option<PathBuf>,
+    /// The last parameter set read, for the path and file contents it was read from; kept
+    /// across fmi2Reset.
+    #[serde(skip)]
+    read: FileCache<PathBuf, ParameterSet>,
 }
 
 impl BaselineFmu {
     /// The parameter set `vehicle_file` names (the defaults when it is empty).
-    fn vehicle(&self) -> Result<ParameterSet, String> {
+    fn vehicle(&mut self) -> Result<ParameterSet, String> {
         if self.vehicle_file.is_empty() {
             return Ok(ParameterSet::bmw_320i());
         }
@@ -43,7 +50,13 @@ impl BaselineFmu {
             "vehicle_file",
             &self.vehicle_file,
         )?;
-        ParameterSet::load(&path).map_err(|e| format!("parameter 'vehicle_file': {e}"))
+        let (set, _) = self
+            .read
+            .get(path.clone(), |r| {
+                ParameterSet::load_with(&path, |p| r.read_to_string(p))
+            })
+            .map_err(|e| format!("parameter 'vehicle_file': {e}"))?;
+        Ok(set.clone())
     }
 }
 
@@ -173,7 +186,16 @@ impl FmuModel for BaselineFmu {
             input: BaselineInput::default(),
             vehicle_file: String::new(),
             resources: ctx.resources.clone(),
+            read: FileCache::default(),
         })
+    }
+
+    /// A fresh model that keeps the last parameter set read: it is used again only for the
+    /// same path and the same bytes.
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        let mut m = Self::instantiate(ctx)?;
+        m.read = std::mem::take(&mut self.read);
+        Ok(m)
     }
 
     fn initialize(&mut self, log: &Log, _start_time: f64) -> Result<(), String> {
@@ -191,3 +213,93 @@ impl FmuModel for BaselineFmu {
 }
 
 export_fmu!(BaselineFmu);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmu_export::instance::{describe, Instance};
+    use std::path::Path;
+
+    fn vr(name: &str) -> u32 {
+        BaselineFmu::variables()
+            .iter()
+            .find(|v| v.desc.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .desc
+            .value_reference
+    }
+
+    fn instance() -> Instance<BaselineFmu> {
+        let guid = describe::<BaselineFmu>().unwrap().1.guid;
+        let ctx = Context {
+            instance_name: "baseline".into(),
+            resources: None,
+        };
+        Instance::new(&guid, ctx, Log::silent()).unwrap()
+    }
+
+    fn serialised(i: &Instance<BaselineFmu>) -> Vec<u8> {
+        i.serialize(&i.snapshot().unwrap()).unwrap()
+    }
+
+    /// A run with the car of `file`: an understeering car at 20 m/s, 50 steps of 1 ms; the
+    /// bits of the pressures and the car's numbers.
+    fn run(i: &mut Instance<BaselineFmu>, file: &Path) -> Vec<u64> {
+        i.set_string(&[vr("vehicle_file")], &[file.display().to_string()])
+            .unwrap();
+        let outs: Vec<u32> = ["fl", "fr", "rl", "rr"]
+            .iter()
+            .map(|w| vr(&format!("brake_pressure_ai_{w}")))
+            .chain(["track_front", "yaw_inertia", "brake_gain_rear"].map(vr))
+            .collect();
+        let ins = [vr("vx"), vr("yaw_rate"), vr("yaw_rate_target")];
+        let mut y = vec![0.0; outs.len()];
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.set_real(&ins, &[20.0, 0.1, 0.4]).unwrap();
+        i.get_real(&outs, &mut y).unwrap();
+        i.exit_initialization_mode().unwrap();
+        let mut bits = Vec::new();
+        for k in 0..50 {
+            i.do_step(k as f64 * 0.001, 0.001).unwrap();
+            i.get_real(&outs, &mut y).unwrap();
+            bits.extend(y.iter().map(|x| x.to_bits()));
+        }
+        i.terminate().unwrap();
+        bits
+    }
+
+    /// fmi2Reset keeps the car read: the reset instance is a fresh one (same serialised
+    /// state) and reruns bit for bit as one without parsing the file again; the file
+    /// rewritten in place is read again and runs as in a fresh instance.
+    #[test]
+    fn reset_keeps_the_vehicle_while_its_file_reads_the_same() {
+        let dir =
+            std::env::temp_dir().join(format!("yawguard-baseline-reset-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("car.toml");
+        ParameterSet::bmw_320i().save(&file).unwrap();
+        let mut i = instance();
+        let first = run(&mut i, &file);
+        assert_eq!(i.model().read.loads(), 1);
+        i.reset().unwrap();
+        assert_eq!(serialised(&i), serialised(&instance()));
+        assert_eq!(run(&mut i, &file), first);
+        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
+
+        // a heavier, wider car in the same file, after the reset
+        i.reset().unwrap();
+        let mut set = ParameterSet::bmw_320i();
+        for (name, f) in [("yaw_inertia", 1.3), ("track_front", 1.1)] {
+            let x = set.get_by_name(name).unwrap();
+            set.set_by_name(name, x * f).unwrap();
+        }
+        set.save(&file).unwrap();
+        let other = run(&mut i, &file);
+        assert_eq!(i.model().read.loads(), 2);
+        assert_ne!(other, first);
+        assert_eq!(other, run(&mut instance(), &file));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -8,11 +8,16 @@
 //! profiles are exact on the grid); the path follower uses the pose set at t (the inputs of
 //! the step). The target yaw rate advances over the step with the new steering angle and the
 //! speed input held.
+//!
+//! The replay maneuver's table (`replay_file`) is kept ([`fmu_export::FileCache`]) across
+//! initialisations and fmi2Reset and used again only while `replay_file` names the same file
+//! and it holds the same bytes.
 
 use control::target::{TargetParams, TargetYawRate};
 use fmu_export::modeldesc::{DefaultExperiment, EnumItem, SimpleType, SimpleTypeKind};
 use fmu_export::{
-    export_fmu, resource_file, Context, FmuModel, Log, ModelInfo, Start, StepOutcome, Variable,
+    export_fmu, resource_file, Context, FileCache, FmuModel, Log, ModelInfo, Start, StepOutcome,
+    Variable,
 };
 use maneuver::dlc::{DlcCourse, DlcStandard, FollowerParams, PathFollower};
 use maneuver::fmvss126::{SineWithDwell, DWELL, FREQUENCY, SIS_RATE};
@@ -112,10 +117,14 @@ pub struct DriverFmu {
     cos_time: f64,
     active: bool,
     lateral_error: f64,
+    /// The last replay table read (maneuver 7), for the path and file contents it was read
+    /// from; kept across fmi2Reset.
+    #[serde(skip)]
+    read: FileCache<PathBuf, SteeringTable>,
 }
 
 impl DriverFmu {
-    fn build(&self) -> Result<Maneuver, String> {
+    fn build(&mut self) -> Result<Maneuver, String> {
         let s = &self.s;
         let direction = match s.direction {
             1 => Direction::Left,
@@ -156,7 +165,13 @@ impl DriverFmu {
             })),
             7 => {
                 let path = resource_file(self.resources.as_deref(), "replay_file", &s.replay_file)?;
-                Maneuver::Replay(SteeringTable::load(&path).map_err(|e| e.to_string())?)
+                let (table, _) = self
+                    .read
+                    .get(path.clone(), |r| {
+                        SteeringTable::load_with(&path, |p| r.read_to_string(p))
+                    })
+                    .map_err(|e| e.to_string())?;
+                Maneuver::Replay(table.clone())
             }
             m => {
                 return Err(format!(
@@ -329,7 +344,16 @@ impl FmuModel for DriverFmu {
             cos_time: -1.0,
             active: false,
             lateral_error: 0.0,
+            read: FileCache::default(),
         })
+    }
+
+    /// A fresh model that keeps the last replay table read: it is used again only for the
+    /// same path and the same bytes.
+    fn reinstantiate(&mut self, ctx: &Context) -> Result<Self, String> {
+        let mut m = Self::instantiate(ctx)?;
+        m.read = std::mem::take(&mut self.read);
+        Ok(m)
     }
 
     fn initialize(&mut self, log: &Log, start_time: f64) -> Result<(), String> {
@@ -364,3 +388,92 @@ impl FmuModel for DriverFmu {
 }
 
 export_fmu!(DriverFmu);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fmu_export::instance::{describe, Instance};
+    use std::path::Path;
+
+    fn vr(name: &str) -> u32 {
+        DriverFmu::variables()
+            .iter()
+            .find(|v| v.desc.name == name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+            .desc
+            .value_reference
+    }
+
+    fn instance() -> Instance<DriverFmu> {
+        let guid = describe::<DriverFmu>().unwrap().1.guid;
+        let ctx = Context {
+            instance_name: "driver".into(),
+            resources: None,
+        };
+        Instance::new(&guid, ctx, Log::silent()).unwrap()
+    }
+
+    fn serialised(i: &Instance<DriverFmu>) -> Vec<u8> {
+        i.serialize(&i.snapshot().unwrap()).unwrap()
+    }
+
+    /// A replay of `file` at 20 m/s, 1 s at 10 ms; the bits of the steering and the target.
+    fn run(i: &mut Instance<DriverFmu>, file: &Path) -> Vec<u64> {
+        i.set_integer(&[vr("maneuver")], &[7]).unwrap();
+        i.set_string(&[vr("replay_file")], &[file.display().to_string()])
+            .unwrap();
+        let outs = [vr("steering_wheel_angle"), vr("yaw_rate_target")];
+        let mut y = [0.0; 2];
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.set_real(&[vr("vx")], &[20.0]).unwrap();
+        i.get_real(&outs, &mut y).unwrap();
+        i.exit_initialization_mode().unwrap();
+        let mut bits = Vec::new();
+        for k in 0..100 {
+            i.do_step(k as f64 * 0.01, 0.01).unwrap();
+            i.get_real(&outs, &mut y).unwrap();
+            bits.extend(y.iter().map(|x| x.to_bits()));
+        }
+        i.terminate().unwrap();
+        bits
+    }
+
+    /// fmi2Reset keeps the replay table read: the reset instance is a fresh one (same
+    /// serialised state) and replays bit for bit as one without parsing the file again; the
+    /// file rewritten in place is read again and replays as in a fresh instance.
+    #[test]
+    fn reset_keeps_the_replay_table_while_its_file_reads_the_same() {
+        let dir =
+            std::env::temp_dir().join(format!("yawguard-driver-reset-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("steering.csv");
+        let text = sample_steering_csv();
+        std::fs::write(&file, &text).unwrap();
+        let mut i = instance();
+        let first = run(&mut i, &file);
+        assert!(first.iter().any(|b| f64::from_bits(*b).abs() > 0.01));
+        assert_eq!(i.model().read.loads(), 1);
+        i.reset().unwrap();
+        assert_eq!(serialised(&i), serialised(&instance()));
+        assert_eq!(run(&mut i, &file), first);
+        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
+
+        // the trace mirrored (every angle's sign flipped) in the same file, after the reset
+        i.reset().unwrap();
+        let mirrored: String = text
+            .lines()
+            .map(|l| match l.split_once(',') {
+                Some((t, a)) if t != "time" => format!("{t},{}\n", -a.parse::<f64>().unwrap()),
+                _ => format!("{l}\n"),
+            })
+            .collect();
+        std::fs::write(&file, mirrored).unwrap();
+        let other = run(&mut i, &file);
+        assert_eq!(i.model().read.loads(), 2);
+        assert_ne!(other, first);
+        assert_eq!(other, run(&mut instance(), &file));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
