@@ -149,8 +149,8 @@ impl ParameterSet {
     }
 
     /// [`ParameterSet::load`] with the file read by `read` (as `std::fs::read_to_string`),
-    /// for a caller that keeps what it read (the safety-filter FMU keeps the set while the
-    /// file reads the same).
+    /// for a caller that keeps what it read (the safety-filter and baseline FMUs keep the set
+    /// while the file reads the same).
     pub fn load_with(
         path: impl AsRef<Path>,
         read: impl FnOnce(&Path) -> std::io::Result<String>,
