@@ -19,9 +19,10 @@ rm -rf "$out"
 mkdir -p "$out"
 base=$("$bin/yawguard-learn" flags "${params[@]}" --plant "" --driver "" --baseline baseline \
     --vehicle-file "$out/vehicle.toml")
-# the *_sf files are written for plant7 with its defaults (no brake hydraulics: the filter predicts without
-# them); on the reference plant the filter gets its defaults back (the calibrated brake line), SF_REFERENCE
-SF_REFERENCE=${SF_REFERENCE---set safety_filter.brake_lag=@start --set safety_filter.brake_dead_time=@start --set safety_filter.horizon=@start}
+# the filter predicts the plant's brake line (plant_params_file): on plant7 the training vehicle's, the
+# file the flags come from; on the reference plant that of the set fitted to it, the calibrated one
+# (SF_REFERENCE)
+SF_REFERENCE=${SF_REFERENCE---set safety_filter.plant_params_file=$(realpath scenarios/calibrated/params.toml)}
 pol=()
 if [ -n "${POLICY:-}" ]; then pol=(--set "policy.policy_file=$(realpath "$POLICY")"); fi
 for m in fmvss126 jturn dlc free; do
@@ -38,14 +39,7 @@ for m in fmvss126 jturn dlc free; do
         sys="scenarios/${m}_policy_sf.toml"
         sf=()
         if [ "$p" = reference ]; then read -r -a sf <<< "${SF_REFERENCE:-}"; fi
-        # on plant7 the policy's training vehicle brings its brake line (plant.brake_lag,
-        # plant.brake_dead_time in the flags): the filter predicts with the same numbers
-        if [ "$p" = plant7 ]; then
-            for v in brake_lag brake_dead_time; do
-                x=$(tr ' ' '\n' <<< "$plant" | sed -n "s/^plant\.$v=//p")
-                if [ -n "$x" ]; then sf+=(--set "safety_filter.$v=$x" --set safety_filter.horizon=@start); fi
-            done
-        fi
+        if [ "$p" = plant7 ]; then sf=(--set "safety_filter.plant_params_file=$(realpath "$out/vehicle.toml")"); fi
         # shellcheck disable=SC2086
         "$bin/yawguard" run "$sys" \
             --out "$out/$p/${m}_policy_filter" "${fmu[@]}" $pl $drv "${pol[@]}" "${sf[@]}" > /dev/null

@@ -20,11 +20,11 @@ base=$(cargo run -q --release -p dynamics --example nominal_handling -- baseline
 for plant in plant7 reference; do
     fmu=()
     extra=""
-    # the *_sf files are written for plant7 (no brake hydraulics: the filter predicts without
-    # them); on the reference plant the filter gets its defaults back (the calibrated brake line)
+    # the filter predicts the plant's brake line (plant_params_file): on plant7 with its
+    # defaults none; the reference plant's is that of the set fitted to it, the calibrated one
     sf=
     if [ "$plant" = reference ]; then
-        sf="--set safety_filter.brake_lag=@start --set safety_filter.brake_dead_time=@start --set safety_filter.horizon=@start"
+        sf="--set safety_filter.plant_params_file=$(realpath scenarios/calibrated/params.toml)"
         fmu=(--fmu plant=dist/reference.fmu)
         extra="$drv $base"
     fi

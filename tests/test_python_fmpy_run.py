@@ -79,15 +79,17 @@ def test_overrides_and_stop(master_bin, tmp_path):
 
 
 def test_start_value_override_as_the_master(master_bin, tmp_path):
-    # the plant7 filter scenario tells the filter "no brake line, horizon 6"; @start drops
-    # those settings so the FMU's defaults hold, in FMPy's run as in the master's
-    system = ROOT / "scenarios" / "fmvss126_policy_sf.toml"
-    args = ["--stop", "1.5"] + [a for v in ("brake_lag", "brake_dead_time", "horizon")
-                                for a in ("--set", f"safety_filter.{v}=@start")]
+    # the J-turn file steers to 180 deg; @start drops that setting so the driver FMU's start
+    # value (100 deg) holds, in FMPy's run as in the master's
+    system = ROOT / "scenarios" / "jturn_policy_sf.toml"
+    args = ["--stop", "1.5", "--set", "driver.amplitude=@start"]
     ours = master_run(master_bin, system, tmp_path / "master", *args)
     theirs = fmpy_run(system, tmp_path / "fmpy", *args)
     assert_same(ours, theirs)
     base = fmpy_run(system, tmp_path / "base", "--stop", "1.5")
+    swa = "driver.steering_wheel_angle"
+    assert np.max(np.abs(base[swa])) == pytest.approx(np.pi, abs=1e-9)
+    assert np.max(np.abs(theirs[swa])) == pytest.approx(np.radians(100.0), abs=1e-9)
     names = [n for n in base.dtype.names if n.startswith("safety_filter.brake_pressure_")]
     assert names
     assert max(np.max(np.abs(base[n] - theirs[n])) for n in names) > 1e-6

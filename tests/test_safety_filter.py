@@ -35,14 +35,24 @@ def cornering_state(swa=1.5, vx0=22.0):
     return {k: float(res[k][-1]) for k in MEAS}
 
 
+PREDICTION = ["prediction_brake_lag", "prediction_brake_dead_time", "prediction_horizon"]
+
+
 def run_filter(state, swa, target, ai, stop=0.1, **params):
-    # plant7's states, and plant7 has no brake hydraulics: none in the prediction either
-    params = {"brake_lag": 0.0, "brake_dead_time": 0.0, "horizon": 6, **params}
+    # plant7's states; the filter's defaults predict plant7's brake line with its default
+    # parameters, none (plant_params_file empty), with the horizon 6 that follows from it
     names = MEAS + ["steering_wheel_angle", "yaw_rate_target"] + [f"brake_pressure_ai_{w}" for w in WHEELS]
     row = [state[k] for k in MEAS] + [swa, target] + list(ai)
     inp = np.array([(0.0, *row), (stop, *row)], dtype=[("time", float)] + [(n, float) for n in names])
+    out = ([f"brake_pressure_{w}" for w in WHEELS]
+           + ["intervention", "cost", "iterations", "predicted_slip_max", "status"] + PREDICTION)
     return simulate_fmu(str(fmu_path("safety_filter")), stop_time=stop, step_size=0.005,
-                        output_interval=0.005, input=inp, start_values=params)
+                        output_interval=0.005, input=inp, start_values=params, output=out)
+
+
+def prediction(res):
+    """(lag, dead time, horizon) the filter used."""
+    return tuple(float(res[n][-1]) for n in PREDICTION)
 
 
 def out_pressures(res, i=-1):
@@ -105,36 +115,54 @@ def test_parameter_file_is_replaceable(tmp_path):
         run_filter(s, 0.0, 0.0, ai, params_file=str(tmp_path / "missing.toml"))
 
 
-def test_brake_line_from_the_parameter_file_unless_set(tmp_path):
-    """brake_lag / brake_dead_time start at -1 (from params_file): a file with another brake
-    line changes what the filter does; an explicit value still overrides the file's."""
+def test_brake_line_is_the_plants_unless_set(tmp_path):
+    """The brake line the filter predicts is that of the plant's parameter file
+    (plant_params_file; empty, the start value: the Vehicle7 defaults, none), not the
+    prediction model's (params_file); the horizon follows from it (6 without a line, 16 for
+    the calibrated set's); brake_lag / brake_dead_time (start -1: from the plant's file)
+    override it; other negative values are refused."""
     from fmpy import read_model_description
     md = read_model_description(str(fmu_path("safety_filter")))
-    starts = {v.name: (float(v.start), float(v.min)) for v in md.modelVariables
-              if v.name in ("brake_lag", "brake_dead_time")}
-    assert starts == {"brake_lag": (-1.0, -1.0), "brake_dead_time": (-1.0, -1.0)}
+    var = {v.name: v for v in md.modelVariables}
+    for n in ("brake_lag", "brake_dead_time"):
+        assert (float(var[n].start), float(var[n].min)) == (-1.0, -1.0)
+    assert var["plant_params_file"].start in ("", None)
+    assert int(var["horizon"].start) == 0
+    assert all(var[n].causality == "calculatedParameter" for n in PREDICTION)
     text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
     lag = float(re.search(r"(?m)^brake_lag = (.*)$", text).group(1))
     dead = float(re.search(r"(?m)^brake_dead_time = (.*)$", text).group(1))
-    assert dead > 0.04 and lag > 0.01  # the calibrated set's line
+    assert dead > 0.05 and lag > 0.01  # the calibrated set's line
     no_line = tmp_path / "no_line.toml"
     no_line.write_text(re.sub(r"(?m)^brake_dead_time = .*$", "brake_dead_time = 0.0",
                               re.sub(r"(?m)^brake_lag = .*$", "brake_lag = 0.0", text)))
     s = cornering_state()
     ai = [0.0, 80.0, 0.0, 80.0]
-    frm = dict(brake_lag=-1.0, brake_dead_time=-1.0, horizon=16)
-    go = lambda **p: out_pressures(run_filter(s, 1.5, s["yaw_rate"] + 0.08, ai, **p))
-    embedded = go(**frm)
-    from_no_line = go(**frm, params_file=str(no_line))
-    assert np.max(np.abs(from_no_line - embedded)) > 1.0, (from_no_line, embedded)
-    # the file's line is used exactly as if it were set: the same pressures bit for bit
-    assert np.array_equal(from_no_line, go(brake_lag=0.0, brake_dead_time=0.0, horizon=16))
+    run = lambda **p: run_filter(s, 1.5, s["yaw_rate"] + 0.08, ai, **p)
+    go = lambda **p: out_pressures(run(**p))
+    defaults = run()
+    assert prediction(defaults) == (0.0, 0.0, 6.0)
+    calibrated = run(plant_params_file="vehicle7.toml")  # resources/: the calibrated set
+    assert prediction(calibrated) == (lag, dead, 16.0)
+    assert np.max(np.abs(out_pressures(calibrated) - out_pressures(defaults))) > 1.0
+    # an absolute path to the same set: the same pressures bit for bit
+    absolute = str(ROOT / "scenarios" / "calibrated" / "params.toml")
+    assert np.array_equal(go(plant_params_file=absolute), out_pressures(calibrated))
+    # the prediction file's own line is not the one used
+    assert np.array_equal(go(params_file=str(no_line), plant_params_file="vehicle7.toml"),
+                          out_pressures(calibrated))
+    assert np.array_equal(go(params_file=str(no_line)), out_pressures(defaults))
+    # the file's line is used exactly as if it were set
+    assert np.array_equal(go(brake_lag=lag, brake_dead_time=dead), out_pressures(calibrated))
     # explicit values override the file's
-    assert np.array_equal(embedded, go(brake_lag=lag, brake_dead_time=dead, horizon=16,
-                                       params_file=str(no_line)))
-    # other negative values are refused
+    over = run(plant_params_file="vehicle7.toml", brake_lag=0.0, brake_dead_time=0.0)
+    assert prediction(over) == (0.0, 0.0, 6.0)
+    assert np.array_equal(out_pressures(over), out_pressures(defaults))
+    # other negative values are refused, a missing plant file is an error
     with pytest.raises(FMICallException):
-        go(brake_lag=-0.5, brake_dead_time=-1.0, horizon=16)
+        go(brake_lag=-0.5)
+    with pytest.raises(FMICallException):
+        go(plant_params_file=str(tmp_path / "missing.toml"))
 
 
 def test_missing_file_is_a_clear_error(slave_factory, tmp_path):

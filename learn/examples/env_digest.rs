@@ -1,7 +1,8 @@
 //! A digest of the RL environment's episodes, to check that a change leaves them bit for bit
 //! the same: for every stage of the default config (FMVSS 126, J-turn, DLC and free driving
-//! episodes), on Vehicle7 at k = 10 and k = 1, Vehicle7 with brake hydraulics (40 ms dead time, 30 ms
-//! lag) and the reference plant at k = 10, each with the config's noise and without, 6
+//! episodes), on Vehicle7 without a brake line (the default set's set to 0) at k = 10 and
+//! k = 1, Vehicle7 with the default set's (40 ms dead time, 30 ms lag) and the reference plant
+//! at k = 10, each with the config's noise and without, 6
 //! environments play 2 episodes each under pressures that vary per
 //! environment and step; every bit of every observation, reward, reward term, `done` flag
 //! and episode statistic is hashed (FNV-1a). Run before and after a change and compare:
@@ -38,13 +39,16 @@ fn main() -> anyhow::Result<()> {
             let mut env = cfg.env.clone();
             env.plant = plant;
             env.decision_steps = k;
-            if hydraulics {
-                (env.brake_dead_time, env.brake_lag) = (0.04, 0.03);
-            }
             if !noise {
                 env.noise = NoiseConfig::none();
             }
-            let vehicle = Vehicle::load(env.params.as_deref())?;
+            let mut vehicle = Vehicle::load(env.params.as_deref())?;
+            // the nominal set's brake line is the reference car's 40 ms and 30 ms; off: none
+            if !hydraulics {
+                for name in ["brake_lag", "brake_dead_time"] {
+                    vehicle.set.set_by_name(name, 0.0)?;
+                }
+            }
             let setup = Arc::new(EnvSetup::new(
                 env,
                 cfg.reward.clone(),

@@ -41,7 +41,16 @@ fn bad_configurations_are_refused_with_the_key() {
         "[env]\nplant = \"reference\"\n[env.randomize]\nbrake_gain = [0.9, 1.1]\n",
         "brake_gain",
     );
-    check("[env]\nbrake_lag = -0.01\n", "brake_lag");
+    // the brake line is the parameter set's: the old keys say where it goes now
+    for key in ["brake_lag", "brake_dead_time"] {
+        let text = format!("[env]\n{key} = 0.04\n");
+        check(&text, &format!("env.{key} = 0.04"));
+        check(
+            &text,
+            "[wheel_brake] table of the parameter file env.params",
+        );
+        check(&text, "brake_lag = 0.03 s, brake_dead_time = 0.04 s");
+    }
     let missing = dir.path().join("none.toml");
     let e = format!("{:#}", TrainConfig::load(&missing).unwrap_err());
     assert!(e.contains("none.toml"), "{e}");

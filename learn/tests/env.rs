@@ -148,3 +148,62 @@ fn reference_plant_environment_runs_and_brakes_reduce_speed() {
     let o = last.unwrap().obs;
     assert!(o[4..8].iter().all(|p| (p - 30.0).abs() < 1.0), "{o:?}");
 }
+
+/// The Vehicle7 plant brakes through the brake line of its parameter set, the one source of
+/// it: with `scenarios/train_calibrated.toml` the pressures at the wheels (observations 4..8)
+/// are the calibrated file's line (`dynamics::BrakeLine` of its `brake_lag` and
+/// `brake_dead_time`, over 50 ms of dead time) run on the commands, at the end of each step;
+/// with the default
+/// BMW 320i set, which has none, they are the commands.
+#[test]
+fn the_plant_has_its_parameter_sets_brake_line() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap();
+    let cfg = TrainConfig::load(&root.join("scenarios/train_calibrated.toml")).unwrap();
+    let file = dynamics::ParameterSet::load(root.join("scenarios/calibrated/params.toml")).unwrap();
+    let calibrated = Vehicle::load(cfg.env.params.as_deref()).unwrap();
+    assert_eq!(calibrated.set.params(), file.params());
+    assert!(file.params().brake_dead_time() > 0.05 && file.params().brake_lag() > 0.01);
+    let bmw = Vehicle {
+        set: dynamics::ParameterSet::bmw_320i(),
+        reference: calibrated.reference,
+    };
+    for (vehicle, line_on) in [(calibrated, true), (bmw, false)] {
+        let env = EnvConfig {
+            decision_steps: 1,
+            noise: NoiseConfig::none(),
+            ..cfg.env.clone()
+        };
+        let mut line = dynamics::BrakeLine::from_params(vehicle.set.params(), env.step);
+        assert_eq!(line.is_off(), !line_on);
+        let setup = Arc::new(EnvSetup::new(
+            env,
+            cfg.reward.clone(),
+            vehicle,
+            cfg.stages[0].scenarios.clone(),
+        ));
+        let mut e = Env::new(setup);
+        e.reset(4);
+        let mut first_nonzero = None;
+        for i in 0..150 {
+            let cmd = if i < 100 {
+                [50.0, 60.0, 20.0, 30.0]
+            } else {
+                [0.0; 4]
+            };
+            let o = e.step(&cmd).obs;
+            line.step(cmd);
+            assert_eq!(&o[4..8], &line.pressure()[..], "step {i}");
+            if first_nonzero.is_none() && o[4] > 0.0 {
+                first_nonzero = Some(i);
+            }
+        }
+        let first = first_nonzero.unwrap();
+        if line_on {
+            assert!((50..=55).contains(&first), "{first}");
+        } else {
+            assert_eq!(first, 0);
+        }
+    }
+}

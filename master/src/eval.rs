@@ -5,7 +5,8 @@
 //! Every run is a system file of `scenarios/` (`<maneuver>_{open,baseline,policy,policy_sf}.toml`)
 //! run by [`crate::batch`] (the runs of `yawguard batch`, on a rayon pool with a progress
 //! bar) with the overrides of its matrix point: the plant (`--fmu plant=...`,
-//! `--map plant=...`, `--params plant=...`), the friction (`plant.mu`, `driver.mu`), the controllers' car
+//! `--map plant=...`, `--params plant=...`, and the filter's brake line, the plant's:
+//! `safety_filter.plant_params_file`), the friction (`plant.mu`, `driver.mu`), the controllers' car
 //! ([`config::ConfigFile::vehicle`]), the filter's mode, the series amplitude and
 //! direction. Every number comes from the run's summary.json: the metrics of the system
 //! files (computed by [`crate::metrics`], the FMVSS 126 criteria by the `maneuver` crate)
@@ -36,7 +37,7 @@ use serde_json::Value;
 use crate::batch::{self, Job, JobResult};
 use crate::sim::Status;
 use crate::system::{FmuOverride, Override};
-pub use config::{Config, ControllerDef, CONTROLLERS, MANEUVERS};
+pub use config::{Config, ControllerDef, PlantSpec, CONTROLLERS, MANEUVERS};
 
 /// How to run an evaluation.
 #[derive(Debug, Clone)]
@@ -222,6 +223,26 @@ fn vehicle_sets(vehicle: &Path, c: &ControllerDef) -> Result<Vec<Override>, Stri
     Ok(out)
 }
 
+/// The safety filter's `plant_params_file` on plant `p`: the brake line the filter predicts
+/// is the plant's. plant7 (no `fmu`) with a `params` file: that file; plant7 without one:
+/// none (the filter's start value, the Vehicle7 defaults plant7 then runs with, no brake
+/// line); another plant FMU, which is not Vehicle7: the controllers' car `vehicle`, the set
+/// fitted to it (an error without one).
+fn plant_brake_line(p: &PlantSpec, vehicle: Option<&Path>) -> Result<Option<Override>, String> {
+    let file = match (&p.fmu, &p.params) {
+        (None, None) => return Ok(None),
+        (None, Some(f)) => f.as_path(),
+        (Some(_), _) => vehicle.ok_or_else(|| {
+            format!(
+                "plant {}: the safety filter predicts the brake line of the set fitted to a plant \
+                 that is not plant7: give `vehicle`",
+                p.id
+            )
+        })?,
+    };
+    Ok(Some(set("safety_filter.plant_params_file", file.display())))
+}
+
 /// A planned run and the row it becomes.
 struct Point {
     plant: String,
@@ -266,6 +287,16 @@ impl Planner<'_> {
         let runs = &self.plant_sets[plant];
         let mut overrides = runs.sets.clone();
         overrides.extend(c.sets.iter().map(|(k, v)| set(k, v)));
+        if c.instances.contains(&"safety_filter") {
+            let spec = self.cfg.plants.iter().find(|p| p.id == plant);
+            if let Some(o) = spec
+                .map(|p| plant_brake_line(p, self.cfg.vehicle.as_deref()))
+                .transpose()?
+                .flatten()
+            {
+                overrides.push(o);
+            }
+        }
         overrides.extend(
             self.plant_extra[plant]
                 .iter()
@@ -750,5 +781,36 @@ mod tests {
         assert_eq!(series_id(34.95), "fmvss126_series_34.95");
         assert_eq!(series_id(40.000000001), "fmvss126_series_40");
         assert_eq!(mu_dir(0.5), "mu0_5");
+    }
+
+    /// The default matrix's plants give the filter the plant's brake line: plant7 nothing (its
+    /// defaults, no line), plant7_calibrated its `params` file, the reference plant the
+    /// controllers' car; a plant `fmu` without `vehicle` is an error naming the plant.
+    #[test]
+    fn the_filter_gets_the_plants_brake_line() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let text = std::fs::read_to_string(dir.join("eval.toml")).unwrap();
+        let cfg = Config::parse(&text, "eval.toml", &dir).unwrap();
+        let calibrated = std::path::absolute(dir.join("calibrated/params.toml")).unwrap();
+        assert_eq!(cfg.vehicle.as_deref(), Some(calibrated.as_path()));
+        let line = |id: &str| {
+            let p = cfg.plants.iter().find(|p| p.id == id).unwrap();
+            plant_brake_line(p, cfg.vehicle.as_deref())
+                .unwrap()
+                .map(|o| (o.target, o.value))
+        };
+        let want = Some((
+            "safety_filter.plant_params_file".to_string(),
+            calibrated.display().to_string(),
+        ));
+        assert_eq!(line("plant7"), None);
+        assert_eq!(line("plant7_calibrated"), want);
+        assert_eq!(line("reference"), want);
+        let reference = cfg.plants.iter().find(|p| p.id == "reference").unwrap();
+        let e = plant_brake_line(reference, None).unwrap_err();
+        assert!(
+            e.contains("plant reference") && e.contains("vehicle"),
+            "{e}"
+        );
     }
 }

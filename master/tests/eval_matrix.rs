@@ -117,11 +117,14 @@ fn rl_safety_filter_systems_run_with_the_filter_in_charge() {
     }
 }
 
-/// The `*_sf.toml` files are written for plant7 (no brake hydraulics): their filter predicts
-/// without them (brake_lag = brake_dead_time = 0, horizon 6), and `--set inst.var=@start`
-/// drops those settings again (the filter's defaults, for a plant with hydraulics).
+/// The `*_sf.toml` files say nothing about the filter's brake line or horizon: it predicts the
+/// plant's. Run on plant7 with its defaults the filter resolves no brake line and the horizon
+/// 6 (its calculated parameters, recorded); given the calibrated file as the plant's
+/// (`plant_params_file`, as `yawguard eval` does on a plant with it), that file's line and the
+/// horizon 16. `--set inst.var=@start` still drops a file's setting (the driver's maneuver),
+/// so the FMU's start value holds.
 #[test]
-fn sf_systems_predict_without_hydraulics_and_start_restores_the_defaults() {
+fn sf_systems_predict_the_plants_brake_line() {
     if !have_dist(&[
         "driver",
         "baseline",
@@ -132,7 +135,12 @@ fn sf_systems_predict_without_hydraulics_and_start_restores_the_defaults() {
     ]) {
         return;
     }
-    let names = ["brake_lag", "brake_dead_time", "horizon"];
+    let names = [
+        "brake_lag",
+        "brake_dead_time",
+        "horizon",
+        "plant_params_file",
+    ];
     let mut files: Vec<_> = std::fs::read_dir(root().join("scenarios"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -140,43 +148,89 @@ fn sf_systems_predict_without_hydraulics_and_start_restores_the_defaults() {
         .collect();
     files.sort();
     assert_eq!(files.len(), 8, "{files:?}");
-    let settings = |file: &Path, overrides: Vec<Override>| {
+    let settings = |file: &Path, inst: &str, overrides: Vec<Override>| {
         let out = fresh_dir("sf_settings");
         let opts = LoadOptions {
             overrides,
             ..Default::default()
         };
         let sys = system::load(file, &out, &opts).unwrap_or_else(|e| panic!("{e}"));
-        let sf = sys
-            .instances
-            .iter()
-            .find(|i| i.name == "safety_filter")
-            .unwrap();
         assert!(sys
             .instances
             .iter()
             .any(|i| i.name == "plant" && i.fmu.model.model_name == "plant7"));
-        sf.settings
+        let i = sys.instances.iter().find(|i| i.name == inst).unwrap();
+        i.settings
             .iter()
-            .map(|(v, x)| (sf.fmu.model.variables[*v].name.clone(), x.clone()))
-            .filter(|(n, _)| names.contains(&n.as_str()))
-            .collect::<std::collections::BTreeMap<_, _>>()
+            .map(|(v, _)| i.fmu.model.variables[*v].name.clone())
+            .collect::<Vec<_>>()
     };
     for f in &files {
-        let s = settings(f, Vec::new());
-        let want = [
-            ("brake_dead_time", system::Value::Real(0.0)),
-            ("brake_lag", system::Value::Real(0.0)),
-            ("horizon", system::Value::Int(6)),
-        ]
-        .map(|(n, v)| (n.to_string(), v));
-        assert_eq!(s, want.into(), "{}", f.display());
-        let back = names
-            .iter()
-            .map(|n| set(&format!("safety_filter.{n}"), system::START_VALUE))
-            .collect();
-        assert!(settings(f, back).is_empty(), "{}", f.display());
+        let s = settings(f, "safety_filter", Vec::new());
+        assert!(
+            s.iter().all(|n| !names.contains(&n.as_str())),
+            "{}: {s:?}",
+            f.display()
+        );
+        let d = settings(f, "driver", Vec::new());
+        assert!(d.contains(&"maneuver".to_string()), "{d:?}");
+        let back = vec![set("driver.maneuver", system::START_VALUE)];
+        let d = settings(f, "driver", back);
+        assert!(!d.contains(&"maneuver".to_string()), "{d:?}");
     }
+
+    // what the filter resolves, recorded from its calculated parameters
+    let dir = fresh_dir("sf_brake_line");
+    let text = std::fs::read_to_string(root().join("scenarios/fmvss126_baseline_sf.toml"))
+        .unwrap()
+        .replace(
+            "fmu = \"../dist/",
+            &format!("fmu = \"{}/dist/", root().display()),
+        )
+        .replace("record = [", "record = [\"safety_filter.prediction_*\", ");
+    let file = dir.join("sys.toml");
+    std::fs::write(&file, text).unwrap();
+    let calibrated = root().join("scenarios/calibrated/params.toml");
+    let cal = dynamics::ParameterSet::load(&calibrated).unwrap();
+    let resolved = |label: &str, extra: &[String]| -> [f64; 3] {
+        let out = dir.join(label);
+        let o = yawguard()
+            .arg("run")
+            .arg(&file)
+            .arg("--out")
+            .arg(&out)
+            .args(["--stop", "0.02"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let (head, rows) = read_csv(&out.join("result.csv"));
+        let col = |n: &str| {
+            let k = head
+                .iter()
+                .position(|h| h == n)
+                .unwrap_or_else(|| panic!("{n}: {head:?}"));
+            rows.last().unwrap()[k]
+        };
+        [
+            col("safety_filter.prediction_brake_lag"),
+            col("safety_filter.prediction_brake_dead_time"),
+            col("safety_filter.prediction_horizon"),
+        ]
+    };
+    assert_eq!(resolved("plant7", &[]), [0.0, 0.0, 6.0]);
+    let on_calibrated = [
+        "--set".to_string(),
+        format!("safety_filter.plant_params_file={}", calibrated.display()),
+    ];
+    assert_eq!(
+        resolved("calibrated", &on_calibrated),
+        [
+            cal.params().brake_lag(),
+            cal.params().brake_dead_time(),
+            16.0
+        ]
+    );
 }
 
 fn yawguard() -> Command {

@@ -1,4 +1,6 @@
-//! Time per invocation of the safety filter at its default settings, both modes.
+//! Time per invocation of the safety filter at its default settings but a horizon of 16
+//! intervals (the automatic one for this set's 40 ms dead time would be 14; 16 is the horizon
+//! of the calibrated set's 54 ms, which the FMU predicts with), both modes.
 //!
 //! `cargo run --release -p control --bin bench_safety_filter [-- ROUNDS [gradient|qp|both [braked|bare [fixed|bb]]]]`
 //! (default 3 rounds, both modes, the braked plant, the default step rule; a mode alone for
@@ -28,6 +30,9 @@ use control::safety_filter::{Config, FilterInput, Mode, SafetyFilter, Status, St
 use control::target::{TargetParams, TargetYawRate};
 use dynamics::reference::{model::nominal_vehicle7, RefParams};
 use dynamics::{outputs, step_substeps_braked, BrakeLine, Input, Measurement, State};
+
+/// The horizon of every run \[intervals of 5 ms\].
+const HORIZON: usize = 16;
 
 fn steering(t: f64) -> f64 {
     let a = 100f64.to_radians();
@@ -73,6 +78,7 @@ fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
         Config {
             mode,
             step_rule: rule,
+            horizon: HORIZON,
             ..Config::default()
         },
         &set,
@@ -195,8 +201,7 @@ fn main() {
     let c = Config::default();
     println!("step rule: {rule:?}");
     println!(
-        "defaults: horizon {} x {} ms ({} Heun sub-steps), {} gradient iterations, alpha {}, QP max {} iterations",
-        c.horizon,
+        "defaults but the horizon: horizon {HORIZON} x {} ms ({} Heun sub-steps), {} gradient iterations, alpha {}, QP max {} iterations",
         c.interval * 1e3,
         c.substeps,
         c.iterations,

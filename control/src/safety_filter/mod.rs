@@ -24,13 +24,15 @@
 //! wheels (the same line run on the commands it issued); the horizon must then be longer
 //! than the dead time, or no command on it acts within it.
 //!
-//! Where the numbers come from (one source): the prediction parameter set's `brake_lag` and
-//! `brake_dead_time` (Vehicle7's parameters; the calibrated set fits them to the reference
-//! plant), unless [`Config::brake_lag`] / [`Config::brake_dead_time`] override them (the FMU's
-//! parameters of those names; set both to 0 for a plant without hydraulics, plant7, where a
-//! horizon of 6 then suffices). The default horizon of N = 16 intervals (80 ms) leaves 8
-//! after the reference plant's 40 ms dead time. Vehicle7's step itself never applies the
-//! line, so the hydraulics act once, in [`actuator`].
+//! Where the numbers come from (one source): the `brake_lag` and `brake_dead_time` of the
+//! parameter set the filter is built with ([`SafetyFilter::with_brake_line`]: the plant's set,
+//! which may differ from the prediction model's; [`SafetyFilter::new`]: the prediction set's),
+//! unless [`Config::brake_lag`] / [`Config::brake_dead_time`] override them. The horizon
+//! follows from the line by default ([`AUTO_HORIZON`]): the dead time's whole intervals plus
+//! [`HORIZON_PAST_DEAD_TIME`] = 6 intervals in which the commands act, so 6 (30 ms) for a plant
+//! without hydraulics (plant7 with the Vehicle7 defaults) and 16 for the calibrated set's
+//! 54 ms dead time at 5 ms. Vehicle7's step itself never applies the line, so the hydraulics
+//! act once, in [`actuator`].
 //!
 //! Prediction grid: intervals of `interval` (the execution length) with `substeps` Heun
 //! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms) are stable from
@@ -154,7 +156,9 @@ impl Status {
 pub struct Config {
     /// Optimiser.
     pub mode: Mode,
-    /// Horizon length N in intervals.
+    /// Horizon length N in intervals; [`AUTO_HORIZON`] (0, the default): the brake line's
+    /// whole intervals of dead time plus [`HORIZON_PAST_DEAD_TIME`] ([`SafetyFilter::horizon`]
+    /// is the one in use).
     pub horizon: usize,
     /// Heun steps of the prediction model per interval.
     pub substeps: usize,
@@ -196,11 +200,21 @@ fn default_step_size_max() -> f64 {
     0.5
 }
 
+/// [`Config::horizon`] for a horizon that follows from the brake line's dead time.
+pub const AUTO_HORIZON: usize = 0;
+
+/// The intervals an automatic horizon extends past the whole intervals of the brake line's
+/// dead time (the intervals in which the first command acts on the prediction: 6 x 5 ms).
+pub const HORIZON_PAST_DEAD_TIME: usize = 6;
+
+/// The longest horizon \[intervals\], explicit or automatic.
+pub const MAX_HORIZON: usize = 50;
+
 impl Default for Config {
     fn default() -> Self {
         Config {
             mode: Mode::Gradient,
-            horizon: 16,
+            horizon: AUTO_HORIZON,
             substeps: 2,
             interval: 0.005,
             extrapolation: Extrapolation::Linear,
@@ -244,8 +258,12 @@ impl Config {
                 Err(format!("{name} = {v}: must be finite and >= 0"))
             }
         };
-        if !(1..=50).contains(&self.horizon) {
-            return Err(format!("horizon = {}: must be in 1..=50", self.horizon));
+        if self.horizon != AUTO_HORIZON && !(1..=MAX_HORIZON).contains(&self.horizon) {
+            return Err(format!(
+                "horizon = {}: must be {AUTO_HORIZON} (automatic: the brake line's dead time \
+                 plus {HORIZON_PAST_DEAD_TIME} intervals) or in 1..={MAX_HORIZON}",
+                self.horizon
+            ));
         }
         if !(1..=20).contains(&self.substeps) {
             return Err(format!("substeps = {}: must be in 1..=20", self.substeps));
@@ -338,6 +356,8 @@ pub struct SafetyFilter {
     pub config: Config,
     /// Prediction model parameters (Vehicle7).
     params: Vec<f64>,
+    /// The horizon in use \[intervals\]: [`Config::horizon`], or the automatic one.
+    horizon: usize,
     /// The last solution over the horizon (warm start).
     solution: Vec<[f64; 4]>,
     /// The pressures applied last.
@@ -376,12 +396,23 @@ fn norm(a: [f64; 4], b: [f64; 4]) -> f64 {
 }
 
 impl SafetyFilter {
-    /// A filter predicting with the parameter set `set` (and its brake line, unless the
-    /// config overrides it); fails on invalid settings.
+    /// A filter predicting with the parameter set `set` and its brake line (unless the config
+    /// overrides it); fails on invalid settings.
     pub fn new(config: Config, set: &ParameterSet) -> Result<Self, String> {
+        Self::with_brake_line(config, set, set)
+    }
+
+    /// A filter predicting with the parameter set `set` and the brake line (`brake_lag`,
+    /// `brake_dead_time`) of `plant`, the set of the plant it brakes (unless the config
+    /// overrides them); fails on invalid settings.
+    pub fn with_brake_line(
+        config: Config,
+        set: &ParameterSet,
+        plant: &ParameterSet,
+    ) -> Result<Self, String> {
         config.validate()?;
         let mut params = *set.params();
-        let (lag, dead) = config.hydraulics(&params);
+        let (lag, dead) = config.hydraulics(plant.params());
         for (name, v) in [("brake_lag", lag), ("brake_dead_time", dead)] {
             dynamics::index_of(name)
                 .ok_or_else(|| name.to_string())
@@ -389,21 +420,13 @@ impl SafetyFilter {
         }
         params[dynamics::P::brake_lag] = lag;
         params[dynamics::P::brake_dead_time] = dead;
-        let brake = Self::line(&params, config.interval);
-        let d = brake.coefficients().delay;
-        if d >= config.horizon {
-            return Err(format!(
-                "brake_dead_time = {dead} s is {d} whole intervals of {} s: the horizon ({}) \
-                 must be longer, or no command on it acts within it",
-                config.interval, config.horizon
-            ));
-        }
-        Ok(SafetyFilter {
+        let mut filter = SafetyFilter {
             config,
             params: params.v.to_vec(),
+            horizon: 0,
             solution: Vec::new(),
             applied: [0.0; 4],
-            brake,
+            brake: Self::line(&params, config.interval),
             issued: None,
             steer_history: History::default(),
             target_history: History::default(),
@@ -412,7 +435,57 @@ impl SafetyFilter {
                 ..Default::default()
             },
             qp_cache: qp::QpCache::default(),
-        })
+        };
+        filter.horizon = filter.resolve_horizon()?;
+        Ok(filter)
+    }
+
+    /// The horizon for the configured interval: the explicit one, or the dead time's whole
+    /// intervals plus [`HORIZON_PAST_DEAD_TIME`]; an error if the dead time fills it.
+    fn resolve_horizon(&self) -> Result<usize, String> {
+        let c = &self.config;
+        let dead = self.params().brake_dead_time();
+        let d = Self::line(&self.params(), c.interval).coefficients().delay;
+        if c.horizon == AUTO_HORIZON {
+            let n = d + HORIZON_PAST_DEAD_TIME;
+            if n > MAX_HORIZON {
+                return Err(format!(
+                    "brake_dead_time = {dead} s is {d} whole intervals of {} s: the automatic \
+                     horizon ({n}) is longer than {MAX_HORIZON}; give the horizon or a longer \
+                     interval",
+                    c.interval
+                ));
+            }
+            return Ok(n);
+        }
+        if d >= c.horizon {
+            return Err(format!(
+                "brake_dead_time = {dead} s is {d} whole intervals of {} s: the horizon ({}) \
+                 must be longer, or no command on it acts within it",
+                c.interval, c.horizon
+            ));
+        }
+        Ok(c.horizon)
+    }
+
+    /// The horizon in use \[intervals\] ([`Config::horizon`], or the automatic one).
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
+    /// A new interval (execution length) \[s\]: the horizon follows (if automatic) and the
+    /// memory is forgotten ([`SafetyFilter::reset`]); an error if the dead time then fills
+    /// the horizon (the filter is left unchanged).
+    pub fn set_interval(&mut self, interval: f64) -> Result<(), String> {
+        if !(interval.is_finite() && interval > 0.0) {
+            return Err(format!("interval = {interval} s: must be finite and > 0"));
+        }
+        let mut next = self.clone();
+        next.config.interval = interval;
+        next.horizon = next.resolve_horizon()?;
+        next.reset();
+        *self = next;
+        Ok(())
     }
 
     /// The released brake line of `params` on the grid `interval`.
@@ -472,9 +545,9 @@ impl SafetyFilter {
 
     /// The horizon's steering, targets and pressures for an invocation at time `t`
     /// (records the history), and the prediction's initial state.
-    fn horizon(&mut self, t: f64, inp: &FilterInput) -> (Horizon, State<f64>) {
+    fn horizon_inputs(&mut self, t: f64, inp: &FilterInput) -> (Horizon, State<f64>) {
         let c = &self.config;
-        let (n, dt) = (c.horizon, c.interval);
+        let (n, dt) = (self.horizon, c.interval);
         let s_slope = self.steer_history.push(t, inp.steering_wheel_angle);
         let r_slope = self.target_history.push(t, inp.yaw_rate_target);
         let how = c.extrapolation;
@@ -504,7 +577,7 @@ impl SafetyFilter {
 
     /// One invocation at time `t` \[s\]: returns (and keeps) the output.
     pub fn step(&mut self, t: f64, inp: &FilterInput) -> FilterOutput {
-        let (h, x0) = self.horizon(t, inp);
+        let (h, x0) = self.horizon_inputs(t, inp);
         let c = self.config;
         let ai = h.ai;
         let finite_inputs = inp.measurement.vx.is_finite()
@@ -522,7 +595,7 @@ impl SafetyFilter {
         let prep = Prepared {
             p4: model.params.cast(),
         };
-        let mut p = warm::initial(c.init_mode, &self.solution, ai, c.horizon);
+        let mut p = warm::initial(c.init_mode, &self.solution, ai, self.horizon);
         // the states over the dead time: the same for every P, rolled out once
         let prefix = gradient::fixed_prefix(&model, &h, &x0, &p);
         let iterations = match c.mode {

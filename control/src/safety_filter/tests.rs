@@ -163,7 +163,7 @@ fn wrong_direction_under_understeer_is_corrected() {
         assert_eq!(out.status, Status::Ok);
         assert!(out.intervention > 10.0, "{mode:?}: {out:?}");
         let m = f.model();
-        let n = f.config.horizon;
+        let n = f.horizon();
         let err = |pp: &[[f64; 4]]| {
             let xs = m.rollout(&x0, &vec![swa; n], pp);
             (xs[n][m.layout.r] - target).abs()
@@ -245,7 +245,7 @@ fn qp_linearised_slip_limits_hold() {
     let c = f.config;
     let x = cornering(&p, 22.0, 0.5);
     let prep = Prepared { p4: p.cast() };
-    let n = c.horizon;
+    let n = f.horizon();
     let ai = [150.0; 4];
     let h = Horizon {
         swa: vec![0.5; n],
@@ -348,7 +348,7 @@ fn bad_settings_are_refused() {
     let s = set();
     let e = SafetyFilter::new(
         Config {
-            horizon: 0,
+            horizon: MAX_HORIZON + 1,
             ..Config::default()
         },
         &s,
@@ -537,4 +537,57 @@ fn barzilai_borwein_moves_further_under_a_dead_time() {
         bb.intervention,
         fixed.intervention
     );
+}
+
+/// The brake line is the plant set's, the model the prediction set's; the automatic horizon
+/// is the dead time's whole intervals plus 6: 6 without a line, 14 for the nominal set's
+/// 40 ms, 16 for 54.3 ms (the calibrated set's); an explicit horizon is kept; a new interval
+/// moves the automatic horizon, and one whose horizon would exceed the limit is refused
+/// with the filter left as it was.
+#[test]
+fn brake_line_from_the_plant_set_and_the_horizon_follows_it() {
+    let model = set();
+    assert_eq!(model.params().brake_dead_time(), 0.04);
+    let mut no_line = set();
+    no_line.set_by_name("brake_lag", 0.0).unwrap();
+    no_line.set_by_name("brake_dead_time", 0.0).unwrap();
+    no_line.set_by_name("yaw_inertia", 2345.6).unwrap();
+    let auto = Config::default();
+    assert_eq!(auto.horizon, AUTO_HORIZON);
+
+    let f = SafetyFilter::with_brake_line(auto, &model, &no_line).unwrap();
+    assert_eq!((f.hydraulics(), f.horizon()), ((0.0, 0.0), 6));
+    // every other parameter is the prediction set's
+    let mut q = *model.params();
+    q[dynamics::P::brake_lag] = 0.0;
+    q[dynamics::P::brake_dead_time] = 0.0;
+    assert_eq!(f.params(), q);
+
+    let f = SafetyFilter::with_brake_line(auto, &no_line, &model).unwrap();
+    assert_eq!((f.hydraulics(), f.horizon()), ((0.03, 0.04), 14));
+    assert_eq!(f.params().yaw_inertia(), 2345.6);
+    assert_eq!(SafetyFilter::new(auto, &model).unwrap().horizon(), 14);
+
+    let calibrated = Config {
+        brake_lag: Some(0.0142),
+        brake_dead_time: Some(0.0543),
+        ..auto
+    };
+    let mut f = SafetyFilter::with_brake_line(calibrated, &model, &no_line).unwrap();
+    assert_eq!((f.hydraulics(), f.horizon()), ((0.0142, 0.0543), 16));
+    f.set_interval(0.01).unwrap();
+    assert_eq!(f.horizon(), 5 + HORIZON_PAST_DEAD_TIME);
+    let e = f.set_interval(0.001).unwrap_err();
+    assert!(
+        e.contains("automatic") && e.contains("54 whole intervals"),
+        "{e}"
+    );
+    assert_eq!((f.config.interval, f.horizon()), (0.01, 11));
+
+    let explicit = Config {
+        horizon: 20,
+        ..auto
+    };
+    let f = SafetyFilter::with_brake_line(explicit, &model, &no_line).unwrap();
+    assert_eq!(f.horizon(), 20);
 }

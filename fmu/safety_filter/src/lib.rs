@@ -11,11 +11,20 @@
 //! from [`default_parameter_file`]: the calibrated set of scenarios/calibrated/params.toml
 //! (generated from it, not kept as a second copy).
 //!
-//! The brake line's numbers (`brake_lag`, `brake_dead_time`) come from the same file while the
-//! FMI parameters of those names hold their start value [`FROM_FILE`] (-1); a value in
-//! [0, 1] s overrides the file's (0 and 0 for a plant without hydraulics: the scenarios on
-//! plant7 with its default, hydraulics-free parameters set both to 0); other negative values
-//! are refused at initialisation.
+//! The brake line the prediction runs the commands through (`brake_lag`, `brake_dead_time`,
+//! `dynamics::brake`) is the plant's: those of the parameter file named by
+//! `plant_params_file` (same path rules), the set of the plant the filter brakes; empty (the
+//! start value) is the Vehicle7 defaults, which have no brake line, as plant7 runs unless
+//! given other parameters. So a system with plant7 and its defaults needs no setting; plant7
+//! run with a parameter file gives the filter the same file; a plant that is not Vehicle7 (the
+//! reference plant, a real car) gives it the set fitted to it, e.g. the calibrated file,
+//! which is also the prediction model's (`plant_params_file = "vehicle7.toml"`, the one in
+//! resources/). The FMI parameters `brake_lag` and `brake_dead_time` hold their start value
+//! [`FROM_FILE`] (-1, take the file's); a value in [0, 1] s overrides it; other negative
+//! values are refused at initialisation. The horizon follows from that line unless set
+//! (`horizon` = 0, the start value: the dead time's whole intervals plus 6, see
+//! `control::safety_filter`); the calculated parameters `prediction_brake_lag`,
+//! `prediction_brake_dead_time` and `prediction_horizon` say what the filter uses.
 //!
 //! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
 //! in the master); the outputs hold until the next step.
@@ -50,7 +59,7 @@ pub fn default_parameter_file() -> String {
 }
 
 /// The start value of the FMI parameters `brake_lag` and `brake_dead_time`: take the number
-/// from the prediction parameter file (`params_file`) instead of overriding it.
+/// from the plant's parameter file (`plant_params_file`) instead of overriding it.
 pub const FROM_FILE: f64 = -1.0;
 
 /// The FMI value of a brake-line parameter -> the filter's override (`None`: from the file).
@@ -62,8 +71,8 @@ fn brake_override(x: f64) -> Option<f64> {
 fn check_brake_override(name: &str, v: Option<f64>) -> Result<(), String> {
     match v {
         Some(x) if !(0.0..=1.0).contains(&x) => Err(format!(
-            "parameter '{name}' = {x} s: must be {FROM_FILE} (from the parameter file \
-             'params_file') or in [0, 1] s"
+            "parameter '{name}' = {x} s: must be {FROM_FILE} (from the plant's parameter file \
+             'plant_params_file') or in [0, 1] s"
         )),
         _ => Ok(()),
     }
@@ -88,6 +97,7 @@ struct Inputs {
 pub struct SafetyFilterFmu {
     cfg: Config,
     params_file: String,
+    plant_params_file: String,
     resources: Option<PathBuf>,
     filter: Option<SafetyFilter>,
     input: Inputs,
@@ -176,18 +186,52 @@ impl SafetyFilterFmu {
         }
     }
 
-    fn parameter_path(&self) -> Result<PathBuf, String> {
-        let p = PathBuf::from(&self.params_file);
+    /// The path of the file parameter `name` = `value`: relative to resources/ or absolute.
+    fn parameter_path(&self, name: &str, value: &str) -> Result<PathBuf, String> {
+        let p = PathBuf::from(value);
         if p.is_absolute() {
             return Ok(p);
         }
         match &self.resources {
             Some(dir) => Ok(dir.join(p)),
             None => Err(format!(
-                "parameter 'params_file' is the relative path '{}' but the FMU has no resources \
-                 directory; give an absolute path",
-                self.params_file
+                "parameter '{name}' is the relative path '{value}' but the FMU has no resources \
+                 directory; give an absolute path"
             )),
+        }
+    }
+
+    /// The parameter set of parameter `name` = `value`.
+    fn load_set(&self, name: &str, value: &str, what: &str) -> Result<ParameterSet, String> {
+        let path = self.parameter_path(name, value)?;
+        ParameterSet::load(&path).map_err(|e| format!("{what} (parameter '{name}'): {e}"))
+    }
+
+    /// The plant's parameter set: the file `plant_params_file`, or the Vehicle7 defaults.
+    fn plant_set(&self) -> Result<ParameterSet, String> {
+        if self.plant_params_file.is_empty() {
+            return Ok(ParameterSet::default());
+        }
+        self.load_set(
+            "plant_params_file",
+            &self.plant_params_file,
+            "the plant's parameter file",
+        )
+    }
+
+    /// The brake line (lag, dead time) \[s\] and horizon the filter uses: the initialised
+    /// filter's; before, the overrides (or [`FROM_FILE`]) and the setting.
+    fn prediction(&self) -> (f64, f64, usize) {
+        match &self.filter {
+            Some(f) => {
+                let (lag, dead) = f.hydraulics();
+                (lag, dead, f.horizon())
+            }
+            None => (
+                self.cfg.brake_lag.unwrap_or(FROM_FILE),
+                self.cfg.brake_dead_time.unwrap_or(FROM_FILE),
+                self.cfg.horizon,
+            ),
         }
     }
 }
@@ -256,8 +300,11 @@ impl FmuModel for SafetyFilterFmu {
             Variable::string("params_file", 1, |m: &Self| m.params_file.clone())
                 .set_string(|m, s| m.params_file = s).parameter(Start::String(PARAMETER_FILE.into()))
                 .describe("Prediction model parameter file (dynamics format): relative to the FMU's resources/ or absolute"),
+            Variable::string("plant_params_file", 2, |m: &Self| m.plant_params_file.clone())
+                .set_string(|m, s| m.plant_params_file = s).parameter(Start::String(String::new()))
+                .describe("The plant's parameter file (dynamics format; relative to resources/ or absolute), whose brake line (brake_lag, brake_dead_time) the prediction uses: empty (start), the Vehicle7 defaults (no brake line: plant7 with its defaults); for plant7 with a parameter file the same file; for a plant that is not Vehicle7 the set fitted to it (vehicle7.toml: the calibrated set in resources/)"),
             int_param("mode", 40, |c| c.mode.code(), |c, x| c.mode = Mode::from_code(x).unwrap_or_default(), (0, 1), "0 gradient descent (soft penalties), 1 QP with hard bounds and rate limits (Clarabel)"),
-            int_param("horizon", 41, |c| c.horizon as i32, |c, x| c.horizon = x.max(0) as usize, (1, 50), "Horizon length N in intervals of the step size"),
+            int_param("horizon", 41, |c| c.horizon as i32, |c, x| c.horizon = x.max(0) as usize, (0, 50), "Horizon length N in intervals of the step size; 0 (start): automatic, the brake line's dead time in whole intervals plus 6 (6 without a brake line, 16 for the calibrated set's 54 ms at 5 ms)"),
             int_param("substeps", 42, |c| c.substeps as i32, |c, x| c.substeps = x.max(0) as usize, (1, 20), "Heun steps of the prediction model per interval (2: 2.5 ms at 5 ms)"),
             int_param("gradient_iterations", 43, |c| c.iterations as i32, |c, x| c.iterations = x.max(0) as usize, (0, 100), "Gradient-descent iterations per invocation"),
             int_param("init_mode", 44, |c| c.init_mode.code(), |c, x| c.init_mode = InitMode::from_code(x).unwrap_or_default(), (0, 1), "0 first interval from the AI proposal, the rest from the shifted previous solution; 1 pure warm start"),
@@ -281,23 +328,32 @@ impl FmuModel for SafetyFilterFmu {
             real_param("pressure_rate_limit", 62, |c| c.qp.rate_limit, |c, x| c.qp.rate_limit = x, "bar/s", (1.0, 1e7), "Largest pressure rise or fall rate (hard, QP mode)"),
             real_param("qp_tolerance", 63, |c| c.qp.tolerance, |c, x| c.qp.tolerance = x, "1", (1e-12, 1e-1), "Clarabel's gap and feasibility tolerances"),
         ]);
-        // the brake line: -1 (the start value), the prediction parameter file's numbers;
-        // a value in [0, 1] s overrides them (0 and 0 for a plant without hydraulics)
+        // the brake line: -1 (the start value), the plant's parameter file's numbers;
+        // a value in [0, 1] s overrides them
         v.extend([
             V::real_parameter(
                 "brake_lag", 64,
                 |m| m.cfg.brake_lag.unwrap_or(FROM_FILE),
                 |m, x| m.cfg.brake_lag = brake_override(x),
                 FROM_FILE, "s", (FROM_FILE, 1.0),
-                "Time constant of the brake line's first-order lag in the prediction (dynamics::brake). -1 (start): brake_lag of the prediction parameter file params_file; 0..1 s: overrides it (0: none, plant7 without hydraulics); other negative values are refused",
+                "Time constant of the brake line's first-order lag in the prediction (dynamics::brake). -1 (start): brake_lag of the plant's parameter file plant_params_file (0 for the Vehicle7 defaults); 0..1 s: overrides it; other negative values are refused",
             ),
             V::real_parameter(
                 "brake_dead_time", 65,
                 |m| m.cfg.brake_dead_time.unwrap_or(FROM_FILE),
                 |m, x| m.cfg.brake_dead_time = brake_override(x),
                 FROM_FILE, "s", (FROM_FILE, 1.0),
-                "Dead time of the brake line in the prediction (fractional intervals exactly); the horizon must be longer. -1 (start): brake_dead_time of the prediction parameter file params_file; 0..1 s: overrides it (0: none, plant7 without hydraulics); other negative values are refused",
+                "Dead time of the brake line in the prediction (fractional intervals exactly); the horizon must be longer. -1 (start): brake_dead_time of the plant's parameter file plant_params_file (0 for the Vehicle7 defaults); 0..1 s: overrides it; other negative values are refused",
             ),
+            Variable::real("prediction_brake_lag", 67, |m: &Self| m.prediction().0)
+                .calculated_parameter().unit("s")
+                .describe("The brake line's lag the prediction uses (brake_lag, or the plant's parameter file's), set at initialisation"),
+            Variable::real("prediction_brake_dead_time", 68, |m: &Self| m.prediction().1)
+                .calculated_parameter().unit("s")
+                .describe("The brake line's dead time the prediction uses (brake_dead_time, or the plant's parameter file's), set at initialisation"),
+            Variable::integer("prediction_horizon", 49, |m: &Self| m.prediction().2 as i32)
+                .calculated_parameter()
+                .describe("The horizon in intervals the filter uses (horizon, or the automatic one), set at initialisation and when the step size changes"),
         ]);
         v
     }
@@ -306,6 +362,7 @@ impl FmuModel for SafetyFilterFmu {
         Ok(SafetyFilterFmu {
             cfg: Config::default(),
             params_file: PARAMETER_FILE.into(),
+            plant_params_file: String::new(),
             resources: ctx.resources.clone(),
             filter: None,
             input: Inputs::default(),
@@ -319,10 +376,12 @@ impl FmuModel for SafetyFilterFmu {
     fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
         check_brake_override("brake_lag", self.cfg.brake_lag)?;
         check_brake_override("brake_dead_time", self.cfg.brake_dead_time)?;
-        let path = self.parameter_path()?;
-        let set = ParameterSet::load(&path)
-            .map_err(|e| format!("prediction parameter file (parameter 'params_file'): {e}"))?;
-        let mut filter = SafetyFilter::new(self.cfg, &set)?;
+        let set = self.load_set(
+            "params_file",
+            &self.params_file,
+            "prediction parameter file",
+        )?;
+        let mut filter = SafetyFilter::with_brake_line(self.cfg, &set, &self.plant_set()?)?;
         filter.reset();
         // before the first step the clipped proposal passes
         let ai = self.input.ai.map(|p| p.clamp(0.0, self.cfg.max_pressure));
@@ -340,8 +399,7 @@ impl FmuModel for SafetyFilterFmu {
         let filter = self.filter.as_mut().ok_or("doStep before initialisation")?;
         if (filter.config.interval - h).abs() > 1e-12 * h.max(1.0) {
             // the execution length is the step size; a new one starts a fresh horizon
-            filter.config.interval = h;
-            filter.reset();
+            filter.set_interval(h)?;
         }
         self.out = filter.step(t, &inp);
         Ok(StepOutcome::Done)
@@ -376,8 +434,63 @@ mod tests {
         SafetyFilter::new(Config::default(), &set).unwrap();
     }
 
+    /// A filter instantiated with its start values in a resources/ directory holding the
+    /// generated files.
+    fn fresh(tag: &str) -> (SafetyFilterFmu, PathBuf) {
+        let dir = std::env::temp_dir().join(format!("sf_fmu_{tag}_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, text) in SafetyFilterFmu::generated_resources() {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        let table = fmu_export::table::Table::new(SafetyFilterFmu::variables());
+        let ctx = Context {
+            instance_name: "sf".into(),
+            resources: Some(dir.clone()),
+        };
+        let mut m = SafetyFilterFmu::instantiate(&ctx).unwrap();
+        table.apply_starts(&mut m);
+        (m, dir)
+    }
+
+    /// With its start values the filter predicts with the calibrated set but the brake line of
+    /// the Vehicle7 defaults, none, and the horizon 6 (plant7 with its defaults); given the
+    /// calibrated file as the plant's, that file's line and the horizon 16; an explicit value
+    /// overrides the file's; a missing plant file is an error naming the parameter.
+    #[test]
+    fn brake_line_and_horizon_are_the_plant_files() {
+        let calibrated = ParameterSet::from_toml_str(CALIBRATED, "calibrated").unwrap();
+        let (lag, dead) = (
+            calibrated.params().brake_lag(),
+            calibrated.params().brake_dead_time(),
+        );
+        assert!(lag > 0.0 && dead > 0.05, "{lag} {dead}");
+        let (mut m, dir) = fresh("defaults");
+        assert_eq!((m.plant_params_file.as_str(), m.cfg.horizon), ("", 0));
+        m.initialize(&Log::silent(), 0.0).unwrap();
+        assert_eq!(m.prediction(), (0.0, 0.0, 6));
+        // the rest of the model is the calibrated set's
+        let f = m.filter.as_ref().unwrap();
+        assert_eq!(f.params().yaw_inertia(), calibrated.params().yaw_inertia());
+
+        let (mut m, _) = fresh("calibrated");
+        m.plant_params_file = PARAMETER_FILE.into();
+        m.initialize(&Log::silent(), 0.0).unwrap();
+        assert_eq!(m.prediction(), (lag, dead, 16));
+
+        let (mut m, _) = fresh("override");
+        m.plant_params_file = dir.join(PARAMETER_FILE).display().to_string();
+        m.cfg.brake_dead_time = brake_override(0.0);
+        m.initialize(&Log::silent(), 0.0).unwrap();
+        assert_eq!(m.prediction(), (lag, 0.0, 6));
+
+        let (mut m, _) = fresh("missing");
+        m.plant_params_file = "no_such.toml".into();
+        let e = m.initialize(&Log::silent(), 0.0).unwrap_err();
+        assert!(e.contains("plant_params_file"), "{e}");
+    }
+
     /// The start values (applied at instantiate, as the export layer does) leave the brake
-    /// line to the parameter file; a value overrides it; other negatives are refused.
+    /// line to the plant's parameter file; a value overrides it; other negatives are refused.
     #[test]
     fn brake_line_from_the_file_unless_set() {
         let table = fmu_export::table::Table::new(SafetyFilterFmu::variables());

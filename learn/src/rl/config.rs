@@ -25,7 +25,9 @@ pub struct EnvConfig {
     pub plant: PlantKind,
     /// Vehicle7 parameter file (dynamics::param_file format), relative to the config file.
     /// Absent: the nominal Vehicle7 mapping of the reference vehicle
-    /// (`dynamics::reference::model::nominal_vehicle7`).
+    /// (`dynamics::reference::model::nominal_vehicle7`). The set is the whole plant: its
+    /// `brake_lag` and `brake_dead_time` are the brake line (`dynamics::brake`) in front of
+    /// Vehicle7 (the nominal mapping's: the reference car's hydraulics; 0 and 0: none).
     pub params: Option<PathBuf>,
     /// Plant step \[s\] (1 ms, the project grid).
     pub step: f64,
@@ -46,12 +48,6 @@ pub struct EnvConfig {
     /// nominal Vehicle7 mapping of the reference car, what the driver FMU is given on the
     /// reference plant (RESULTS.md sections 2-4), instead of from `params`.
     pub target_nominal: bool,
-    /// Dead time of the brake line (`dynamics::brake`) in front of a Vehicle7 plant \[s\]
-    /// (fractional plant steps allowed); 0: none. It replaces the parameter set's
-    /// `brake_dead_time` (so does `brake_lag`). The reference plant has its own.
-    pub brake_dead_time: f64,
-    /// First-order lag of those hydraulics \[s\]; 0: none.
-    pub brake_lag: f64,
     /// Domain randomisation: per plant parameter (a name of `dynamics::PARAM_INFO` for
     /// Vehicle7, of `dynamics::reference::REF_PARAM_INFO` for the reference plant), a range of
     /// factors drawn uniformly per episode and multiplied onto its value (kept within the
@@ -74,8 +70,6 @@ impl Default for EnvConfig {
             target_lag: 0.05,
             target_knows_mu: true,
             target_nominal: false,
-            brake_dead_time: 0.0,
-            brake_lag: 0.0,
             randomize: BTreeMap::new(),
             noise: NoiseConfig::default(),
         }
@@ -487,11 +481,40 @@ pub fn default_stages() -> Vec<StageConfig> {
     ]
 }
 
+/// The keys `env.brake_lag` and `env.brake_dead_time`, which set the plant's brake line
+/// beside its parameter set, refused with what to write instead: the set is the one source.
+fn refuse_brake_line_keys(text: &str) -> anyhow::Result<()> {
+    // a file that is not TOML gets its error from the full parse
+    let Ok(table) = toml::from_str::<toml::Table>(text) else {
+        return Ok(());
+    };
+    let Some(env) = table.get("env").and_then(|e| e.as_table()) else {
+        return Ok(());
+    };
+    for key in ["brake_lag", "brake_dead_time"] {
+        if let Some(v) = env.get(key) {
+            let nominal = super::env::Vehicle::load(None)?;
+            let p = nominal.set.params();
+            anyhow::bail!(
+                "env.{key} = {v}: the plant's brake line is its parameter set's (env.params, or \
+                 without it the nominal Vehicle7 mapping of the reference car: brake_lag = {} s, \
+                 brake_dead_time = {} s); write {key} = {v} in the [wheel_brake] table of the \
+                 parameter file env.params names (`yawguard-learn flags [--params FILE] \
+                 --vehicle-file OUT.toml` writes the set to start from) and remove it here",
+                p.brake_lag(),
+                p.brake_dead_time()
+            );
+        }
+    }
+    Ok(())
+}
+
 impl TrainConfig {
     /// Reads `path`; relative paths inside are taken relative to its directory.
     pub fn load(path: &Path) -> anyhow::Result<TrainConfig> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        refuse_brake_line_keys(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let mut cfg: TrainConfig =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         if let Some(p) = &cfg.env.params {
@@ -521,14 +544,6 @@ impl TrainConfig {
         }
         if !(positive(e.p_max) && e.p_max <= 400.0) {
             bail!("env.p_max = {} bar: expected 0 < p_max <= 400", e.p_max);
-        }
-        for (name, v) in [
-            ("brake_dead_time", e.brake_dead_time),
-            ("brake_lag", e.brake_lag),
-        ] {
-            if !(0.0..=1.0).contains(&v) {
-                bail!("env.{name} = {v} s: expected 0 <= {name} <= 1");
-            }
         }
         for (name, r) in &e.randomize {
             let known = match e.plant {

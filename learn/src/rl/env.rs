@@ -118,10 +118,8 @@ impl Plant {
     fn new(env: &EnvConfig, vehicle: &Vehicle) -> Plant {
         match env.plant {
             PlantKind::Vehicle7 => {
-                // the env's brake line is the config's: its values replace the set's
-                let mut p = *vehicle.set.params();
-                p[P::brake_lag] = env.brake_lag;
-                p[P::brake_dead_time] = env.brake_dead_time;
+                // the whole plant is the set, its brake line included
+                let p = *vehicle.set.params();
                 let line = BrakeLine::from_params(&p, env.step);
                 Plant::V7 {
                     base: p,

@@ -91,8 +91,9 @@ pub struct PlantSpec {
     /// A parameter file (dynamics format) whose parameters are set on the plant.
     pub params: Option<PathBuf>,
     /// `instance.variable=value` settings for the runs on this plant, applied only where the
-    /// run's system has that instance (the plant, the driver or the controller's own): e.g. the
-    /// safety filter's brake model on plant7, which has no brake hydraulics.
+    /// run's system has that instance (the plant, the driver or the controller's own). The
+    /// safety filter's brake line needs none: it is the plant's (`plant_params_file`: this
+    /// plant's `params`, the Vehicle7 defaults, or for a plant `fmu` the `vehicle` file).
     #[serde(default)]
     pub set: Vec<String>,
 }
@@ -129,7 +130,9 @@ pub struct ConfigFile {
     pub systems: Option<PathBuf>,
     /// The car as the controllers and the target know it (a dynamics parameter file): the
     /// driver's target yaw rate gets its linear handling, the baseline its `vehicle_file`,
-    /// the safety filter its `params_file` (the prediction model). None: the FMUs' own.
+    /// the safety filter its `params_file` (the prediction model) and, on a plant that is not
+    /// plant7 (a `fmu` of its own), its `plant_params_file` (the brake line). None: the FMUs'
+    /// own.
     pub vehicle: Option<PathBuf>,
     /// Controller ids.
     pub controllers: Vec<String>,
