@@ -58,16 +58,21 @@ def test_bad_arguments_are_refused():
 
 
 def test_pressures_reach_the_wheels_and_slow_the_car():
-    # without noise Vehicle7's wheel pressure is the command (no hydraulics)
+    # without noise Vehicle7's wheel pressure is the command through the default parameter
+    # set's brake line (the nominal mapping's: the reference car's 40 ms dead time, 30 ms lag)
     env = yawguard.YawVectorEnv(num_envs=2, scenario="fmvss126", noise=False)
     obs, _ = env.reset(seed=2)
     vx0 = obs[:, OBS.index("vx")].copy()
     act = np.array([[0.0] * 4, [30.0] * 4])
-    for _ in range(50):  # 0.5 s
+    wheels = [OBS.index(f"brake_pressure_actual_{w}") for w in ("fl", "fr", "rl", "rr")]
+    obs, *_ = env.step(act)  # 10 ms: within the dead time
+    np.testing.assert_allclose(obs[:, wheels], 0.0, atol=1e-12)
+    for _ in range(49):  # 0.5 s
         obs, rew, term, trunc, info = env.step(act)
-    p = obs[:, [OBS.index(f"brake_pressure_actual_{w}") for w in ("fl", "fr", "rl", "rr")]]
+    p = obs[:, wheels]
     np.testing.assert_allclose(p[0], 0.0, atol=1e-12)
-    np.testing.assert_allclose(p[1], 30.0, atol=1e-9)
+    np.testing.assert_allclose(p[1], 30.0, atol=1e-3)
+    assert np.all(p[1] < 30.0)  # the lag's tail
     dv = vx0 - obs[:, OBS.index("vx")]
     assert dv[1] > dv[0] + 1.0  # 30 bar on every wheel: several m/s^2 of deceleration
     assert obs[1, OBS.index("ax")] < -2.0
