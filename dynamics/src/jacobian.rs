@@ -5,7 +5,9 @@ use nalgebra::SMatrix;
 use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
-use crate::vehicle::{derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX};
+use crate::vehicle::{
+    derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX, ROLL_RATE,
+};
 use crate::wheel::spin_input_partials;
 
 /// Number of directions of the state+input Jacobian.
@@ -35,27 +37,47 @@ pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) ->
 }
 
 /// The dual directions of one stage: the state entries the right-hand side depends on (all
-/// but the ground-frame position x, y, which nothing depends on, and the lagged slips when
-/// both relaxation lengths are 0: then nothing depends on them and their derivatives are 0,
-/// so their rows and columns of the step Jacobian are those of the identity) and the steering
-/// input. Brake pressures and drive torques enter only their own wheel's spin equation; their
-/// columns come from [`spin_input_partials`].
+/// but the ground-frame position x, y, which nothing depends on, the roll-mode rate when
+/// `roll_frequency` is 0 and the lagged slips when both relaxation lengths are 0: then
+/// nothing depends on them and their derivatives are 0, so their rows and columns of the step
+/// Jacobian are those of the identity) and the steering input. Brake pressures and drive
+/// torques enter only their own wheel's spin equation; their columns come from
+/// [`spin_input_partials`].
 const STAGE_SEEDS: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, NX];
 
-/// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
-const STAGE_SEEDS_RELAX: [usize; 15] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, NX];
+/// [`STAGE_SEEDS`] with the roll-mode rate (`roll_frequency` is not 0).
+const STAGE_SEEDS_ROLL: [usize; 12] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, NX];
 
-/// Number of dual directions per stage without / with tyre relaxation.
-pub const STAGE_DIRECTIONS: [usize; 2] = [STAGE_SEEDS.len(), STAGE_SEEDS_RELAX.len()];
+/// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
+const STAGE_SEEDS_RELAX: [usize; 15] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 13, 14, 15, 16, NX];
+
+/// [`STAGE_SEEDS`] with the roll-mode rate and the lagged slips.
+const STAGE_SEEDS_RELAX_ROLL: [usize; 16] = [
+    0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, 13, 14, 15, 16, NX,
+];
+
+/// Number of dual directions per stage: plain, with the roll mode, with tyre relaxation,
+/// with both.
+pub const STAGE_DIRECTIONS: [usize; 4] = [
+    STAGE_SEEDS.len(),
+    STAGE_SEEDS_ROLL.len(),
+    STAGE_SEEDS_RELAX.len(),
+    STAGE_SEEDS_RELAX_ROLL.len(),
+];
 
 /// True when a relaxation length is not 0, i.e. the lagged slips are live states.
 fn relaxation_on(p: &Params<f64>) -> bool {
     p.relaxation_length_front() != 0.0 || p.relaxation_length_rear() != 0.0
 }
 
+/// True when the roll mode is on, i.e. the roll-mode rate is a live state.
+fn roll_on(p: &Params<f64>) -> bool {
+    p.roll_frequency() != 0.0
+}
+
 /// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du]
-/// over the first `R` states (the live ones: 12 without relaxation, all 16 with it; the rows
-/// and columns of the rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
+/// over the first `R` states (the live ones: 12 without relaxation and roll mode, 13 with the
+/// roll mode, all 17 with relaxation; the rows and columns of the rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
 /// direction per entry of `seeds`.
 fn stage_partials<const N: usize, const R: usize, const C: usize>(
     pd: &Params<DualSVec64<N>>,
@@ -96,8 +118,8 @@ fn stage_partials<const N: usize, const R: usize, const C: usize>(
 /// [`STAGE_DIRECTIONS`] dual directions gives the partials [df/ds | df/du] at s_i, and the
 /// chain rule ds_i/dz = [I 0] + h sum a_ij dk_j/dz, dk_i/dz = df/ds ds_i/dz + [0 df/du]
 /// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Without relaxation the
-/// chain runs over the 12 live states (the lagged slips' block is the identity). Exact (no
-/// finite differences); `next` is the `f64` step itself.
+/// chain runs over the 12 or 13 live states (the lagged slips' block is the identity). Exact
+/// (no finite differences); `next` is the `f64` step itself.
 pub fn step_jacobian_with(
     method: Integrator,
     p: &Params<f64>,
@@ -105,10 +127,25 @@ pub fn step_jacobian_with(
     u: &Input<f64>,
     h: f64,
 ) -> StepJacobian {
-    if relaxation_on(p) {
-        stages::<15, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
-    } else {
-        stages::<11, LAGGED_SLIP, { LAGGED_SLIP + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
+    match (relaxation_on(p), roll_on(p)) {
+        (true, true) => {
+            stages::<16, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_ROLL)
+        }
+        (true, false) => {
+            stages::<15, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
+        }
+        (false, true) => stages::<12, LAGGED_SLIP, { LAGGED_SLIP + NU }>(
+            method,
+            &p.cast(),
+            p,
+            x,
+            u,
+            h,
+            &STAGE_SEEDS_ROLL,
+        ),
+        (false, false) => {
+            stages::<11, ROLL_RATE, { ROLL_RATE + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
+        }
     }
 }
 
@@ -169,26 +206,32 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 }
 
 /// State directions of [`BrakeJacobian`]'s main pass: every state the right-hand side depends
-/// on but the ground-frame position x, y (nothing depends on them) and the lagged slips (0
-/// columns without relaxation, as for [`STAGE_SEEDS`]; with it from
-/// [`Rhs::lagged_slip_columns`]); no input directions (the brake columns come from
-/// [`spin_input_partials`]).
+/// on but the ground-frame position x, y (nothing depends on them), the roll-mode rate (a 0
+/// column without the roll mode, as for [`STAGE_SEEDS`]) and the lagged slips (0 columns
+/// without relaxation; with it from [`Rhs::lagged_slip_columns`]); no input directions (the
+/// brake columns come from [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
 
-/// The parameters as dual numbers of the [`BRAKE_SEEDS`] directions, and whether the lagged
-/// slips are live (tyre relaxation: their columns from [`Rhs::lagged_slip_columns`]).
+/// [`BRAKE_SEEDS`] with the roll-mode rate.
+const BRAKE_SEEDS_ROLL: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE];
+
+/// The parameters as dual numbers of the [`BRAKE_SEEDS`] (or, with the roll mode,
+/// [`BRAKE_SEEDS_ROLL`]) directions, and whether the lagged slips are live (tyre relaxation:
+/// their columns from [`Rhs::lagged_slip_columns`]).
 #[derive(Clone, Debug)]
 enum BrakeDuals {
     Plain(Box<Params<DualSVec64<10>>>),
+    Roll(Box<Params<DualSVec64<11>>>),
     Relax(Box<Params<DualSVec64<10>>>),
+    RelaxRoll(Box<Params<DualSVec64<11>>>),
 }
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
 /// for a controller that predicts with the model and decides brake pressures (the safety
 /// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
-/// and drive-torque directions are not carried (10 dual directions instead of 11; a 16 x 20
-/// chain rule instead of 16 x 25 with tyre relaxation). With tyre relaxation the four lagged
+/// and drive-torque directions are not carried (10 dual directions instead of 11, 11 instead
+/// of 12 with the roll mode; a 17 x 21 chain rule instead of 17 x 26 with tyre relaxation). With tyre relaxation the four lagged
 /// slips' columns of df/ds come from [`Rhs::lagged_slip_columns`] (the chain rule through the
 /// tyre formula's jet in `f64`: a lagged slip enters only its own tyre's formula input and its
 /// own lag equation), not from 4 more dual directions that would widen every operation of the
@@ -207,10 +250,11 @@ impl BrakeJacobian {
     pub fn new(p: &Params<f64>) -> Self {
         BrakeJacobian {
             p: *p,
-            pd: if relaxation_on(p) {
-                BrakeDuals::Relax(Box::new(p.cast()))
-            } else {
-                BrakeDuals::Plain(Box::new(p.cast()))
+            pd: match (relaxation_on(p), roll_on(p)) {
+                (true, true) => BrakeDuals::RelaxRoll(Box::new(p.cast())),
+                (true, false) => BrakeDuals::Relax(Box::new(p.cast())),
+                (false, true) => BrakeDuals::Roll(Box::new(p.cast())),
+                (false, false) => BrakeDuals::Plain(Box::new(p.cast())),
             },
             p1: p.cast(),
             method: Integrator::default(),
@@ -244,10 +288,24 @@ impl BrakeJacobian {
             BrakeDuals::Plain(pd) => {
                 let rhs = Rhs::new(&**pd, &dual_input(u));
                 self.chain(n, x, |x| {
-                    self.step_n::<10, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(
+                    self.step_n::<10, ROLL_RATE, { ROLL_RATE + 4 }>(
                         pd,
                         &rhs,
                         &BRAKE_SEEDS,
+                        None,
+                        x,
+                        u,
+                        h,
+                    )
+                })
+            }
+            BrakeDuals::Roll(pd) => {
+                let rhs = Rhs::new(&**pd, &dual_input(u));
+                self.chain(n, x, |x| {
+                    self.step_n::<11, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(
+                        pd,
+                        &rhs,
+                        &BRAKE_SEEDS_ROLL,
                         None,
                         x,
                         u,
@@ -260,6 +318,21 @@ impl BrakeJacobian {
                 let lag = Rhs::new(&self.p, u);
                 self.chain(n, x, |x| {
                     self.step_n::<10, NX, { NX + 4 }>(pd, &rhs, &BRAKE_SEEDS, Some(&lag), x, u, h)
+                })
+            }
+            BrakeDuals::RelaxRoll(pd) => {
+                let rhs = Rhs::new(&**pd, &dual_input(u));
+                let lag = Rhs::new(&self.p, u);
+                self.chain(n, x, |x| {
+                    self.step_n::<11, NX, { NX + 4 }>(
+                        pd,
+                        &rhs,
+                        &BRAKE_SEEDS_ROLL,
+                        Some(&lag),
+                        x,
+                        u,
+                        h,
+                    )
                 })
             }
         }

@@ -76,9 +76,10 @@ pub use params::{
 };
 pub use scalar::Scalar;
 pub use vehicle::{
-    derivative, free_rolling_wheel_speeds, init_state, kinematic_tan_slip, linear_handling,
-    outputs, step, step_substeps, step_with, substeps, Input, Integrator, LinearHandling,
-    Measurement, Outputs, State, INPUT_NAMES, LAGGED_SLIP, NU, NX, STATE_NAMES,
+    advance_load_filters, derivative, free_rolling_wheel_speeds, init_state, init_state_filtered,
+    kinematic_tan_slip, linear_handling, load_filter_memory, load_filters, outputs, step,
+    step_substeps, step_with, substeps, Input, Integrator, LinearHandling, Measurement, Outputs,
+    State, INPUT_NAMES, LAGGED_SLIP, NU, NX, ROLL_RATE, STATE_NAMES,
 };
 
 /// Standard gravity [m/s^2] (the value the control crate uses too).

@@ -155,6 +155,10 @@ parameters! {
         "front share of the roll stiffness, splits lateral load transfer (estimate)";
     load_transfer_lag: Chassis, "s", 0.05, [0.002, 1.0], false,
         "time constant of the accelerations that drive load transfer, i.e. roll/pitch lag (estimate)";
+    roll_frequency: Chassis, "Hz", 0.0, [0.0, 10.0], false,
+        "natural frequency of the roll mode that drives lateral load transfer; 0: first-order lag instead";
+    roll_damping: Chassis, "1", 0.5, [0.05, 3.0], false,
+        "damping ratio of the roll mode (used when roll_frequency > 0)";
     // ---- steering
     steering_ratio: Steering, "1", 15.0, [5.0, 40.0], false,
         "steering-wheel angle / road-wheel angle (typical, unverified)";
@@ -249,6 +253,10 @@ parameters! {
         "lateral relaxation length sigma of each front tyre: sigma d(tan a)/dt = v_y - |v_x| tan a (0: none, quasi-static slip)";
     relaxation_length_rear: Tyre, "m", 0.0, [0.0, 2.0], false,
         "lateral relaxation length sigma of each rear tyre (0: none, quasi-static slip)";
+    roll_camber_front: Tyre, "s2/m", 0.0, [-0.005, 0.005], false,
+        "camber thrust of body roll, front tyres: slip-angle shift per m/s2 of the roll mode's ay (> 0: less side force in a turn)";
+    roll_camber_rear: Tyre, "s2/m", 0.0, [-0.005, 0.005], false,
+        "camber thrust of body roll, rear tyres (as roll_camber_front)";
 }
 
 /// A value for every parameter, generic over the scalar so derivatives can be taken w.r.t.

@@ -1,7 +1,34 @@
 //! Vehicle7: the 7-DOF double-track model (body vx, vy, yaw rate + four wheel spins, plus the
-//! pose, the two load-transfer filter states and the four lagged slip angles), composed of the
-//! subsystem modules in one data flow per evaluation: steering -> loads -> slips -> tyres ->
-//! wheels -> aero -> body.
+//! pose, the three load-transfer filter states and the four lagged slip angles), composed of
+//! the subsystem modules in one data flow per evaluation: steering -> loads -> slips -> tyres
+//! -> wheels -> aero -> body.
+//!
+//! # Roll mode of the lateral load transfer
+//!
+//! The lateral load transfer follows the body roll, and a car's roll mode is an underdamped
+//! oscillator (the reference plant's: about 1.3 Hz, damping ratio 0.28), which a first-order
+//! lag cannot overshoot. With `roll_frequency` f > 0 the filtered lateral acceleration
+//! `ay_load` is the normalised roll angle of a spring-damper body instead: with w = 2 pi f and
+//! zeta = `roll_damping`, d^2 ay_load/dt^2 = w^2 (ay - ay_load) - 2 zeta w d ay_load/dt
+//! (state `ay_load_rate` = d ay_load/dt), and the loads see the moment of springs *and*
+//! dampers, ay_load + (2 zeta / w) ay_load_rate (K phi + C dphi/dt over the roll stiffness);
+//! in steady state both are ay, as before. With f = 0 (the default) the lateral transfer
+//! is the first-order lag of `load_transfer_lag` and `ay_load_rate` is unused and constant:
+//! the model is exactly the one without the roll mode. The longitudinal transfer keeps the
+//! first-order lag either way.
+//!
+//! # Camber thrust of body roll
+//!
+//! Roll tilts the wheels (body roll, plus the camber gain of the suspension's compression):
+//! both wheels of an axle lean the same way in the road frame, outwards in a turn, by an
+//! angle proportional to the roll, and a leaning tyre pushes towards its lean (PAC2002's
+//! camber shifts of the side force, mostly the horizontal one, PHY3). With the roll
+//! proportional to the roll mode's ay (the loads' `ay_load + (2 zeta / w) ay_load_rate`, or
+//! `ay_load` without the mode), that is a shift of the slip the Magic Formula sees,
+//! tan a + k ay_roll per tyre, k = `roll_camber_front` / `_rear` (one lumped coefficient per
+//! axle: camber per roll times the slip shift per camber; > 0 takes side force away in a
+//! turn, as an outward lean does), the same on both wheels of the axle. The default 0 is
+//! the model without it. The `slip_angle` outputs stay the kinematic ones.
 //!
 //! # Tyre lateral relaxation
 //!
@@ -33,10 +60,12 @@ use crate::wheel::{brake_torques, slip_denominator, slips, spin_acceleration};
 use crate::GRAVITY;
 
 /// Number of state variables.
-pub const NX: usize = 16;
+pub const NX: usize = 17;
 
+/// Index of the roll-mode state (`ay_load_rate`) in [`STATE_NAMES`].
+pub const ROLL_RATE: usize = 12;
 /// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
-pub const LAGGED_SLIP: usize = 12;
+pub const LAGGED_SLIP: usize = 13;
 /// Number of input variables.
 pub const NU: usize = 9;
 
@@ -54,6 +83,7 @@ pub const STATE_NAMES: [&str; NX] = [
     "wheel_speed_rr",
     "ax_load",
     "ay_load",
+    "ay_load_rate",
     "tan_slip_angle_fl",
     "tan_slip_angle_fr",
     "tan_slip_angle_rl",
@@ -74,7 +104,7 @@ pub const INPUT_NAMES: [&str; NU] = [
 ];
 
 /// The integrated state: observable body and wheel states, the pose, the internal
-/// load-transfer filter states and the lagged slip angles. Wheel order FL, FR, RL, RR; ISO
+/// load-transfer filter states (with the roll mode's rate) and the lagged slip angles. Wheel order FL, FR, RL, RR; ISO
 /// 8855 axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T> {
@@ -96,6 +126,9 @@ pub struct State<T> {
     pub ax_load: T,
     /// Filtered lateral acceleration that drives the load transfer [m/s^2].
     pub ay_load: T,
+    /// d ay_load / dt of the roll mode (unused and constant when `roll_frequency` is 0)
+    /// [m/s^3].
+    pub ay_load_rate: T,
     /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
     /// an axle whose relaxation length is 0) \[1\].
     pub tan_slip_angle: [T; 4],
@@ -120,6 +153,7 @@ impl<T: Copy> State<T> {
             w[3],
             self.ax_load,
             self.ay_load,
+            self.ay_load_rate,
             a[0],
             a[1],
             a[2],
@@ -140,7 +174,8 @@ impl<T: Copy> State<T> {
             wheel_speed: [a[6], a[7], a[8], a[9]],
             ax_load: a[10],
             ay_load: a[11],
-            tan_slip_angle: [a[12], a[13], a[14], a[15]],
+            ay_load_rate: a[12],
+            tan_slip_angle: [a[13], a[14], a[15], a[16]],
         }
     }
 }
@@ -159,6 +194,7 @@ impl<T: Scalar> State<T> {
             wheel_speed: [w; 4],
             ax_load: T::c(0.0),
             ay_load: T::c(0.0),
+            ay_load_rate: T::c(0.0),
             tan_slip_angle: [T::c(0.0); 4],
         }
     }
@@ -294,9 +330,14 @@ struct Prepared<T> {
     brake: [T; 4],
     drive: [T; 4],
     inv_tau: T,
+    /// The roll mode (w^2, 2 zeta w, 2 zeta / w); `None` when `roll_frequency` is 0 (the
+    /// first-order lag `inv_tau` drives the lateral transfer).
+    roll: Option<(T, T, T)>,
     tyre: TyreModel<T>,
     /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
     inv_sigma: [Option<T>; 2],
+    /// Camber thrust coefficients of body roll, front and rear; `None` when both are 0.
+    roll_camber: Option<[T; 2]>,
 }
 
 #[inline(always)]
@@ -315,11 +356,21 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         brake: brake_torques(p, &u.brake_pressure),
         drive: u.drive_torque,
         inv_tau: p.load_transfer_lag().recip(),
+        // as for the relaxation lengths: a frequency of 0 switches the mode off whatever its
+        // derivative parts
+        roll: (p.roll_frequency().re() != 0.0).then(|| {
+            let w = p.roll_frequency() * std::f64::consts::TAU;
+            let zw = p.roll_damping() * w * 2.0;
+            (w * w, zw, p.roll_damping() * 2.0 * w.recip())
+        }),
         tyre: TyreModel::new(p),
         // a length of 0 switches the lag off whatever its derivative parts (the derivative
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
         inv_sigma: [p.relaxation_length_front(), p.relaxation_length_rear()]
             .map(|s| (s.re() != 0.0).then(|| s.recip())),
+        roll_camber: (!p.roll_camber_front().is_exact_zero()
+            || !p.roll_camber_rear().is_exact_zero())
+        .then(|| [p.roll_camber_front(), p.roll_camber_rear()]),
     }
 }
 
@@ -347,7 +398,8 @@ struct TyreInputs<T> {
     kappa: [T; 4],
     /// Kinematic (quasi-static) tan(slip angle).
     tan_alpha: [T; 4],
-    /// The tan(slip angle) the formula sees (the lagged one on a relaxed axle).
+    /// The tan(slip angle) the formula sees (the lagged one on a relaxed axle, shifted by the
+    /// camber of body roll).
     tan_tyre: [T; 4],
     /// d(lagged slip)/dt.
     dlag: [T; 4],
@@ -370,8 +422,12 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
         }
     };
 
-    // load transfer
-    let fz = normal_loads(p, s[10], ay_load);
+    // load transfer (through the roll mode's springs and dampers when it is on)
+    let ay_roll = match pre.roll {
+        None => ay_load,
+        Some((_, _, c)) => ay_load + s[ROLL_RATE] * c,
+    };
+    let fz = normal_loads(p, s[10], ay_roll);
 
     // slips
     let zero = T::c(0.0);
@@ -400,6 +456,9 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
                 lagged
             }
         };
+        if let Some(k) = pre.roll_camber {
+            tan_tyre[i] += k[i / 2] * ay_roll;
+        }
     }
     TyreInputs {
         delta,
@@ -455,6 +514,13 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
     let sfy = (fyb[0] + fyb[1]) + (fyb[2] + fyb[3]) + aero.fy;
     let smz = (mzb[0] + mzb[1]) + (mzb[2] + mzb[3]) + aero.mz;
     let b = body_rates(p, vx, vy, r, yaw, sfx, sfy, smz);
+    let (day_load, droll) = match pre.roll {
+        None => ((b.ay - ay_load) * pre.inv_tau, zero),
+        Some((w2, zw, _)) => {
+            let rate = s[ROLL_RATE];
+            (rate, (b.ay - ay_load) * w2 - rate * zw)
+        }
+    };
 
     let dx = [
         b.dvx,
@@ -468,7 +534,8 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         domega[2],
         domega[3],
         (b.ax - ax_load) * pre.inv_tau,
-        (b.ay - ay_load) * pre.inv_tau,
+        day_load,
+        droll,
         dlag[0],
         dlag[1],
         dlag[2],
@@ -547,7 +614,10 @@ impl Rhs<f64> {
             c[2] = (px * by - py * bx + mz) * inv_iz;
             c[6 + i] = fx * spin;
             c[10] = ax * pre.inv_tau;
-            c[11] = ay * pre.inv_tau;
+            match pre.roll {
+                None => c[11] = ay * pre.inv_tau,
+                Some((w2, _, _)) => c[ROLL_RATE] = ay * w2,
+            }
             c[LAGGED_SLIP + i] = -slip_denominator(p, t.vxw[i]) * inv_sigma;
         }
         cols
@@ -721,7 +791,8 @@ impl<T: Copy> From<&Outputs<T>> for Measurement<T> {
 /// InitState(u, x) of the paper: a complete, consistent model state from measurements.
 ///
 /// Body velocities and wheel speeds are taken as measured, the load-transfer filters start at
-/// the measured accelerations (so the normal loads are those the measured accelerations imply),
+/// the measured accelerations (so the normal loads are those the measured accelerations imply;
+/// the roll mode at rest there),
 /// the lagged slip angles at the kinematic ones (their steady state), the pose at the origin.
 /// The returned outputs are the augmented state z: road-wheel angles from the input, slip
 /// angles and ratios, normal loads, tyre and aero forces.
@@ -729,6 +800,18 @@ pub fn init_state<T: Scalar>(
     p: &Params<T>,
     u: &Input<T>,
     m: &Measurement<T>,
+) -> (State<T>, Outputs<T>) {
+    init_state_filtered(p, u, m, [m.ax, m.ay, T::c(0.0)])
+}
+
+/// [`init_state`] with the load-transfer filter states given: `filters` = (ax_load, ay_load,
+/// ay_load_rate), e.g. from [`load_filters`] over the measured accelerations before the
+/// start (the car may be rolling there; [`init_state`] starts the roll mode at rest).
+pub fn init_state_filtered<T: Scalar>(
+    p: &Params<T>,
+    u: &Input<T>,
+    m: &Measurement<T>,
+    filters: [T; 3],
 ) -> (State<T>, Outputs<T>) {
     let zero = T::c(0.0);
     let x = State {
@@ -739,8 +822,9 @@ pub fn init_state<T: Scalar>(
         y: zero,
         yaw: zero,
         wheel_speed: m.wheel_speed,
-        ax_load: m.ax,
-        ay_load: m.ay,
+        ax_load: filters[0],
+        ay_load: filters[1],
+        ay_load_rate: filters[2],
         tan_slip_angle: [zero; 4],
     };
     let x = State {
@@ -749,6 +833,65 @@ pub fn init_state<T: Scalar>(
     };
     let z = outputs(p, &x, u);
     (x, z)
+}
+
+/// How far back \[s\] the load-transfer filters remember their input: ten time constants
+/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll mode), after
+/// which an older input's share is below exp(-10).
+pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
+    let lag = p.load_transfer_lag().re();
+    let roll = p.roll_frequency().re();
+    let decay = if roll > 0.0 {
+        1.0 / (p.roll_damping().re() * roll * std::f64::consts::TAU)
+    } else {
+        0.0
+    };
+    10.0 * lag.max(decay)
+}
+
+/// The load-transfer filter states (ax_load, ay_load, ay_load_rate) after the model's
+/// filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
+/// (oldest first; Heun steps, each sample held over its interval), from rest at the first:
+/// the filter part of InitState when the measurements before the start are known (see
+/// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
+pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; 3] {
+    let Some(&(ax0, ay0)) = acc.first() else {
+        return [T::c(0.0); 3];
+    };
+    let mut f = [T::c(ax0), T::c(ay0), T::c(0.0)];
+    for &a in &acc[1..] {
+        f = advance_load_filters(p, &f, a, dt);
+    }
+    f
+}
+
+/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate) one Heun step of
+/// `dt` \[s\] later, driven by the measured accelerations `acc` = (ax, ay) [m/s^2] held over
+/// it: the model's own filter equations with the measurement in place of the model's
+/// accelerations (what [`load_filters`] repeats, and what an observer runs between calls).
+pub fn advance_load_filters<T: Scalar>(
+    p: &Params<T>,
+    f: &[T; 3],
+    acc: (f64, f64),
+    dt: f64,
+) -> [T; 3] {
+    let inv_tau = p.load_transfer_lag().recip();
+    let roll = (p.roll_frequency().re() != 0.0).then(|| {
+        let w = p.roll_frequency() * std::f64::consts::TAU;
+        (w * w, p.roll_damping() * w * 2.0)
+    });
+    let (ax, ay) = (T::c(acc.0), T::c(acc.1));
+    let rate = |f: &[T; 3]| -> [T; 3] {
+        let dax = (ax - f[0]) * inv_tau;
+        match roll {
+            None => [dax, (ay - f[1]) * inv_tau, T::c(0.0)],
+            Some((w2, zw)) => [dax, f[2], (ay - f[1]) * w2 - f[2] * zw],
+        }
+    };
+    let k1 = rate(f);
+    let s1: [T; 3] = std::array::from_fn(|i| f[i] + k1[i] * dt);
+    let k2 = rate(&s1);
+    std::array::from_fn(|i| f[i] + (k1[i] + k2[i]) * (0.5 * dt))
 }
 
 /// The kinematic (quasi-static) tan(slip angle) of each tyre at state `x` with input `u`:

@@ -15,7 +15,7 @@ use dynamics::{
 };
 
 const STATE_SCALE: [f64; NX] = [
-    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 0.1, 0.1, 0.1, 0.1,
+    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 0.1, 0.1, 0.1, 0.1,
 ];
 const INPUT_SCALE: [f64; NU] = [0.1, 10.0, 10.0, 10.0, 10.0, 50.0, 50.0, 50.0, 50.0];
 
@@ -73,6 +73,7 @@ fn points() -> Vec<Point> {
             wheel_speed: wheels(vx, &d, [0.3, 0.85, 1.12, 1.0]),
             ax_load: -4.0,
             ay_load: 7.0,
+            ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
         },
         u: Input {
@@ -95,6 +96,7 @@ fn points() -> Vec<Point> {
             wheel_speed: [5.0, 6.0, 5.5, 7.0],
             ax_load: -2.0,
             ay_load: 0.5,
+            ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
         },
         u: Input {
@@ -144,6 +146,35 @@ fn points() -> Vec<Point> {
             ..pts[3].x
         },
         u: pts[3].u,
+    });
+    // 8. roll mode on, rolling (ay_load_rate away from 0), at high slip with compliance steer
+    let mut m = q;
+    m[P::roll_frequency] = 1.3;
+    m[P::roll_damping] = 0.3;
+    m[P::roll_camber_front] = 4e-4;
+    m[P::roll_camber_rear] = 6e-4;
+    pts.push(Point {
+        name: "roll mode + compliance, high slip",
+        p: m,
+        x: State {
+            ay_load_rate: -15.0,
+            ..pts[4].x
+        },
+        u: pts[4].u,
+    });
+    // 9. roll mode and relaxation together
+    let mut mr = r;
+    mr[P::roll_frequency] = 2.0;
+    mr[P::roll_damping] = 0.8;
+    mr[P::roll_camber_rear] = -3e-4;
+    pts.push(Point {
+        name: "roll mode + relaxation, high slip",
+        p: mr,
+        x: State {
+            ay_load_rate: 25.0,
+            ..pts[5].x
+        },
+        u: pts[5].u,
     });
     pts
 }
@@ -227,9 +258,11 @@ fn parameter_jacobian_matches_finite_differences() {
             let mut worst = (0.0f64, "");
             for (k, info) in PARAM_INFO.iter().enumerate() {
                 let v = pt.p.v[k];
-                if v == 0.0 && info.name.starts_with("relaxation_length") {
-                    // 0 switches the lag off (the model without it): derivative 0 by
-                    // definition, and no two-sided difference exists
+                if v == 0.0
+                    && (info.name.starts_with("relaxation_length") || info.name == "roll_frequency")
+                {
+                    // 0 switches the lag (the roll mode) off: the model without it, derivative
+                    // 0 by definition, and no two-sided difference exists
                     assert!(cols[k].iter().all(|&c| c == 0.0), "{}", info.name);
                     continue;
                 }

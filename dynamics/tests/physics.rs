@@ -1,5 +1,6 @@
 //! Physics tests of Vehicle7 (issue 3): steady cornering against the linear single-track
-//! model, braking limits, mirror symmetry, single-wheel braking yaw moments, coasting losses.
+//! model, braking limits, mirror symmetry, single-wheel braking yaw moments, coasting losses,
+//! tyre relaxation, the roll mode of the lateral load transfer.
 
 mod common;
 
@@ -414,10 +415,135 @@ fn relaxation_lags_the_side_force_and_keeps_the_steady_state() {
         assert!(
             d[dynamics::LAGGED_SLIP + i].abs() < 1e-4,
             "{i}: {}",
-            d[12 + i]
+            d[dynamics::LAGGED_SLIP + i]
         );
     }
     // sigma = 0 on both axles: the states are unused and constant
     let xs = dynamics::step(&q, &State::straight(&q, v0), &u, H);
     assert_eq!(xs.tan_slip_angle, [0.0; 4]);
+}
+
+/// The roll mode (1.3 Hz, damping ratio 0.25): its step response is the 2nd-order one of
+/// theory (overshoot and peak time), the first-order lag's does not overshoot; after a
+/// steering step at 20 m/s both settle at the same steady corner; with the mode off its
+/// damping ratio changes nothing (bit for bit) and its rate stays 0; and
+/// `dynamics::load_filters`, run over the car's own lateral accelerations, reproduces the
+/// car's filter states.
+#[test]
+fn roll_mode_overshoots_the_load_transfer_and_keeps_the_steady_state() {
+    let q = Params::defaults();
+    let mut p = q;
+    p[P::roll_frequency] = 1.3;
+    p[P::roll_damping] = 0.25;
+    let v0 = 20.0;
+    let u = Input::steer(25f64.to_radians());
+    let n = 6000;
+    let run = |p: &Params<f64>| {
+        let mut x = State::straight(p, v0);
+        // the filters start at rest at 0 (the car drove straight before the steering step)
+        let (mut dfz, mut acc) = (Vec::new(), vec![(0.0, 0.0)]);
+        for _ in 0..n {
+            x = dynamics::step(p, &x, &u, H);
+            let o = out(p, &x, &u);
+            // front-axle lateral load transfer (right minus left: a left turn loads the right)
+            dfz.push(o.fz[1] - o.fz[0]);
+            acc.push((o.ax, o.ay));
+        }
+        (x, dfz, acc)
+    };
+    let (xq, dq, _) = run(&q);
+    let (xr, dr, acc) = run(&p);
+    let peak = |d: &[f64]| d.iter().cloned().fold(f64::MIN, f64::max);
+    let (fq, fr) = (dq[n - 1], dr[n - 1]);
+    assert!(fr > 500.0, "{fr}");
+    // the steady corner is the same (to the first-order lag's tracking error of tau times
+    // the slow drift of ay as the car coasts down)
+    assert!((fr - fq).abs() < 5e-3 * fq, "{fr} vs {fq}");
+    assert!(
+        (xr.yaw_rate - xq.yaw_rate).abs() < 1e-3 * xq.yaw_rate.abs(),
+        "{} vs {}",
+        xr.yaw_rate,
+        xq.yaw_rate
+    );
+    // (the car's ay overshoots in the yaw transient, and both load transfers with it)
+    eprintln!(
+        "peak / final load transfer: lag {:.3}, roll mode {:.3}",
+        peak(&dq) / fq,
+        peak(&dr) / fr
+    );
+    // the filters' step response (the model's filter equations, driven by a measured ay
+    // step of 5 m/s2): the lag's does not overshoot, the roll mode's by
+    // exp(-zeta pi / sqrt(1 - zeta^2)) = 44.4 % at t = pi / (w sqrt(1 - zeta^2)) = 398 ms
+    let steps: Vec<(f64, f64)> = (0..3000)
+        .map(|k| (0.0, if k == 0 { 0.0 } else { 5.0 }))
+        .collect();
+    let response = |p: &Params<f64>| -> Vec<f64> {
+        (1..steps.len())
+            .map(|k| dynamics::load_filters::<f64>(p, &steps[..=k], H)[1])
+            .collect()
+    };
+    let (rq, rr) = (response(&q), response(&p));
+    assert!(peak(&rq) <= 5.0 + 1e-9, "{}", peak(&rq));
+    let (zeta, w) = (0.25f64, 1.3 * std::f64::consts::TAU);
+    let (k_peak, y_peak) =
+        rr.iter().enumerate().fold(
+            (0, f64::MIN),
+            |a, (k, &y)| if y > a.1 { (k + 1, y) } else { a },
+        );
+    let wd = w * (1.0 - zeta * zeta).sqrt();
+    let theory = 5.0 * (1.0 + (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp());
+    assert!(
+        (y_peak - theory).abs() < 2e-3 * theory,
+        "{y_peak} vs {theory}"
+    );
+    let t_peak = k_peak as f64 * H;
+    assert!(
+        (t_peak - std::f64::consts::PI / wd).abs() < 2.0 * H,
+        "{t_peak}"
+    );
+    assert!(
+        (rr[rr.len() - 1] - 5.0).abs() < 0.01,
+        "{}",
+        rr[rr.len() - 1]
+    );
+    // mode off: its damping ratio is not used, its rate stays 0
+    let mut q2 = q;
+    q2[P::roll_damping] = 2.0;
+    let a = dynamics::step(&q, &State::straight(&q, v0), &u, H);
+    let b = dynamics::step(&q2, &State::straight(&q2, v0), &u, H);
+    assert_eq!(
+        a.to_array().map(f64::to_bits),
+        b.to_array().map(f64::to_bits)
+    );
+    assert_eq!(xq.ay_load_rate, 0.0);
+    // the filters run over the car's own accelerations reproduce its filter states (up to the
+    // sample-and-hold of the acceleration within each step)
+    for (k, tol) in [(300, 0.01), (1200, 0.01), (n, 0.01)] {
+        let f: [f64; 3] = dynamics::load_filters(&p, &acc[..=k], H);
+        let mut x = State::straight(&p, v0);
+        for _ in 0..k {
+            x = dynamics::step(&p, &x, &u, H);
+        }
+        assert!(
+            (f[1] - x.ay_load).abs() < tol * x.ay_load.abs().max(1.0),
+            "{k}: {f:?} vs {x:?}"
+        );
+        assert!(
+            (f[2] - x.ay_load_rate).abs() < 2.0 * tol * 10.0,
+            "{k}: {} vs {}",
+            f[2],
+            x.ay_load_rate
+        );
+        assert!(
+            (f[0] - x.ax_load).abs() < 0.02,
+            "{k}: {} vs {}",
+            f[0],
+            x.ax_load
+        );
+    }
+    // InitState with those filter states starts where the car is
+    let o = out(&p, &xr, &u);
+    let filt = dynamics::load_filters(&p, &acc, H);
+    let (x0, _) = dynamics::init_state_filtered(&p, &u, &Measurement::from(&o), filt);
+    assert!((x0.ay_load - xr.ay_load).abs() < 0.01, "{x0:?} vs {xr:?}");
 }

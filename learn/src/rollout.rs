@@ -33,9 +33,10 @@
 //!
 //! # Windows and InitState
 //!
-//! A window (trace, start k0, length L) starts from `dynamics::init_state` at the measured
-//! signals of sample k0 (body velocities, yaw rate, accelerations for the load-transfer
-//! filters, wheel speeds, or free-rolling ones where the trace has none) and predicts samples
+//! A window (trace, start k0, length L) starts from `dynamics::init_state_filtered` at the
+//! measured signals of sample k0 (body velocities, yaw rate, wheel speeds, or free-rolling
+//! ones where the trace has none), its load-transfer filters (and roll mode) run over the
+//! measured accelerations before k0 (`dynamics::load_filters`), and predicts samples
 //! k0+1 ..= k0+L with the inputs of rows k0 .. k0+L-1. Accelerations are predicted as the
 //! plant outputs them at t_k: from the state at t_k and the input held over the step that
 //! ended there. Windows never cross a trace boundary ([`windows`]).
@@ -55,8 +56,8 @@
 //! skipped: the roll-out is then the one without hydraulics, bit for bit.
 
 use dynamics::{
-    derivative, free_rolling_wheel_speeds, init_state, step_substeps, BrakeLine, Input,
-    Measurement, Params, Scalar, State,
+    derivative, free_rolling_wheel_speeds, init_state_filtered, load_filter_memory, load_filters,
+    step_substeps, BrakeLine, Input, Measurement, Params, Scalar, State,
 };
 use num_dual::{Derivative, DualSVec64};
 
@@ -128,7 +129,26 @@ fn measurement(t: &Trace, k: usize) -> Measurement<f64> {
     }
 }
 
-/// The model state at sample `k` of `t` (InitState from the measured signals).
+/// The load-transfer filter states at sample `k` of `t`: the model's filters run over the
+/// measured accelerations of the samples before it (as far back as they remember, or from
+/// the trace start), so a window that starts while the car rolls starts rolling. Where an
+/// acceleration is missing (NaN) in that span, the filters start at rest at sample `k`.
+fn filters_at<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> [T; 3] {
+    let n = (load_filter_memory(p) / t.dt).ceil() as usize + 1;
+    let acc: Vec<(f64, f64)> = t.obs[k.saturating_sub(n)..=k]
+        .iter()
+        .map(|o| (o[4], o[5]))
+        .collect();
+    if acc.iter().all(|(ax, ay)| ax.is_finite() && ay.is_finite()) {
+        load_filters(p, &acc, t.dt)
+    } else {
+        let o = &t.obs[k];
+        [T::c(o[4]), T::c(o[5]), T::c(0.0)]
+    }
+}
+
+/// The model state at sample `k` of `t` (InitState from the measured signals, the
+/// load-transfer filters from the accelerations before it).
 pub fn initial_state<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> State<T> {
     let m = measurement(t, k);
     // the input held over the step that ended at t_k
@@ -147,7 +167,7 @@ pub fn initial_state<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> State<T> 
         yaw_rate: c(m.yaw_rate),
         wheel_speed,
     };
-    init_state(p, &u, &md).0
+    init_state_filtered(p, &u, &md, filters_at(p, t, k)).0
 }
 
 fn cast_input<T: Scalar>(u: &Input<f64>) -> Input<T> {

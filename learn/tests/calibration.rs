@@ -115,8 +115,14 @@ fn gradient_matches_central_differences() {
     // tyre lateral relaxation on (the lagged slips, 4 more states, carry the duals too)
     p[dynamics::P::relaxation_length_front] = 0.45;
     p[dynamics::P::relaxation_length_rear] = 0.3;
+    // the roll mode on (its rate and the window's filter warm-up over the measured
+    // accelerations carry the duals too)
+    p[dynamics::P::roll_frequency] = 1.4;
+    p[dynamics::P::roll_damping] = 0.35;
     // every group, and more parameters than one dual chunk
     let names = [
+        "roll_frequency",
+        "roll_damping",
         "relaxation_length_front",
         "relaxation_length_rear",
         "brake_lag",
@@ -176,6 +182,40 @@ fn gradient_matches_central_differences() {
                 g[k]
             );
         }
+    }
+}
+
+/// A window that starts while the car rolls starts rolling: InitState's load-transfer filter
+/// states (the roll mode on, as in the reference car's mapping) at a sample in the middle of a
+/// maneuver, run over the trace's measured accelerations before it, are the car's own there
+/// (InitState from that one sample alone would start the roll mode at rest).
+#[test]
+fn window_initial_state_takes_the_roll_from_the_accelerations_before_it() {
+    let p = *truth().params();
+    assert!(p.roll_frequency() > 0.5, "the mapping gives the roll mode");
+    let inputs = maneuver(60.0, 0.7, 0, 40.0, 3.0);
+    let t = trace("sine", &p, 80.0, inputs.clone());
+    let mut x = State::straight(&p, 80.0 / 3.6);
+    let mut line = dynamics::BrakeLine::from_params(&p, H);
+    for (k, u) in inputs.iter().enumerate().take(2400) {
+        if k == 1100 || k == 2300 {
+            let x0: State<f64> = learn::rollout::initial_state(&p, &t, k);
+            assert!(x.ay_load_rate.abs() > 1.0, "{k}: the car rolls: {x:?}");
+            let scale = x.ay_load.abs().max(1.0);
+            assert!(
+                (x0.ay_load - x.ay_load).abs() < 0.01 * scale,
+                "{k}: {x0:?} vs {x:?}"
+            );
+            assert!(
+                (x0.ay_load_rate - x.ay_load_rate).abs() < 0.02 * x.ay_load_rate.abs(),
+                "{k}: {} vs {}",
+                x0.ay_load_rate,
+                x.ay_load_rate
+            );
+        }
+        let mut a = *u;
+        a.brake_pressure = line.step(a.brake_pressure);
+        x = step(&p, &x, &a, H);
     }
 }
 

@@ -8,7 +8,14 @@ use crate::lanes::{self, L4};
 /// the reference traces starts from, and what the model-comparison test uses.
 ///
 /// Whole-car mass, yaw inertia and CG position (lf, lr from the whole car's CG), CG height,
-/// tracks, the elastic roll-stiffness split (springs and anti-roll bars), steering ratio and
+/// tracks, the elastic roll-stiffness split (springs and anti-roll bars), the sprung mass's
+/// roll mode (natural frequency and damping ratio about the roll axis: springs and anti-roll
+/// bars in series with the tyres' vertical stiffness, less the gravity moment m_s g h';
+/// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis),
+/// the camber thrust of that roll per axle (the road-frame lean of both wheels per roll,
+/// 1 + camber gain t / 2, times PAC2002's slip shift per camber at the static load, |PHY3| +
+/// |PVY3 + PVY4 dfz| Fz / |Ky|, times the roll per ay of the mode, m_s h' / K), steering
+/// ratio and
 /// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
@@ -45,6 +52,28 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         (2.0 * p.pty1() * p.tyre_r0() * x / (1.0 + x * x)).max(p.relaxation_length_min())
     };
     let fz_rear = d.fz_static.as_array()[2];
+    // the roll mode: stiffness per axle in series with the tyres' (kt t^2 / 2), damping of
+    // the dampers alone, about the roll axis at the sprung CG
+    let (a, b) = (p.sprung_cg_to_front_axle(), p.sprung_cg_to_rear_axle());
+    let h_axis = p.roll_centre_height_front()
+        + (p.roll_centre_height_rear() - p.roll_centre_height_front()) * a / (a + b);
+    let h_roll = p.sprung_cg_height() - h_axis;
+    let series = |k: f64, t: f64| {
+        let kt = d.kt * t * t * 0.5;
+        k * kt / (k + kt)
+    };
+    let k_roll = series(ksf, tf) + series(ksr, tr) - d.ms * crate::GRAVITY * h_roll;
+    let c_roll = (p.damper_rate_front() * tf * tf + p.damper_rate_rear() * tr * tr) * 0.5;
+    let i_roll = p.roll_inertia() + d.ms * h_roll * h_roll;
+    let roll_omega = (k_roll.max(1.0) / i_roll).sqrt();
+    // camber of that roll: slip shift per m/s2 of ay, per axle
+    let roll_per_ay = d.ms * h_roll / k_roll.max(1.0);
+    let camber_shift = |fz: f64, gain: f64, t: f64| {
+        let dfz = fz / p.tyre_fz0() - 1.0;
+        let ky = p.pky1() * p.tyre_fz0() * (2.0 * (fz / (p.pky2() * p.tyre_fz0())).atan()).sin();
+        let per_camber = p.phy3().abs() + (p.pvy3() + p.pvy4() * dfz).abs() * fz / ky.abs();
+        (1.0 + gain * t * 0.5) * per_camber * roll_per_ay
+    };
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
@@ -54,6 +83,8 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("track_rear", tr),
         ("cg_height", h_cg),
         ("roll_stiffness_front", ksf / (ksf + ksr)),
+        ("roll_frequency", roll_omega / std::f64::consts::TAU),
+        ("roll_damping", c_roll / (2.0 * i_roll * roll_omega)),
         ("steering_ratio", p.steering_ratio()),
         ("ackermann", p.ackermann()),
         (
@@ -71,6 +102,14 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
         ("relaxation_length_front", sigma_alpha(fz_front)),
         ("relaxation_length_rear", sigma_alpha(fz_rear)),
+        (
+            "roll_camber_front",
+            camber_shift(fz_front, p.camber_gain_front(), tf),
+        ),
+        (
+            "roll_camber_rear",
+            camber_shift(fz_rear, p.camber_gain_rear(), tr),
+        ),
         ("tyre_fz0", p.tyre_fz0()),
         ("tyre_r0", p.tyre_r0()),
         ("pcx1", p.pcx1()),
