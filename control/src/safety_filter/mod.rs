@@ -9,8 +9,9 @@
 //!    first-order extrapolation from the previous sample).
 //! 2. [`warm`]: P initialised from the shifted previous solution, the first interval set to
 //!    the AI proposal or not.
-//! 3. InitState: `dynamics::init_state` from the measurements (the same code calibration
-//!    uses).
+//! 3. InitState: `dynamics::init_state_filtered` from the measurements (the same code
+//!    calibration uses), its load-transfer filters (and roll mode) carried on over the
+//!    measured accelerations of the invocations (`dynamics::advance_load_filters`).
 //! 4. [`gradient`] mode: projected gradient descent on J(P) ([`loss`]) with exact adjoint
 //!    gradients; or [`qp`] mode: one condensed QP with hard bounds and rate limits and
 //!    slack-softened linearised slip limits, solved by Clarabel.
@@ -50,7 +51,7 @@ pub mod warm;
 #[cfg(test)]
 mod tests;
 
-use dynamics::{init_state, BrakeLine, Measurement, ParameterSet, Params, State};
+use dynamics::{init_state_filtered, BrakeLine, Measurement, ParameterSet, Params, State};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
@@ -348,6 +349,11 @@ pub struct SafetyFilter {
     /// The command issued at the last invocation, entered into `brake` at the next one.
     #[serde(default)]
     issued: Option<[f64; 4]>,
+    /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate) run over the
+    /// measured accelerations of the invocations so far, and the time of the last one: the
+    /// prediction starts with the car's roll (not at rest at the measured ay).
+    #[serde(default)]
+    load_filters: Option<(f64, [f64; 3])>,
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -356,6 +362,10 @@ pub struct SafetyFilter {
     #[serde(skip)]
     qp_cache: qp::QpCache,
 }
+
+/// Longest time between invocations \[s\] over which the load-transfer filters are carried
+/// on (longer: the measurements in between are unknown, they restart at rest).
+pub const LOAD_FILTER_GAP: f64 = 0.05;
 
 fn clip(p: [f64; 4], p_max: f64) -> [f64; 4] {
     p.map(|v| {
@@ -405,6 +415,7 @@ impl SafetyFilter {
             applied: [0.0; 4],
             brake,
             issued: None,
+            load_filters: None,
             steer_history: History::default(),
             target_history: History::default(),
             output: FilterOutput {
@@ -447,6 +458,7 @@ impl SafetyFilter {
         self.applied = [0.0; 4];
         self.brake = Self::line(&self.params(), self.config.interval);
         self.issued = None;
+        self.load_filters = None;
         self.steer_history.clear();
         self.target_history.clear();
         self.output = FilterOutput {
@@ -498,8 +510,31 @@ impl SafetyFilter {
         // InitState with the pressures acting at the wheels now (without hydraulics in the
         // prediction: those applied last)
         let u = predict::input(inp.steering_wheel_angle, self.brake.pressure());
-        let (x0, _) = init_state(&self.params(), &u, &inp.measurement);
+        let params = self.params();
+        let filters = self.advance_load_filters(&params, t, &inp.measurement);
+        let (x0, _) = init_state_filtered(&params, &u, &inp.measurement, filters);
         (h, x0)
+    }
+
+    /// The load-transfer filter states at time `t`: the last invocation's advanced by the
+    /// measured accelerations over the time since (at most [`LOAD_FILTER_GAP`]; after a longer
+    /// gap, at the first invocation, or on non-finite values, at rest at the measured ones).
+    fn advance_load_filters(&mut self, p: &Params<f64>, t: f64, m: &Measurement<f64>) -> [f64; 3] {
+        let at_rest = [m.ax, m.ay, 0.0];
+        let f = match self.load_filters {
+            Some((t0, f)) if t == t0 => f,
+            Some((t0, f)) if t > t0 && t - t0 <= LOAD_FILTER_GAP => {
+                dynamics::advance_load_filters(p, &f, (m.ax, m.ay), t - t0)
+            }
+            _ => at_rest,
+        };
+        let f = if f.iter().all(|v| v.is_finite()) {
+            f
+        } else {
+            at_rest
+        };
+        self.load_filters = f.iter().all(|v| v.is_finite()).then_some((t, f));
+        f
     }
 
     /// One invocation at time `t` \[s\]: returns (and keeps) the output.

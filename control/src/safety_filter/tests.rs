@@ -538,3 +538,49 @@ fn barzilai_borwein_moves_further_under_a_dead_time() {
         fixed.intervention
     );
 }
+
+/// The prediction starts with the car's roll: over invocations every 5 ms the filter carries
+/// the model's load-transfer filters (the mapping's roll mode) on over the measured
+/// accelerations, as `dynamics::load_filters` runs them over the same samples; a gap longer
+/// than `LOAD_FILTER_GAP`, a reset or a non-finite measurement restarts them at rest.
+#[test]
+fn load_filters_carry_the_roll_across_invocations() {
+    let mut f = filter(Mode::Gradient);
+    let p = f.params();
+    assert!(p.roll_frequency() > 0.5);
+    let x = cornering(&p, 20.0, 0.8);
+    let mut samples = Vec::new();
+    for k in 0..40 {
+        let mut inp = input_at(&p, &x, 0.8, x.yaw_rate, [0.0; 4]);
+        // a step of ay at the second invocation, held (the car's ay as measured)
+        if k == 0 {
+            inp.measurement.ay = 0.0;
+            inp.measurement.ax = 0.0;
+        }
+        samples.push((inp.measurement.ax, inp.measurement.ay));
+        let (_, x0) = f.horizon(k as f64 * 0.005, &inp);
+        let want: [f64; 3] = dynamics::load_filters(&p, &samples, 0.005);
+        // (to rounding: the filter steps over differences of invocation times)
+        let got = [x0.ax_load, x0.ay_load, x0.ay_load_rate];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0), "{k}: {got:?} vs {want:?}");
+        }
+    }
+    // the roll mode is under way, not at rest at the measured ay
+    let (_, x0) = f.horizon(0.2, &input_at(&p, &x, 0.8, x.yaw_rate, [0.0; 4]));
+    assert!(x0.ay_load_rate.abs() > 0.1, "{x0:?}");
+    // a gap: at rest at the measured values
+    let inp = input_at(&p, &x, 0.8, x.yaw_rate, [0.0; 4]);
+    let (_, x0) = f.horizon(0.2 + 2.0 * LOAD_FILTER_GAP, &inp);
+    assert_eq!(
+        [x0.ax_load, x0.ay_load, x0.ay_load_rate],
+        [inp.measurement.ax, inp.measurement.ay, 0.0]
+    );
+    // non-finite: at rest, and the next finite invocation starts from there
+    let mut bad = inp;
+    bad.measurement.ay = f64::NAN;
+    let _ = f.horizon(0.305, &bad);
+    assert!(f.load_filters.is_none());
+    f.reset();
+    assert!(f.load_filters.is_none());
+}
