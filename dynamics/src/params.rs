@@ -253,10 +253,6 @@ parameters! {
         "lateral relaxation length sigma of each front tyre: sigma d(tan a)/dt = v_y - |v_x| tan a (0: none, quasi-static slip)";
     relaxation_length_rear: Tyre, "m", 0.0, [0.0, 2.0], false,
         "lateral relaxation length sigma of each rear tyre (0: none, quasi-static slip)";
-    roll_camber_front: Tyre, "s2/m", 0.0, [-0.005, 0.005], false,
-        "camber thrust of body roll, front tyres: slip-angle shift per m/s2 of the roll mode's ay (> 0: less side force in a turn)";
-    roll_camber_rear: Tyre, "s2/m", 0.0, [-0.005, 0.005], false,
-        "camber thrust of body roll, rear tyres (as roll_camber_front)";
 }
 
 /// A value for every parameter, generic over the scalar so derivatives can be taken w.r.t.

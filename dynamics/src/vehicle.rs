@@ -17,34 +17,6 @@
 //! the model is exactly the one without the roll mode. The longitudinal transfer keeps the
 //! first-order lag either way.
 //!
-//! # Camber thrust of body roll
-//!
-//! Roll tilts the wheels (body roll, plus the camber gain of the suspension's compression):
-//! both wheels of an axle lean the same way in the road frame, outwards in a turn, by an
-//! angle proportional to the roll, and a leaning tyre pushes towards its lean (PAC2002's
-//! camber shifts of the side force, mostly the horizontal one, PHY3). With the roll
-//! proportional to the roll mode's ay (the loads' `ay_load + (2 zeta / w) ay_load_rate`, or
-//! `ay_load` without the mode), that is a shift of the slip the Magic Formula sees,
-//! tan a + k ay_roll per tyre, k = `roll_camber_front` / `_rear` (one lumped coefficient per
-//! axle: camber per roll times the slip shift per camber; > 0 takes side force away in a
-//! turn, as an outward lean does), the same on both wheels of the axle. The default 0 is
-//! the model without it. The `slip_angle` outputs stay the kinematic ones.
-//!
-//! # Tyre lateral relaxation
-//!
-//! A tyre builds up side force over a rolling distance, not at once (Pacejka 2006, sect. 7.2;
-//! the reference plant's PAC2002 tyres have it). Per tyre the state `tan_slip_angle` is the
-//! lagged tan(slip angle) a' that the Magic Formula sees, with
-//! sigma d(tan a')/dt = v_y,w - d tan a', d = the slip denominator (|v_x,w| held above
-//! `slip_v_low`, [`crate::wheel::slip_denominator`], as the reference holds it), sigma the
-//! axle's `relaxation_length_front` / `_rear`. In steady state tan a' = v_y,w / d, the
-//! quasi-static slip; at speed v the side force lags the kinematic slip by sigma / v (0.5 m at
-//! 20 m/s: 25 ms). An axle with sigma = 0 (the default) uses the quasi-static slip, and its
-//! two states are unused and constant: the model is then exactly the one without relaxation
-//! (and its derivative w.r.t. that length is 0, so a calibration must start it above 0).
-//! Explicit steps need h v / sigma below about 2 (Heun): sigma above 2 cm at 1 ms and 40 m/s.
-//! The `slip_angle` outputs stay the kinematic slip angles (as the reference's `slip_angle`).
-//!
 //! Everything is generic over [`Scalar`]; [`step`] is one fixed step of Heun's 2nd-order
 //! Runge-Kutta scheme (or classical RK4 with [`step_with`]) with the input held over the step
 //! (zero-order hold, as an FMI master provides it).
@@ -336,8 +308,6 @@ struct Prepared<T> {
     tyre: TyreModel<T>,
     /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
     inv_sigma: [Option<T>; 2],
-    /// Camber thrust coefficients of body roll, front and rear; `None` when both are 0.
-    roll_camber: Option<[T; 2]>,
 }
 
 #[inline(always)]
@@ -368,9 +338,6 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
         inv_sigma: [p.relaxation_length_front(), p.relaxation_length_rear()]
             .map(|s| (s.re() != 0.0).then(|| s.recip())),
-        roll_camber: (!p.roll_camber_front().is_exact_zero()
-            || !p.roll_camber_rear().is_exact_zero())
-        .then(|| [p.roll_camber_front(), p.roll_camber_rear()]),
     }
 }
 
@@ -398,8 +365,7 @@ struct TyreInputs<T> {
     kappa: [T; 4],
     /// Kinematic (quasi-static) tan(slip angle).
     tan_alpha: [T; 4],
-    /// The tan(slip angle) the formula sees (the lagged one on a relaxed axle, shifted by the
-    /// camber of body roll).
+    /// The tan(slip angle) the formula sees (the lagged one on a relaxed axle).
     tan_tyre: [T; 4],
     /// d(lagged slip)/dt.
     dlag: [T; 4],
@@ -456,9 +422,6 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
                 lagged
             }
         };
-        if let Some(k) = pre.roll_camber {
-            tan_tyre[i] += k[i / 2] * ay_roll;
-        }
     }
     TyreInputs {
         delta,

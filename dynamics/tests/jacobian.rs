@@ -151,8 +151,6 @@ fn points() -> Vec<Point> {
     let mut m = q;
     m[P::roll_frequency] = 1.3;
     m[P::roll_damping] = 0.3;
-    m[P::roll_camber_front] = 4e-4;
-    m[P::roll_camber_rear] = 6e-4;
     pts.push(Point {
         name: "roll mode + compliance, high slip",
         p: m,
@@ -166,7 +164,6 @@ fn points() -> Vec<Point> {
     let mut mr = r;
     mr[P::roll_frequency] = 2.0;
     mr[P::roll_damping] = 0.8;
-    mr[P::roll_camber_rear] = -3e-4;
     pts.push(Point {
         name: "roll mode + relaxation, high slip",
         p: mr,

@@ -563,7 +563,10 @@ fn load_filters_carry_the_roll_across_invocations() {
         // (to rounding: the filter steps over differences of invocation times)
         let got = [x0.ax_load, x0.ay_load, x0.ay_load_rate];
         for (g, w) in got.iter().zip(want) {
-            assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0), "{k}: {got:?} vs {want:?}");
+            assert!(
+                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+                "{k}: {got:?} vs {want:?}"
+            );
         }
     }
     // the roll mode is under way, not at rest at the measured ay

@@ -12,10 +12,7 @@ use crate::lanes::{self, L4};
 /// roll mode (natural frequency and damping ratio about the roll axis: springs and anti-roll
 /// bars in series with the tyres' vertical stiffness, less the gravity moment m_s g h';
 /// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis),
-/// the camber thrust of that roll per axle (the road-frame lean of both wheels per roll,
-/// 1 + camber gain t / 2, times PAC2002's slip shift per camber at the static load, |PHY3| +
-/// |PVY3 + PVY4 dfz| Fz / |Ky|, times the roll per ay of the mode, m_s h' / K), steering
-/// ratio and
+/// steering ratio and
 /// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
@@ -66,14 +63,6 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
     let c_roll = (p.damper_rate_front() * tf * tf + p.damper_rate_rear() * tr * tr) * 0.5;
     let i_roll = p.roll_inertia() + d.ms * h_roll * h_roll;
     let roll_omega = (k_roll.max(1.0) / i_roll).sqrt();
-    // camber of that roll: slip shift per m/s2 of ay, per axle
-    let roll_per_ay = d.ms * h_roll / k_roll.max(1.0);
-    let camber_shift = |fz: f64, gain: f64, t: f64| {
-        let dfz = fz / p.tyre_fz0() - 1.0;
-        let ky = p.pky1() * p.tyre_fz0() * (2.0 * (fz / (p.pky2() * p.tyre_fz0())).atan()).sin();
-        let per_camber = p.phy3().abs() + (p.pvy3() + p.pvy4() * dfz).abs() * fz / ky.abs();
-        (1.0 + gain * t * 0.5) * per_camber * roll_per_ay
-    };
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
@@ -102,14 +91,6 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("rolling_resistance", p.qsy1() * p.tyre_r0() / re),
         ("relaxation_length_front", sigma_alpha(fz_front)),
         ("relaxation_length_rear", sigma_alpha(fz_rear)),
-        (
-            "roll_camber_front",
-            camber_shift(fz_front, p.camber_gain_front(), tf),
-        ),
-        (
-            "roll_camber_rear",
-            camber_shift(fz_rear, p.camber_gain_rear(), tr),
-        ),
         ("tyre_fz0", p.tyre_fz0()),
         ("tyre_r0", p.tyre_r0()),
         ("pcx1", p.pcx1()),
