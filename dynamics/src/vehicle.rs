@@ -814,7 +814,8 @@ pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
 
 /// The load-transfer filter states (ax_load, ay_load, ay_load_rate) after the model's
 /// filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
-/// (oldest first; Heun steps, each sample held over its interval), from rest at the first:
+/// (oldest first; a Heun step per interval, the measurements at its two ends where the model
+/// evaluates its own accelerations), from rest at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
 pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; 3] {
@@ -822,20 +823,22 @@ pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T
         return [T::c(0.0); 3];
     };
     let mut f = [T::c(ax0), T::c(ay0), T::c(0.0)];
-    for &a in &acc[1..] {
-        f = advance_load_filters(p, &f, a, dt);
+    for w in acc.windows(2) {
+        f = advance_load_filters(p, &f, w[0], w[1], dt);
     }
     f
 }
 
 /// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate) one Heun step of
-/// `dt` \[s\] later, driven by the measured accelerations `acc` = (ax, ay) [m/s^2] held over
-/// it: the model's own filter equations with the measurement in place of the model's
-/// accelerations (what [`load_filters`] repeats, and what an observer runs between calls).
+/// `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
+/// start and `to` at the end of the step: the model's own filter equations with the
+/// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
+/// an observer runs between calls).
 pub fn advance_load_filters<T: Scalar>(
     p: &Params<T>,
     f: &[T; 3],
-    acc: (f64, f64),
+    from: (f64, f64),
+    to: (f64, f64),
     dt: f64,
 ) -> [T; 3] {
     let inv_tau = p.load_transfer_lag().recip();
@@ -843,17 +846,16 @@ pub fn advance_load_filters<T: Scalar>(
         let w = p.roll_frequency() * std::f64::consts::TAU;
         (w * w, p.roll_damping() * w * 2.0)
     });
-    let (ax, ay) = (T::c(acc.0), T::c(acc.1));
-    let rate = |f: &[T; 3]| -> [T; 3] {
-        let dax = (ax - f[0]) * inv_tau;
+    let rate = |f: &[T; 3], (ax, ay): (f64, f64)| -> [T; 3] {
+        let dax = (T::c(ax) - f[0]) * inv_tau;
         match roll {
-            None => [dax, (ay - f[1]) * inv_tau, T::c(0.0)],
-            Some((w2, zw)) => [dax, f[2], (ay - f[1]) * w2 - f[2] * zw],
+            None => [dax, (T::c(ay) - f[1]) * inv_tau, T::c(0.0)],
+            Some((w2, zw)) => [dax, f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw],
         }
     };
-    let k1 = rate(f);
+    let k1 = rate(f, from);
     let s1: [T; 3] = std::array::from_fn(|i| f[i] + k1[i] * dt);
-    let k2 = rate(&s1);
+    let k2 = rate(&s1, to);
     std::array::from_fn(|i| f[i] + (k1[i] + k2[i]) * (0.5 * dt))
 }
 

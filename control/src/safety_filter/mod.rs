@@ -350,10 +350,11 @@ pub struct SafetyFilter {
     #[serde(default)]
     issued: Option<[f64; 4]>,
     /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate) run over the
-    /// measured accelerations of the invocations so far, and the time of the last one: the
-    /// prediction starts with the car's roll (not at rest at the measured ay).
+    /// measured accelerations of the invocations so far, with the time and the measured
+    /// (ax, ay) of the last one: the prediction starts with the car's roll (not at rest at
+    /// the measured ay).
     #[serde(default)]
-    load_filters: Option<(f64, [f64; 3])>,
+    load_filters: Option<(f64, [f64; 3], (f64, f64))>,
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -521,10 +522,11 @@ impl SafetyFilter {
     /// gap, at the first invocation, or on non-finite values, at rest at the measured ones).
     fn advance_load_filters(&mut self, p: &Params<f64>, t: f64, m: &Measurement<f64>) -> [f64; 3] {
         let at_rest = [m.ax, m.ay, 0.0];
+        let acc = (m.ax, m.ay);
         let f = match self.load_filters {
-            Some((t0, f)) if t == t0 => f,
-            Some((t0, f)) if t > t0 && t - t0 <= LOAD_FILTER_GAP => {
-                dynamics::advance_load_filters(p, &f, (m.ax, m.ay), t - t0)
+            Some((t0, f, _)) if t == t0 => f,
+            Some((t0, f, a0)) if t > t0 && t - t0 <= LOAD_FILTER_GAP => {
+                dynamics::advance_load_filters(p, &f, a0, acc, t - t0)
             }
             _ => at_rest,
         };
@@ -533,7 +535,7 @@ impl SafetyFilter {
         } else {
             at_rest
         };
-        self.load_filters = f.iter().all(|v| v.is_finite()).then_some((t, f));
+        self.load_filters = f.iter().all(|v| v.is_finite()).then_some((t, f, acc));
         f
     }
 
