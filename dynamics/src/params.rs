@@ -155,6 +155,10 @@ parameters! {
         "front share of the roll stiffness, splits lateral load transfer (estimate)";
     load_transfer_lag: Chassis, "s", 0.05, [0.002, 1.0], false,
         "time constant of the accelerations that drive load transfer, i.e. roll/pitch lag (estimate)";
+    roll_frequency: Chassis, "Hz", 0.0, [0.0, 10.0], false,
+        "natural frequency of the roll mode that drives lateral load transfer; 0: first-order lag instead";
+    roll_damping: Chassis, "1", 0.5, [0.05, 3.0], false,
+        "damping ratio of the roll mode (used when roll_frequency > 0)";
     // ---- steering
     steering_ratio: Steering, "1", 15.0, [5.0, 40.0], false,
         "steering-wheel angle / road-wheel angle (typical, unverified)";
