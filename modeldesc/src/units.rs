@@ -13,6 +13,7 @@ const KNOWN: &[Known] = &[
     ("1", BaseUnit::si(0, 0, 0, 0), &[("%", 100.0)]),
     ("s", BaseUnit::si(0, 0, 1, 0), &[("ms", 1e3)]),
     ("1/s", BaseUnit::si(0, 0, -1, 0), &[]),
+    ("Hz", BaseUnit::si(0, 0, -1, 0), &[]),
     ("m", BaseUnit::si(0, 1, 0, 0), &[("mm", 1e3), ("km", 1e-3)]),
     ("m2", BaseUnit::si(0, 2, 0, 0), &[]),
     ("m/s", BaseUnit::si(0, 1, -1, 0), &[("km/h", 3.6)]),
