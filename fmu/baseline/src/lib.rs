@@ -217,29 +217,19 @@ export_fmu!(BaselineFmu);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::instance::{describe, Instance};
+    use fmu_export::instance::Instance;
     use std::path::Path;
 
     fn vr(name: &str) -> u32 {
-        BaselineFmu::variables()
-            .iter()
-            .find(|v| v.desc.name == name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-            .desc
-            .value_reference
+        fmu_export::testing::value_reference::<BaselineFmu>(name)
     }
 
     fn instance() -> Instance<BaselineFmu> {
-        let guid = describe::<BaselineFmu>().unwrap().1.guid;
-        let ctx = Context {
-            instance_name: "baseline".into(),
-            resources: None,
-        };
-        Instance::new(&guid, ctx, Log::silent()).unwrap()
+        fmu_export::testing::instance("baseline", None)
     }
 
     fn serialised(i: &Instance<BaselineFmu>) -> Vec<u8> {
-        i.serialize(&i.snapshot().unwrap()).unwrap()
+        fmu_export::testing::serialised(i)
     }
 
     /// A run with the car of `file`: an understeering car at 20 m/s, 50 steps of 1 ms; the

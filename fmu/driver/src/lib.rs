@@ -392,29 +392,19 @@ export_fmu!(DriverFmu);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::instance::{describe, Instance};
+    use fmu_export::instance::Instance;
     use std::path::Path;
 
     fn vr(name: &str) -> u32 {
-        DriverFmu::variables()
-            .iter()
-            .find(|v| v.desc.name == name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-            .desc
-            .value_reference
+        fmu_export::testing::value_reference::<DriverFmu>(name)
     }
 
     fn instance() -> Instance<DriverFmu> {
-        let guid = describe::<DriverFmu>().unwrap().1.guid;
-        let ctx = Context {
-            instance_name: "driver".into(),
-            resources: None,
-        };
-        Instance::new(&guid, ctx, Log::silent()).unwrap()
+        fmu_export::testing::instance("driver", None)
     }
 
     fn serialised(i: &Instance<DriverFmu>) -> Vec<u8> {
-        i.serialize(&i.snapshot().unwrap()).unwrap()
+        fmu_export::testing::serialised(i)
     }
 
     /// A replay of `file` at 20 m/s, 1 s at 10 ms; the bits of the steering and the target.

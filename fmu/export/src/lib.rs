@@ -26,6 +26,7 @@ pub mod log;
 pub mod model;
 pub mod ranges;
 pub mod table;
+pub mod testing;
 pub mod uri;
 
 pub use instance::{Instance, State};

@@ -191,16 +191,11 @@ export_fmu!(PolicyFmu);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::instance::{describe, Instance};
+    use fmu_export::instance::Instance;
     use std::path::Path;
 
     fn vr(name: &str) -> u32 {
-        PolicyFmu::variables()
-            .iter()
-            .find(|v| v.desc.name == name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-            .desc
-            .value_reference
+        fmu_export::testing::value_reference::<PolicyFmu>(name)
     }
 
     fn resources() -> PathBuf {
@@ -208,16 +203,11 @@ mod tests {
     }
 
     fn instance() -> Instance<PolicyFmu> {
-        let guid = describe::<PolicyFmu>().unwrap().1.guid;
-        let ctx = Context {
-            instance_name: "policy".into(),
-            resources: Some(resources()),
-        };
-        Instance::new(&guid, ctx, Log::silent()).unwrap()
+        fmu_export::testing::instance("policy", Some(resources()))
     }
 
     fn serialised(i: &Instance<PolicyFmu>) -> Vec<u8> {
-        i.serialize(&i.snapshot().unwrap()).unwrap()
+        fmu_export::testing::serialised(i)
     }
 
     /// A run: `file` set (if any), initialisation with the outputs read in it, 20 steps of

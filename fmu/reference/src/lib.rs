@@ -342,24 +342,14 @@ export_fmu!(Reference);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::instance::{describe, Instance};
+    use fmu_export::instance::Instance;
 
     fn vr(name: &str) -> u32 {
-        Reference::variables()
-            .iter()
-            .find(|v| v.desc.name == name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-            .desc
-            .value_reference
+        fmu_export::testing::value_reference::<Reference>(name)
     }
 
     fn instance() -> Instance<Reference> {
-        let guid = describe::<Reference>().unwrap().1.guid;
-        let ctx = Context {
-            instance_name: "reference".into(),
-            resources: None,
-        };
-        Instance::new(&guid, ctx, Log::silent()).unwrap()
+        fmu_export::testing::instance("reference", None)
     }
 
     /// The start equilibrium as solved from scratch for `params` and `vx0`.
@@ -466,7 +456,7 @@ mod tests {
     }
 
     fn serialised(i: &Instance<Reference>) -> Vec<u8> {
-        i.serialize(&i.snapshot().unwrap()).unwrap()
+        fmu_export::testing::serialised(i)
     }
 
     /// fmi2Reset keeps the start equilibrium: the instance is then a fresh one (the same

@@ -436,7 +436,7 @@ export_fmu!(SafetyFilterFmu);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fmu_export::instance::{describe, Instance};
+    use fmu_export::instance::Instance;
     use std::path::Path;
 
     /// The generated resources/vehicle7.toml reads back as the calibrated set it was written
@@ -458,25 +458,15 @@ mod tests {
     }
 
     fn vr(name: &str) -> u32 {
-        SafetyFilterFmu::variables()
-            .iter()
-            .find(|v| v.desc.name == name)
-            .unwrap_or_else(|| panic!("no variable {name}"))
-            .desc
-            .value_reference
+        fmu_export::testing::value_reference::<SafetyFilterFmu>(name)
     }
 
     fn instance() -> Instance<SafetyFilterFmu> {
-        let guid = describe::<SafetyFilterFmu>().unwrap().1.guid;
-        let ctx = Context {
-            instance_name: "sf".into(),
-            resources: None,
-        };
-        Instance::new(&guid, ctx, Log::silent()).unwrap()
+        fmu_export::testing::instance("sf", None)
     }
 
     fn serialised(i: &Instance<SafetyFilterFmu>) -> Vec<u8> {
-        i.serialize(&i.snapshot().unwrap()).unwrap()
+        fmu_export::testing::serialised(i)
     }
 
     /// A run on the parameter file `file`: a car at 20 m/s turning less than the target
