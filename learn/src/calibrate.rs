@@ -182,6 +182,14 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         spread: spreads(train),
     };
     let mut all = windows(train, cfg.window, cfg.stride);
+    if cfg.long_window > 0 {
+        let stride = if cfg.long_stride == 0 {
+            cfg.long_window
+        } else {
+            cfg.long_stride
+        };
+        all.extend(windows(train, cfg.long_window, stride));
+    }
     if all.len() < 2 {
         bail!(
             "{} window(s) of {} samples in the training traces: need at least 2 (shorter windows or longer traces)",

@@ -6,6 +6,8 @@
 //!                          # Vehicle7, crate::start), "default" (BMW 320i) or a parameter file
 //! window = 250             # window length L [samples]
 //! stride = 250             # window stride s [samples]
+//! long_window = 0          # > 0: also windows of this length [samples] in the same objective
+//! long_stride = 0          # their stride (0: long_window)
 //! batch = 16               # windows per Adam step
 //! windows_per_epoch = 0    # 0: every training window each epoch; else a seeded sample of so many
 //! holdout = 0.1            # share of the windows held out for early stopping (with stride <
@@ -73,6 +75,12 @@ pub struct Config {
     pub window: usize,
     /// Window stride s \[samples\].
     pub stride: usize,
+    /// Length of a second set of windows in the same objective \[samples\] (0: none): long
+    /// roll-outs weigh the drift a whole-trace roll-out accumulates near the limit, which
+    /// short windows that restart from the measured state do not see.
+    pub long_window: usize,
+    /// Stride of the long windows \[samples\] (0: `long_window`).
+    pub long_stride: usize,
     /// Windows per Adam step.
     pub batch: usize,
     /// Training windows drawn per epoch (0: all).
@@ -129,6 +137,8 @@ impl Default for Config {
             start: "reference".into(),
             window: 250,
             stride: 250,
+            long_window: 0,
+            long_stride: 0,
             batch: 16,
             windows_per_epoch: 0,
             holdout: 0.1,

@@ -357,3 +357,35 @@ fn same_seed_same_parameters_whatever_the_thread_count() {
     assert_eq!(a.1.len(), 3);
     let _ = NOBS;
 }
+
+/// `long_window` adds windows of that length to the same objective (held out and trained on
+/// like the others), inside the traces, and the fit still lowers the held-out loss.
+#[test]
+fn long_windows_join_the_objective() {
+    let t = truth();
+    let traces = train_set(t.params());
+    let dir = tempfile::tempdir().unwrap();
+    let start = dir.path().join("start.toml");
+    perturbed().save(&start).unwrap();
+    let short = small_config(&start, 3);
+    let long = Config {
+        long_window: 900,
+        long_stride: 450,
+        ..short.clone()
+    };
+    long.check().unwrap();
+    let opts = Options {
+        seed: 5,
+        ..Default::default()
+    };
+    let a = calibrate(&traces, &short, &opts).unwrap();
+    let b = calibrate(&traces, &long, &opts).unwrap();
+    let n_long = windows(&traces, 900, 450).len();
+    assert!(n_long > 0);
+    assert_eq!(
+        b.windows.0 + b.windows.1,
+        a.windows.0 + a.windows.1 + n_long
+    );
+    let best = b.heldout_loss.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(best < b.heldout_start, "{best} vs {}", b.heldout_start);
+}
