@@ -17,6 +17,21 @@
 //! the model is exactly the one without the roll mode. The longitudinal transfer keeps the
 //! first-order lag either way.
 //!
+//! # Tyre lateral relaxation
+//!
+//! A tyre builds up side force over a rolling distance, not at once (Pacejka 2006, sect. 7.2;
+//! the reference plant's PAC2002 tyres have it). Per tyre the state `tan_slip_angle` is the
+//! lagged tan(slip angle) a' that the Magic Formula sees, with
+//! sigma d(tan a')/dt = v_y,w - d tan a', d = the slip denominator (|v_x,w| held above
+//! `slip_v_low`, [`crate::wheel::slip_denominator`], as the reference holds it), sigma the
+//! axle's `relaxation_length_front` / `_rear`. In steady state tan a' = v_y,w / d, the
+//! quasi-static slip; at speed v the side force lags the kinematic slip by sigma / v (0.5 m at
+//! 20 m/s: 25 ms). An axle with sigma = 0 (the default) uses the quasi-static slip, and its
+//! two states are unused and constant: the model is then exactly the one without relaxation
+//! (and its derivative w.r.t. that length is 0, so a calibration must start it above 0).
+//! Explicit steps need h v / sigma below about 2 (Heun): sigma above 2 cm at 1 ms and 40 m/s.
+//! The `slip_angle` outputs stay the kinematic slip angles (as the reference's `slip_angle`).
+//!
 //! Everything is generic over [`Scalar`]; [`step`] is one fixed step of Heun's 2nd-order
 //! Runge-Kutta scheme (or classical RK4 with [`step_with`]) with the input held over the step
 //! (zero-order hold, as an FMI master provides it).
@@ -76,8 +91,8 @@ pub const INPUT_NAMES: [&str; NU] = [
 ];
 
 /// The integrated state: observable body and wheel states, the pose, the internal
-/// load-transfer filter states (with the roll mode's rate) and the lagged slip angles. Wheel order FL, FR, RL, RR; ISO
-/// 8855 axes.
+/// load-transfer filter states (with the roll mode's rate) and the lagged slip angles. Wheel
+/// order FL, FR, RL, RR; ISO 8855 axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<T> {
     /// Longitudinal velocity of the CG, body axes [m/s].
@@ -310,6 +325,18 @@ struct Prepared<T> {
     inv_sigma: [Option<T>; 2],
 }
 
+/// The roll mode's coefficients (w^2, 2 zeta w, 2 zeta / w), w = 2 pi `roll_frequency`;
+/// `None` when the frequency is 0 (switched off whatever its derivative parts, as the
+/// relaxation lengths are).
+#[inline(always)]
+fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
+    (p.roll_frequency().re() != 0.0).then(|| {
+        let w = p.roll_frequency() * std::f64::consts::TAU;
+        let zw = p.roll_damping() * w * 2.0;
+        (w * w, zw, p.roll_damping() * 2.0 * w.recip())
+    })
+}
+
 #[inline(always)]
 fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
     let delta_kin = kinematic_angles(p, u.steering_wheel_angle);
@@ -326,13 +353,7 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         brake: brake_torques(p, &u.brake_pressure),
         drive: u.drive_torque,
         inv_tau: p.load_transfer_lag().recip(),
-        // as for the relaxation lengths: a frequency of 0 switches the mode off whatever its
-        // derivative parts
-        roll: (p.roll_frequency().re() != 0.0).then(|| {
-            let w = p.roll_frequency() * std::f64::consts::TAU;
-            let zw = p.roll_damping() * w * 2.0;
-            (w * w, zw, p.roll_damping() * 2.0 * w.recip())
-        }),
+        roll: roll_mode(p),
         tyre: TyreModel::new(p),
         // a length of 0 switches the lag off whatever its derivative parts (the derivative
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
@@ -755,8 +776,8 @@ impl<T: Copy> From<&Outputs<T>> for Measurement<T> {
 ///
 /// Body velocities and wheel speeds are taken as measured, the load-transfer filters start at
 /// the measured accelerations (so the normal loads are those the measured accelerations imply;
-/// the roll mode at rest there),
-/// the lagged slip angles at the kinematic ones (their steady state), the pose at the origin.
+/// the roll mode at rest there), the lagged slip angles at the kinematic ones (their steady
+/// state), the pose at the origin.
 /// The returned outputs are the augmented state z: road-wheel angles from the input, slip
 /// angles and ratios, normal loads, tyre and aero forces.
 pub fn init_state<T: Scalar>(
@@ -842,15 +863,12 @@ pub fn advance_load_filters<T: Scalar>(
     dt: f64,
 ) -> [T; 3] {
     let inv_tau = p.load_transfer_lag().recip();
-    let roll = (p.roll_frequency().re() != 0.0).then(|| {
-        let w = p.roll_frequency() * std::f64::consts::TAU;
-        (w * w, p.roll_damping() * w * 2.0)
-    });
+    let roll = roll_mode(p);
     let rate = |f: &[T; 3], (ax, ay): (f64, f64)| -> [T; 3] {
         let dax = (T::c(ax) - f[0]) * inv_tau;
         match roll {
             None => [dax, (T::c(ay) - f[1]) * inv_tau, T::c(0.0)],
-            Some((w2, zw)) => [dax, f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw],
+            Some((w2, zw, _)) => [dax, f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw],
         }
     };
     let k1 = rate(f, from);
