@@ -210,22 +210,14 @@ impl SafetyFilterFmu {
         }
     }
 
-    /// The parameter set of parameter `name` = `value`.
-    fn load_set(&self, name: &str, value: &str, what: &str) -> Result<ParameterSet, String> {
-        let path = self.parameter_path(name, value)?;
-        ParameterSet::load(&path).map_err(|e| format!("{what} (parameter '{name}'): {e}"))
-    }
-
     /// The plant's parameter set: the file `plant_params_file`, or the Vehicle7 defaults.
     fn plant_set(&self) -> Result<ParameterSet, String> {
         if self.plant_params_file.is_empty() {
             return Ok(ParameterSet::default());
         }
-        self.load_set(
-            "plant_params_file",
-            &self.plant_params_file,
-            "the plant's parameter file",
-        )
+        let path = self.parameter_path("plant_params_file", &self.plant_params_file)?;
+        ParameterSet::load(&path)
+            .map_err(|e| format!("the plant's parameter file (parameter 'plant_params_file'): {e}"))
     }
 
     /// The brake line (lag, dead time) \[s\] and horizon the filter uses: the initialised
