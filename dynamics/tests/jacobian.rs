@@ -173,6 +173,37 @@ fn points() -> Vec<Point> {
         },
         u: pts[5].u,
     });
+    // 10, 11. a lifted inner rear wheel: the rear axle's transfer in the soft cap's blend
+    //     (the roll moment moving to the front axle), and past it, roll mode on
+    let mut lift = m;
+    lift[P::roll_stiffness_front] = 0.4;
+    let (ax_load, l) = (-2.0, lift.lf() + lift.lr());
+    let mh = lift.mass() * lift.cg_height();
+    let rear = lift.mass() * dynamics::GRAVITY * lift.lf() / (2.0 * l) + mh * ax_load / (2.0 * l);
+    let ay_cap = rear * lift.track_rear() / (mh * (1.0 - lift.roll_stiffness_front()));
+    for (name, ay_load) in [
+        ("rear wheel lifting (soft cap)", ay_cap),
+        ("rear wheel lifted", ay_cap + 1.5),
+    ] {
+        let x = State {
+            ax_load,
+            ay_load,
+            ay_load_rate: 0.0,
+            ..pts[4].x
+        };
+        // the inner (left) rear wheel carries less than the cap's width
+        let fz = dynamics::outputs(&lift, &x, &pts[4].u).fz;
+        assert!(
+            fz[2] < dynamics::load_transfer::LIFT_ROUND,
+            "{name}: {fz:?}"
+        );
+        pts.push(Point {
+            name,
+            p: lift,
+            x,
+            u: pts[4].u,
+        });
+    }
     pts
 }
 
