@@ -11,11 +11,25 @@
 //! restarts Adam on its own free set, from the best parameters so far, with its step
 //! decaying from `lr` to `lr * lr_final` (cosine) over the stage's batches.
 //!
+//! # The horizon and the objective
+//!
+//! A stage may set its own window length and stride (`[[stage]] window`, `stride`): a
+//! schedule can then grow the horizon from short windows, which restart from the measured
+//! state and give a smooth objective, to whole traces, which are the validation's roll-out
+//! itself and weigh the drift that short windows never see. Such a stage draws its own
+//! seeded held-out share of its windows, and the best parameters so far are measured again
+//! by it when it starts (and so when a stage changes the objective). `objective = "log"`
+//! (for the whole config or one stage) minimises the mean logarithm of the window
+//! losses instead of their mean (each window's gradient divided by its loss): every window's
+//! relative improvement then counts the same, and a near-limit trace whose errors are ten
+//! times larger no longer decides alone.
+//!
 //! # Early stopping and the result
 //!
 //! A seeded share (`holdout`) of the training windows is never trained on; after every epoch
 //! the loss over them decides: the best parameters by held-out loss are the result, and a
-//! stage ends after `patience` epochs without improvement. A stop request (Ctrl-C in the
+//! stage ends after `patience` epochs without improvement. Without held-out windows (holdout
+//! 0, or a share that rounds to none) the loss over all training windows decides. A stop request (Ctrl-C in the
 //! command) ends the loop after the current batch and keeps the best parameters too.
 //!
 //! # Determinism
@@ -36,7 +50,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
-use crate::config::Config;
+use crate::config::{Config, Objective};
 use crate::data::{spreads, Trace};
 use crate::rollout::{window_gradient, window_loss, windows, LossSpec, Window};
 
@@ -64,6 +78,10 @@ pub struct StageRecord {
     pub epochs: usize,
     /// Whether early stopping ended it.
     pub early_stopped: bool,
+    /// Its window length and stride \[samples\].
+    pub window: (usize, usize),
+    /// Its training and held-out window counts.
+    pub windows: (usize, usize),
 }
 
 /// The result of [`calibrate`].
@@ -164,6 +182,87 @@ fn mean_loss(p: &Params<f64>, traces: &[Trace], ws: &[Window], spec: &LossSpec) 
 /// Loss a diverged held-out window counts with (far above any finite fit).
 const DIVERGED_LOSS: f64 = 1e3;
 
+/// Training windows and the seeded share held out from them.
+struct Split {
+    window: (usize, usize),
+    train: Vec<Window>,
+    heldout: Vec<Window>,
+}
+
+impl Split {
+    /// Training windows drawn per epoch.
+    fn per_epoch(&self, cfg: &Config) -> usize {
+        if cfg.windows_per_epoch == 0 {
+            self.train.len()
+        } else {
+            cfg.windows_per_epoch.min(self.train.len())
+        }
+    }
+
+    /// The loss that picks the result: over the held-out windows, or over the training
+    /// windows when none are held out (holdout 0, or a share that rounds to none); with
+    /// the log objective its geometric mean.
+    fn select_loss(&self, p: &Params<f64>, traces: &[Trace], spec: &LossSpec, o: Objective) -> f64 {
+        let ws = if self.heldout.is_empty() {
+            &self.train
+        } else {
+            &self.heldout
+        };
+        match o {
+            Objective::Mean => mean_loss(p, traces, ws, spec),
+            Objective::Log => {
+                let logs: Vec<f64> = ws
+                    .par_iter()
+                    .map(|w| {
+                        window_loss(p, &traces[w.trace], w, spec)
+                            .filter(|l| *l > 0.0)
+                            .unwrap_or(DIVERGED_LOSS)
+                            .ln()
+                    })
+                    .collect();
+                (logs.iter().sum::<f64>() / logs.len().max(1) as f64).exp()
+            }
+        }
+    }
+}
+
+/// The windows of length `window` and stride `stride` (and the config's long windows) of
+/// `train`, shuffled by `rng` and split into training and held-out windows.
+fn split(
+    train: &[Trace],
+    cfg: &Config,
+    window: usize,
+    stride: usize,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<Split> {
+    let mut all = windows(train, window, stride);
+    if cfg.long_window > 0 {
+        let stride = if cfg.long_stride == 0 {
+            cfg.long_window
+        } else {
+            cfg.long_stride
+        };
+        all.extend(windows(train, cfg.long_window, stride));
+    }
+    if all.len() < 2 {
+        bail!(
+            "{} window(s) of {window} samples in the training traces: need at least 2 (shorter windows or longer traces)",
+            all.len(),
+        );
+    }
+    all.shuffle(rng);
+    let n_hold = ((all.len() as f64 * cfg.holdout).round() as usize).min(all.len() - 1);
+    let mut heldout = all[..n_hold].to_vec();
+    let mut train_ws = all[n_hold..].to_vec();
+    heldout.sort();
+    train_ws.sort();
+    Ok(Split {
+        window: (window, stride),
+        train: train_ws,
+        heldout,
+    })
+}
+
 /// Fits the parameters to the training traces `train` as `cfg` says (see the module doc).
 pub fn calibrate(train: &[Trace], cfg: &Config, opts: &Options) -> Result<Outcome> {
     cfg.check()?;
@@ -181,37 +280,36 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         weights: cfg.weights()?,
         spread: spreads(train),
     };
-    let mut all = windows(train, cfg.window, cfg.stride);
-    if cfg.long_window > 0 {
-        let stride = if cfg.long_stride == 0 {
-            cfg.long_window
-        } else {
-            cfg.long_stride
-        };
-        all.extend(windows(train, cfg.long_window, stride));
-    }
-    if all.len() < 2 {
-        bail!(
-            "{} window(s) of {} samples in the training traces: need at least 2 (shorter windows or longer traces)",
-            all.len(),
-            cfg.window
-        );
-    }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
-    all.shuffle(&mut rng);
-    let n_hold = ((all.len() as f64 * cfg.holdout).round() as usize).min(all.len() - 1);
-    let mut heldout: Vec<Window> = all[..n_hold].to_vec();
-    let mut train_ws: Vec<Window> = all[n_hold..].to_vec();
-    heldout.sort();
-    train_ws.sort();
-    let per_epoch = if cfg.windows_per_epoch == 0 {
-        train_ws.len()
-    } else {
-        cfg.windows_per_epoch.min(train_ws.len())
-    };
-    let batches_per_epoch = per_epoch.div_ceil(cfg.batch);
-    let total_batches: usize =
-        cfg.stages.iter().map(|s| s.epochs).sum::<usize>() * batches_per_epoch;
+    let global = split(train, cfg, cfg.window, cfg.stride, &mut rng)?;
+    // a stage with windows of its own splits them with a generator of its own, so the
+    // stages that use the config's windows see the same random sequence either way
+    let splits: Vec<Option<Split>> = cfg
+        .stages
+        .iter()
+        .enumerate()
+        .map(|(si, st)| {
+            if !st.own_windows() {
+                return Ok(None);
+            }
+            let window = st.window.unwrap_or(cfg.window);
+            let stride = st.stride.or(st.window).unwrap_or(cfg.stride);
+            let mut r =
+                rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ (0x9e37_79b9 * (si as u64 + 1)));
+            split(train, cfg, window, stride, &mut r)
+                .with_context(|| format!("stage {} ({})", si + 1, st.name))
+                .map(Some)
+        })
+        .collect::<Result<_>>()?;
+    let split_of = |si: usize| splits[si].as_ref().unwrap_or(&global);
+    let batch_of = |si: usize| cfg.stages[si].batch.unwrap_or(cfg.batch);
+    let batches_of = |si: usize| split_of(si).per_epoch(cfg).div_ceil(batch_of(si));
+    let total_batches: usize = cfg
+        .stages
+        .iter()
+        .enumerate()
+        .map(|(si, st)| st.epochs * batches_of(si))
+        .sum();
 
     let bar = if opts.progress {
         let b = ProgressBar::new(total_batches as u64);
@@ -227,8 +325,11 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         ProgressBar::hidden()
     };
 
+    let objective_of = |si: usize| cfg.stages[si].objective.unwrap_or(cfg.objective);
+    let select =
+        |p: &Params<f64>, si: usize| split_of(si).select_loss(p, train, &spec, objective_of(si));
     let mut p = *start.params();
-    let heldout_start = mean_loss(&p, train, &heldout, &spec);
+    let heldout_start = select(&p, 0);
     let mut best = (heldout_start, p);
     let mut train_loss = Vec::new();
     let mut heldout_loss = Vec::new();
@@ -247,7 +348,19 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
                 .collect(),
             epochs: 0,
             early_stopped: false,
+            window: (0, 0),
+            windows: (0, 0),
         };
+        let sp = split_of(si);
+        let objective = objective_of(si);
+        if si > 0 && (!std::ptr::eq(sp, split_of(si - 1)) || objective != objective_of(si - 1)) {
+            // other windows or objective, another yardstick: the best so far is measured by it
+            best.0 = select(&best.1, si);
+        }
+        record.window = sp.window;
+        record.windows = (sp.train.len(), sp.heldout.len());
+        let batches_per_epoch = batches_of(si);
+        let per_epoch = sp.per_epoch(cfg);
         p = best.1;
         let mut adam = Adam::new(free.clone(), &p);
         let lr0 = stage.lr.unwrap_or(cfg.lr);
@@ -255,11 +368,11 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         let mut step_no = 0usize;
         let mut since_best = 0usize;
         for epoch in 0..stage.epochs {
-            let mut order = train_ws.clone();
+            let mut order = sp.train.clone();
             order.shuffle(&mut rng);
             order.truncate(per_epoch);
             let (mut sum, mut count) = (0.0, 0usize);
-            for batch in order.chunks(cfg.batch) {
+            for batch in order.chunks(batch_of(si)) {
                 let results: Vec<Option<(f64, Vec<f64>)>> = batch
                     .par_iter()
                     .map(|w| window_gradient(&p, &free, &train[w.trace], w, &spec))
@@ -268,11 +381,16 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
                 let (mut bl, mut bn) = (0.0, 0usize);
                 for r in results {
                     match r {
-                        Some((l, gi)) if gi.iter().all(|v| v.is_finite()) => {
+                        Some((l, gi)) if l > 0.0 && gi.iter().all(|v| v.is_finite()) => {
                             bl += l;
                             bn += 1;
+                            // d ln l = dl / l
+                            let w = match objective {
+                                Objective::Mean => 1.0,
+                                Objective::Log => 1.0 / l,
+                            };
                             for (a, b) in g.iter_mut().zip(&gi) {
-                                *a += b;
+                                *a += w * b;
                             }
                         }
                         _ => diverged += 1,
@@ -302,7 +420,7 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
             } else {
                 f64::NAN
             };
-            let hl = mean_loss(&p, train, &heldout, &spec);
+            let hl = select(&p, si);
             train_loss.push(tl);
             heldout_loss.push(hl);
             record.epochs = epoch + 1;
@@ -335,8 +453,8 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
     }
     bar.finish_and_clear();
     let train_objective = (
-        mean_loss(start.params(), train, &train_ws, &spec),
-        mean_loss(&best.1, train, &train_ws, &spec),
+        mean_loss(start.params(), train, &global.train, &spec),
+        mean_loss(&best.1, train, &global.train, &spec),
     );
 
     let ever = cfg.ever_free();
@@ -359,7 +477,7 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         train_objective,
         stages,
         interrupted,
-        windows: (train_ws.len(), heldout.len()),
+        windows: (global.train.len(), global.heldout.len()),
         diverged,
         spread: spec.spread,
         wall_time_s: t0.elapsed().as_secs_f64(),

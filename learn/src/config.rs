@@ -8,6 +8,7 @@
 //! stride = 250             # window stride s [samples]
 //! long_window = 0          # > 0: also windows of this length [samples] in the same objective
 //! long_stride = 0          # their stride (0: long_window)
+//! objective = "mean"       # "mean" of the window losses, or "log": the mean of their logs
 //! batch = 16               # windows per Adam step
 //! windows_per_epoch = 0    # 0: every training window each epoch; else a seeded sample of so many
 //! holdout = 0.1            # share of the windows held out for early stopping (with stride <
@@ -28,6 +29,10 @@
 //! params = ["lambda_ky"]   # free by name in addition to the groups
 //! frozen = ["mass"]        # frozen by name even if a group frees it
 //! lr = 0.02                # optional per-stage step
+//! window = 8999            # optional per-stage window length and stride (own held-out share)
+//! stride = 8999
+//! objective = "log"        # optional per-stage objective
+//! batch = 3                # optional per-stage batch
 //!
 //! [columns.yaw_rate]       # foreign traces: column name, gain, offset per signal (data::ColumnMap)
 //! name = "AVz"
@@ -63,6 +68,42 @@ pub struct Stage {
     /// Adam step of this stage (default: the config's `lr`).
     #[serde(default)]
     pub lr: Option<f64>,
+    /// Window length of this stage \[samples\] (default: the config's `window`); a stage
+    /// with its own windows draws its own seeded held-out share of them, so a schedule can
+    /// grow the horizon, up to whole traces.
+    #[serde(default)]
+    pub window: Option<usize>,
+    /// Window stride of this stage \[samples\] (default: its window length when it sets
+    /// one, else the config's `stride`).
+    #[serde(default)]
+    pub stride: Option<usize>,
+    /// Objective of this stage (default: the config's `objective`).
+    #[serde(default)]
+    pub objective: Option<Objective>,
+    /// Windows per Adam step in this stage (default: the config's `batch`).
+    #[serde(default)]
+    pub batch: Option<usize>,
+}
+
+impl Stage {
+    /// Whether this stage trains on windows of its own (not the config's).
+    pub fn own_windows(&self) -> bool {
+        self.window.is_some() || self.stride.is_some()
+    }
+}
+
+/// How the windows' losses make the objective.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Objective {
+    /// The mean of the windows' losses: windows with large errors (near-limit manoeuvres)
+    /// dominate the gradient.
+    #[default]
+    Mean,
+    /// The mean of their logarithms (the geometric mean): every window's relative
+    /// improvement counts the same, so a fit cannot buy a large trace's gain with a small
+    /// trace's accuracy.
+    Log,
 }
 
 /// The whole config; see the module documentation for the file.
@@ -81,6 +122,8 @@ pub struct Config {
     pub long_window: usize,
     /// Stride of the long windows \[samples\] (0: `long_window`).
     pub long_stride: usize,
+    /// How the windows' losses make the objective (`"mean"` or `"log"`).
+    pub objective: Objective,
     /// Windows per Adam step.
     pub batch: usize,
     /// Training windows drawn per epoch (0: all).
@@ -132,6 +175,10 @@ impl Default for Config {
             params: Vec::new(),
             frozen: Vec::new(),
             lr,
+            window: None,
+            stride: None,
+            objective: None,
+            batch: None,
         };
         Config {
             start: "reference".into(),
@@ -139,6 +186,7 @@ impl Default for Config {
             stride: 250,
             long_window: 0,
             long_stride: 0,
+            objective: Objective::Mean,
             batch: 16,
             windows_per_epoch: 0,
             holdout: 0.1,
@@ -224,6 +272,9 @@ impl Config {
                 if !(lr > 0.0 && lr.is_finite()) {
                     bail!("{}: lr = {lr} must be positive", ctx());
                 }
+            }
+            if s.window == Some(0) || s.stride == Some(0) || s.batch == Some(0) {
+                bail!("{}: window, stride and batch must be at least 1", ctx());
             }
             if self.free_in(s).is_empty() {
                 bail!("{}: no parameter is free", ctx());

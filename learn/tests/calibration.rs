@@ -268,6 +268,10 @@ fn small_config(start: &std::path::Path, epochs: usize) -> Config {
             params: FITTED.iter().map(|s| s.to_string()).collect(),
             frozen: vec![],
             lr: None,
+            window: None,
+            stride: None,
+            objective: None,
+            batch: None,
         }],
         ..Config::default()
     }
@@ -388,4 +392,57 @@ fn long_windows_join_the_objective() {
     );
     let best = b.heldout_loss.iter().cloned().fold(f64::INFINITY, f64::min);
     assert!(best < b.heldout_start, "{best} vs {}", b.heldout_start);
+}
+
+/// A stage with its own windows trains on them (here the whole traces, with no held-out
+/// share: the training windows pick the result), after a stage on the config's windows, and
+/// the log objective lowers the whole-trace loss of every trace.
+#[test]
+fn a_whole_trace_stage_with_the_log_objective() {
+    let t = truth();
+    let traces = train_set(t.params());
+    let dir = tempfile::tempdir().unwrap();
+    let start = dir.path().join("start.toml");
+    perturbed().save(&start).unwrap();
+    let base = small_config(&start, 2);
+    let whole = traces[0].len() - 1;
+    let mut cfg = base.clone();
+    cfg.stages.push(Stage {
+        name: "whole traces".into(),
+        epochs: 12,
+        window: Some(whole),
+        objective: Some(learn::config::Objective::Log),
+        batch: Some(1),
+        ..base.stages[0].clone()
+    });
+    cfg.check().unwrap();
+    let opts = Options {
+        seed: 11,
+        ..Default::default()
+    };
+    let out = calibrate(&traces, &cfg, &opts).unwrap();
+    let st = &out.stages[1];
+    assert_eq!(st.window, (whole, whole));
+    assert_eq!(st.windows, (3, 0), "one window per trace, none held out");
+    assert_eq!(out.stages[0].window, (200, 100));
+    assert_eq!(out.epochs, 2 + 12);
+    let spec = spec(&traces);
+    for (i, tr) in traces.iter().enumerate() {
+        let w = Window {
+            trace: i,
+            start: 0,
+            len: whole,
+        };
+        let before = window_loss(perturbed().params(), tr, &w, &spec).unwrap();
+        let after = window_loss(out.fitted.params(), tr, &w, &spec).unwrap();
+        println!("{}: whole-trace loss {before:.3e} -> {after:.3e}", tr.name);
+        assert!(after < 0.2 * before, "{}: {before} -> {after}", tr.name);
+    }
+    // the same seed gives the same set with a stage of its own windows too
+    let again = calibrate(&traces, &cfg, &opts).unwrap();
+    assert_eq!(out.fitted.to_toml_string(), again.fitted.to_toml_string());
+    // a stage of 0-sample windows is refused
+    let mut bad = cfg.clone();
+    bad.stages[1].window = Some(0);
+    assert!(format!("{:#}", bad.check().unwrap_err()).contains("window, stride and batch"));
 }
