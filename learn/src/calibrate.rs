@@ -292,8 +292,13 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
             if !st.own_windows() {
                 return Ok(None);
             }
-            let window = st.window.unwrap_or(cfg.window);
-            let stride = st.stride.or(st.window).unwrap_or(cfg.stride);
+            // a stage's windows longer than the traces are their whole lengths
+            let longest = train.iter().map(|t| t.len()).max().unwrap_or(0);
+            let window = st
+                .window
+                .unwrap_or(cfg.window)
+                .min(longest.saturating_sub(1).max(1));
+            let stride = st.stride.unwrap_or(window);
             let mut r =
                 rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ (0x9e37_79b9 * (si as u64 + 1)));
             split(train, cfg, window, stride, &mut r)

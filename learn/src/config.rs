@@ -73,8 +73,8 @@ pub struct Stage {
     /// grow the horizon, up to whole traces.
     #[serde(default)]
     pub window: Option<usize>,
-    /// Window stride of this stage \[samples\] (default: its window length when it sets
-    /// one, else the config's `stride`).
+    /// Window stride of this stage \[samples\] (default: its window length). A window
+    /// longer than the longest trace is cut to that trace's whole length.
     #[serde(default)]
     pub stride: Option<usize>,
     /// Objective of this stage (default: the config's `objective`).
@@ -219,6 +219,19 @@ impl Default for Config {
                     &["chassis", "steering", "wheel_brake", "tyre", "aero"],
                     Some(0.005),
                 ),
+                // 3 s windows, each window's relative error alike: the drift that a
+                // near-limit roll-out accumulates, without letting those traces decide alone
+                Stage {
+                    window: Some(3000),
+                    objective: Some(Objective::Log),
+                    batch: Some(4),
+                    ..stage(
+                        "all, 3 s windows",
+                        20,
+                        &["chassis", "steering", "wheel_brake", "tyre", "aero"],
+                        Some(0.002),
+                    )
+                },
             ],
             columns: ColumnMap::default(),
         }
