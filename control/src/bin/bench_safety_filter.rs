@@ -19,7 +19,9 @@
 //! passive below `min_speed`) is timed (wall clock, `Instant`); per mode and round the median,
 //! p90, p99 and max are printed, the mean CPU time of an invocation (the thread's schedstat,
 //! robust against other processes on the core; it includes two reads of that file), the mean
-//! iterations, the invocations per status and the lowest speed.
+//! iterations, the invocations per status and the lowest speed, and a digest of the run's
+//! results (FNV-1a over the bits of every invocation's output and the plant's last state):
+//! two builds whose digests agree computed the same closed loop bit for bit.
 //! Rounds alternate the modes, so both see the same machine load.
 
 use std::time::Instant;
@@ -69,6 +71,20 @@ struct Stats {
     iterations: u64,
     /// The lowest vx of the run [m/s].
     min_vx: f64,
+    /// FNV-1a 64 over the bits of every output (pressures, intervention, cost, slip,
+    /// iterations, status) and of the plant's state at the end.
+    digest: u64,
+}
+
+/// FNV-1a 64 of `words` continued from `h`.
+fn fnv1a(mut h: u64, words: impl IntoIterator<Item = u64>) -> u64 {
+    for w in words {
+        for b in w.to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    h
 }
 
 fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
@@ -99,6 +115,7 @@ fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
         iterations: 0,
         cpu: 0.0,
         min_vx: f64::INFINITY,
+        digest: 0xcbf2_9ce4_8422_2325,
     };
     for n in 0..9000 {
         let t = n as f64 * 1e-3;
@@ -148,6 +165,14 @@ fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
                 st.times_us.push(dt);
                 st.cpu += cpu;
             }
+            st.digest = fnv1a(
+                st.digest,
+                out.pressure
+                    .iter()
+                    .chain(&[out.intervention, out.cost, out.max_slip])
+                    .map(|v| v.to_bits())
+                    .chain([u64::from(out.iterations), out.status.code() as u64]),
+            );
             st.status[out.status.code() as usize] += 1;
             st.iterations += out.iterations as u64;
             cmd = out.pressure;
@@ -167,6 +192,7 @@ fn run(mode: Mode, braked: bool, rule: StepRule) -> Stats {
             1e-3,
         );
     }
+    st.digest = fnv1a(st.digest, x.to_array().map(f64::to_bits));
     st
 }
 
@@ -217,7 +243,7 @@ fn main() {
         }
     );
     println!(
-        "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)  min_vx"
+        "mode      round  active  median_us  p90_us  p99_us  max_us  cpu_mean_us  iter  (ok/fallback/passive)  min_vx  digest"
     );
     for round in 0..rounds {
         for &mode in &modes {
@@ -226,7 +252,7 @@ fn main() {
             act.sort_by(f64::total_cmp);
             let active = act.len();
             println!(
-                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>11.1}  {:>4.1}  ({}/{}/{})  {:.1}",
+                "{:<9} {:>5}  {:>6}  {:>9.1}  {:>6.1}  {:>6.1}  {:>6.1}  {:>11.1}  {:>4.1}  ({}/{}/{})  {:.1}  {:016x}",
                 format!("{mode:?}"),
                 round,
                 active,
@@ -239,7 +265,8 @@ fn main() {
                 st.status[0],
                 st.status[1],
                 st.status[2],
-                st.min_vx
+                st.min_vx,
+                st.digest
             );
         }
     }
