@@ -205,44 +205,38 @@ fn stages<const N: usize, const R: usize, const C: usize>(
     }
 }
 
-/// State directions of [`BrakeJacobian`]'s main pass: every state the right-hand side depends
-/// on but the ground-frame position x, y (nothing depends on them), the roll-mode rate (a 0
-/// column without the roll mode, as for [`STAGE_SEEDS`]) and the lagged slips (0 columns
-/// without relaxation; with it from [`Rhs::lagged_slip_columns`]); no input directions (the
-/// brake columns come from [`spin_input_partials`]).
-const BRAKE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
-
-/// [`BRAKE_SEEDS`] with the roll-mode rate.
-const BRAKE_SEEDS_ROLL: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE];
-
-/// The parameters as dual numbers of the [`BRAKE_SEEDS`] (or, with the roll mode,
-/// [`BRAKE_SEEDS_ROLL`]) directions, and whether the lagged slips are live (tyre relaxation:
-/// their columns from [`Rhs::lagged_slip_columns`]).
-#[derive(Clone, Debug)]
-enum BrakeDuals {
-    Plain(Box<Params<DualSVec64<10>>>),
-    Roll(Box<Params<DualSVec64<11>>>),
-    Relax(Box<Params<DualSVec64<10>>>),
-    RelaxRoll(Box<Params<DualSVec64<11>>>),
-}
+/// State directions of [`BrakeJacobian`]'s dual pass: vx, vy, the yaw rate and `ay_load`,
+/// the states the wheels' velocities, the compliance steer and the body equations depend on
+/// in many ways. The other live states' columns come without dual directions: the yaw
+/// angle's, the wheel speeds', `ax_load`'s and the roll-mode rate's from
+/// [`Rhs::state_columns`], the lagged slips' from [`Rhs::lagged_slip_columns`]; the ground-frame
+/// position's are 0 (nothing depends on it); no input directions (the brake columns come from
+/// [`spin_input_partials`]).
+const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,
 /// for a controller that predicts with the model and decides brake pressures (the safety
 /// filter): the same values as [`step_jacobian`]'s `dx` and brake-pressure columns of `du`,
 /// for less: the parameters are cast to dual numbers once (here, not per step), the steering
-/// and drive-torque directions are not carried (10 dual directions instead of 11, 11 instead
-/// of 12 with the roll mode; a 17 x 21 chain rule instead of 17 x 26 with tyre relaxation). With tyre relaxation the four lagged
-/// slips' columns of df/ds come from [`Rhs::lagged_slip_columns`] (the chain rule through the
-/// tyre formula's jet in `f64`: a lagged slip enters only its own tyre's formula input and its
-/// own lag equation), not from 4 more dual directions that would widen every operation of the
-/// model. The next state is [`crate::step`]'s
-/// (the dual numbers' real parts can differ from it in the last bit).
+/// and drive-torque directions are not carried, and of the states only vx, vy, the yaw rate
+/// and `ay_load` are (4 dual directions). The other live states' columns are chain rules in
+/// `f64` through the tyre formula's jets of the same evaluation: the yaw angle's, the wheel
+/// speeds', `ax_load`'s and the roll-mode rate's the very numbers their dual directions gave
+/// (the same sums in the same order); with tyre relaxation the lagged slips' from
+/// [`Rhs::lagged_slip_columns`] (a lagged slip enters only its own tyre's formula input and
+/// its own lag equation). A 17 x 21 chain rule with tyre relaxation (13 x 17 with the roll
+/// mode alone, 12 x 16 without either). The next state is [`crate::step`]'s (the dual
+/// numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
     p: Params<f64>,
-    pd: BrakeDuals,
+    pd: Box<Params<DualSVec64<4>>>,
     p1: Params<Dual64>,
     method: Integrator,
+    /// Tyre relaxation on: the lagged slips are live states.
+    relax: bool,
+    /// The roll mode on: its rate is a live state.
+    roll: bool,
 }
 
 impl BrakeJacobian {
@@ -250,14 +244,11 @@ impl BrakeJacobian {
     pub fn new(p: &Params<f64>) -> Self {
         BrakeJacobian {
             p: *p,
-            pd: match (relaxation_on(p), roll_on(p)) {
-                (true, true) => BrakeDuals::RelaxRoll(Box::new(p.cast())),
-                (true, false) => BrakeDuals::Relax(Box::new(p.cast())),
-                (false, true) => BrakeDuals::Roll(Box::new(p.cast())),
-                (false, false) => BrakeDuals::Plain(Box::new(p.cast())),
-            },
+            pd: Box::new(p.cast()),
             p1: p.cast(),
             method: Integrator::default(),
+            relax: relaxation_on(p),
+            roll: roll_on(p),
         }
     }
 
@@ -284,57 +275,16 @@ impl BrakeJacobian {
         n: usize,
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
         assert!(n >= 1, "at least one step");
-        match &self.pd {
-            BrakeDuals::Plain(pd) => {
-                let rhs = Rhs::new(&**pd, &dual_input(u));
-                self.chain(n, x, |x| {
-                    self.step_n::<10, ROLL_RATE, { ROLL_RATE + 4 }>(
-                        pd,
-                        &rhs,
-                        &BRAKE_SEEDS,
-                        None,
-                        x,
-                        u,
-                        h,
-                    )
-                })
-            }
-            BrakeDuals::Roll(pd) => {
-                let rhs = Rhs::new(&**pd, &dual_input(u));
-                self.chain(n, x, |x| {
-                    self.step_n::<11, LAGGED_SLIP, { LAGGED_SLIP + 4 }>(
-                        pd,
-                        &rhs,
-                        &BRAKE_SEEDS_ROLL,
-                        None,
-                        x,
-                        u,
-                        h,
-                    )
-                })
-            }
-            BrakeDuals::Relax(pd) => {
-                let rhs = Rhs::new(&**pd, &dual_input(u));
-                let lag = Rhs::new(&self.p, u);
-                self.chain(n, x, |x| {
-                    self.step_n::<10, NX, { NX + 4 }>(pd, &rhs, &BRAKE_SEEDS, Some(&lag), x, u, h)
-                })
-            }
-            BrakeDuals::RelaxRoll(pd) => {
-                let rhs = Rhs::new(&**pd, &dual_input(u));
-                let lag = Rhs::new(&self.p, u);
-                self.chain(n, x, |x| {
-                    self.step_n::<11, NX, { NX + 4 }>(
-                        pd,
-                        &rhs,
-                        &BRAKE_SEEDS_ROLL,
-                        Some(&lag),
-                        x,
-                        u,
-                        h,
-                    )
-                })
-            }
+        let rhs = Rhs::new(&*self.pd, &dual_input(u));
+        let re = Rhs::new(&self.p, u);
+        match (self.relax, self.roll) {
+            (true, _) => self.chain(n, x, |x| self.step_n::<NX, { NX + 4 }>(&rhs, &re, x, u, h)),
+            (false, true) => self.chain(n, x, |x| {
+                self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(&rhs, &re, x, u, h)
+            }),
+            (false, false) => self.chain(n, x, |x| {
+                self.step_n::<ROLL_RATE, { ROLL_RATE + 4 }>(&rhs, &re, x, u, h)
+            }),
         }
     }
 
@@ -356,21 +306,17 @@ impl BrakeJacobian {
     }
 
     /// One step over the first `R` states (the live ones; C = R + 4), embedded in the
-    /// full-size Jacobians (identity rows and columns for the rest); `rhs`: the main pass's
-    /// right-hand side for `u`; `lag`: the parameters and right-hand side of the lagged
-    /// slips' pass (with relaxation, R = NX).
-    #[allow(clippy::too_many_arguments)]
-    fn step_n<const N: usize, const R: usize, const C: usize>(
+    /// full-size Jacobians (identity rows and columns for the rest); `rhs`: the dual pass's
+    /// right-hand side for `u`, `re`: the same in `f64` (the columns without dual directions).
+    fn step_n<const R: usize, const C: usize>(
         &self,
-        pd: &Params<DualSVec64<N>>,
-        rhs: &Rhs<DualSVec64<N>>,
-        seeds: &[usize; N],
-        lag: Option<&Rhs<f64>>,
+        rhs: &Rhs<DualSVec64<4>>,
+        re: &Rhs<f64>,
         x: &State<f64>,
         u: &Input<f64>,
         h: f64,
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
-        type D<const M: usize> = DualSVec64<M>;
+        type D = DualSVec64<4>;
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
         type BrakeMat<const R: usize, const C: usize> = SMatrix<f64, R, C>;
@@ -388,25 +334,40 @@ impl BrakeJacobian {
                 ds += dk[j] * ha;
             }
             // [df/ds | df/dp] at the stage point
-            let xd: [D<N>; NX] =
-                std::array::from_fn(|v| match seeds.iter().position(|&c| c == v) {
-                    Some(c) => D::<N>::from_re(si[v]).derivative(c),
-                    None => D::<N>::from_re(si[v]),
+            let xd: [D; NX] =
+                std::array::from_fn(|v| match BRAKE_SEEDS.iter().position(|&c| c == v) {
+                    Some(c) => D::from_re(si[v]).derivative(c),
+                    None => D::from_re(si[v]),
                 });
-            let f = rhs.derivative(pd, &xd);
+            let (f, tyres) = rhs.derivative_tyres(&self.pd, &xd, re);
             let mut fs = SMatrix::<f64, R, R>::zeros();
             for (r, fi) in f.iter().enumerate().take(R) {
                 let e = eps_vec(fi);
-                for (c, &v) in seeds.iter().enumerate() {
+                for (c, &v) in BRAKE_SEEDS.iter().enumerate() {
                     fs[(r, v)] = e[c];
                 }
             }
-            if let Some(rl) = lag {
-                let cols = rl.lagged_slip_columns(&self.p, &si);
-                for (c, col) in cols.iter().enumerate() {
-                    for (r, v) in col.iter().enumerate().take(R) {
-                        fs[(r, LAGGED_SLIP + c)] = *v;
-                    }
+            let mut column = |v: usize, col: &[f64; NX]| {
+                for (r, c) in col.iter().enumerate().take(R) {
+                    fs[(r, v)] = *c;
+                }
+            };
+            let cols = re.state_columns(&self.p, &self.p1, &si, &tyres);
+            column(5, &cols.yaw);
+            for (w, col) in cols.wheel_speed.iter().enumerate() {
+                column(6 + w, col);
+            }
+            column(10, &cols.ax_load);
+            if let Some(col) = &cols.roll_rate {
+                column(ROLL_RATE, col);
+            }
+            if self.relax {
+                for (c, col) in re
+                    .lagged_slip_columns_at(&self.p, &tyres)
+                    .iter()
+                    .enumerate()
+                {
+                    column(LAGGED_SLIP + c, col);
                 }
             }
             let omega = [si[6], si[7], si[8], si[9]];
@@ -416,7 +377,7 @@ impl BrakeJacobian {
                 m.fixed_view_mut::<R, R>(0, 0).copy_from(&fs);
                 m
             } else {
-                fs * ds
+                mul_sparse(&fs, &ds)
             };
             for w in 0..4 {
                 dki[(6 + w, R + w)] += d_pressure[w];
@@ -436,6 +397,29 @@ impl BrakeJacobian {
             .copy_from(&dz.fixed_view::<R, 4>(0, R));
         (step_with(self.method, &self.p, x, u, h), dx, dp)
     }
+}
+
+/// The product `a b` with the same numbers as nalgebra's (each entry the sum over k, in
+/// order, of a_ik b_kj, accumulated as a_ik b_kj + partial sum), the terms of `b`'s zero
+/// entries left out: a zero product does not change a sum, so for finite `a` the result is
+/// the same (to the sign of an exact zero) for less work. The stage Jacobians [df/ds | df/dp]
+/// and the stage points' derivatives are about half zeros.
+fn mul_sparse<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let mut out = SMatrix::<f64, R, C>::zeros();
+    for j in 0..C {
+        let mut col = out.column_mut(j);
+        for k in 0..K {
+            let bkj = b[(k, j)];
+            if bkj != 0.0 {
+                // col <- bkj a_k + 1 col
+                col.axpy(bkj, &a.column(k), 1.0);
+            }
+        }
+    }
+    out
 }
 
 /// An input as dual numbers without derivative parts.

@@ -39,9 +39,12 @@
 use crate::aero::{aero_forces, AeroForces};
 use crate::body::{body_rates, wheel_positions};
 use crate::load_transfer::normal_loads;
+use num_dual::{Dual64, DualNum};
+
 use crate::params::Params;
-use crate::scalar::{max_c, sin_cos, Scalar};
+use crate::scalar::{max_c, sin_cos, smooth_sign, Scalar};
 use crate::steering::{compliance_angle, kinematic_angles};
+use crate::tyre::four::{local_jets4, LocalJet};
 use crate::tyre::{cornering_stiffness, pneumatic_trail, TyreForces, TyreModel};
 use crate::wheel::{brake_torques, slip_denominator, slips, spin_acceleration};
 use crate::GRAVITY;
@@ -379,6 +382,7 @@ struct Eval<T> {
 
 /// The tyre formula's inputs at one evaluation (and what the rest of it needs from their
 /// computation).
+#[derive(Clone, Copy)]
 struct TyreInputs<T> {
     delta: [T; 2],
     trig: [(T, T); 2],
@@ -458,8 +462,20 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
 
 #[inline(always)]
 fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T> {
+    evaluate_parts(p, pre, s).0
+}
+
+/// [`evaluate`], with the tyre formula's inputs and, when the formula took its chain-rule
+/// path, its local jets ([`TyreModel::forces4_jets`]).
+#[inline(always)]
+fn evaluate_parts<T: Scalar>(
+    p: &Params<T>,
+    pre: &Prepared<T>,
+    s: &[T; NX],
+) -> (Eval<T>, TyreInputs<T>, Option<[LocalJet; 4]>) {
     let (vx, vy, r, yaw) = (s[0], s[1], s[2], s[5]);
     let (ax_load, ay_load) = (s[10], s[11]);
+    let inputs = tyre_inputs(p, pre, s);
     let TyreInputs {
         delta,
         trig,
@@ -469,14 +485,14 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         tan_tyre,
         dlag,
         ..
-    } = tyre_inputs(p, pre, s);
+    } = inputs;
     let zero = T::c(0.0);
     let mut fxb = [zero; 4];
     let mut fyb = [zero; 4];
     let mut mzb = [zero; 4];
     let mut domega = [zero; 4];
     // the four tyres in one (SIMD) evaluation of the formula
-    let tyre = pre.tyre.forces4(fz, tan_tyre, kappa);
+    let (tyre, jets) = pre.tyre.forces4_jets(fz, tan_tyre, kappa);
     for i in 0..4 {
         let (px, py) = pre.pos[i];
         let f = tyre[i];
@@ -525,7 +541,7 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         dlag[2],
         dlag[3],
     ];
-    Eval {
+    let eval = Eval {
         dx,
         delta,
         fz,
@@ -536,7 +552,8 @@ fn evaluate<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Eval<T>
         ax: b.ax,
         ay: b.ay,
         yaw_moment: smz,
-    }
+    };
+    (eval, inputs, jets)
 }
 
 /// Time derivative of the state (the model's ODE right-hand side) for input `u`.
@@ -563,6 +580,71 @@ impl<T: Scalar> Rhs<T> {
     }
 }
 
+impl<T: Scalar> Rhs<T> {
+    /// [`Rhs::derivative`] at state `s`, and the real parts of its tyre data that the
+    /// columns of [`Rhs::<f64>::state_columns`] need (`re`: the same right-hand side in
+    /// `f64`, whose tyre constants give the jets when the formula did not evaluate them).
+    pub(crate) fn derivative_tyres(
+        &self,
+        p: &Params<T>,
+        s: &[T; NX],
+        re: &Rhs<f64>,
+    ) -> ([T; NX], TyreSnapshot) {
+        let (e, t, jets) = evaluate_parts(p, &self.0, s);
+        let re4 = |a: [T; 4]| a.map(|v| v.re());
+        let (fz, tan_tyre, kappa) = (re4(t.fz), re4(t.tan_tyre), re4(t.kappa));
+        let snapshot = TyreSnapshot {
+            trig: t.trig.map(|(sd, cd)| (sd.re(), cd.re())),
+            fz,
+            vxw: re4(t.vxw),
+            jets: jets.unwrap_or_else(|| local_jets4(&re.0.tyre.consts, fz, tan_tyre, kappa)),
+        };
+        (e.dx, snapshot)
+    }
+}
+
+/// The real parts of one evaluation's tyre data: what the columns of
+/// [`Rhs::<f64>::state_columns`] and [`Rhs::lagged_slip_columns`] are made from.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TyreSnapshot {
+    /// (sin, cos) of the front road-wheel angles.
+    trig: [(f64, f64); 2],
+    /// Normal loads.
+    fz: [f64; 4],
+    /// Longitudinal wheel-frame speeds.
+    vxw: [f64; 4],
+    /// The formula's values and local derivatives at these inputs ([`local_jets4`]).
+    jets: [LocalJet; 4],
+}
+
+/// One direction of the state that moves the right-hand side only through the tyres' loads
+/// and slip ratios, the wheels' spin equations and the load filters' own rates.
+struct TyreDirection {
+    /// d Fz_i.
+    fz: [f64; 4],
+    /// d kappa_i.
+    kappa: [f64; 4],
+    /// d omega_i.
+    omega: [f64; 4],
+    /// d ax_load.
+    ax_load: f64,
+    /// d ay_load_rate.
+    roll_rate: f64,
+}
+
+/// Columns of df/ds that [`Rhs::<f64>::state_columns`] gives without dual numbers.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StateColumns {
+    /// d f / d yaw (only the ground-frame velocity depends on it).
+    pub yaw: [f64; NX],
+    /// d f / d wheel_speed_i.
+    pub wheel_speed: [[f64; NX]; 4],
+    /// d f / d ax_load.
+    pub ax_load: [f64; NX],
+    /// d f / d ay_load_rate (`None` without the roll mode: then nothing depends on it).
+    pub roll_rate: Option<[f64; NX]>,
+}
+
 impl Rhs<f64> {
     /// The columns d f / d (tan_slip_angle_i) of the four lagged slips at state `s` (zero on
     /// an axle without relaxation), exactly, without dual numbers: a lagged slip enters only
@@ -572,9 +654,24 @@ impl Rhs<f64> {
     /// to d (Fx, Fy, Mz) / d tan a' from the formula's jet, plus the lag equation's own
     /// -d / sigma.
     pub fn lagged_slip_columns(&self, p: &Params<f64>, s: &[f64; NX]) -> [[f64; NX]; 4] {
+        let t = tyre_inputs(p, &self.0, s);
+        let snapshot = TyreSnapshot {
+            trig: t.trig,
+            fz: t.fz,
+            vxw: t.vxw,
+            jets: local_jets4(&self.0.tyre.consts, t.fz, t.tan_tyre, t.kappa),
+        };
+        self.lagged_slip_columns_at(p, &snapshot)
+    }
+
+    /// [`Rhs::lagged_slip_columns`] from the tyre data of an evaluation at the state.
+    pub(crate) fn lagged_slip_columns_at(
+        &self,
+        p: &Params<f64>,
+        t: &TyreSnapshot,
+    ) -> [[f64; NX]; 4] {
         let pre = &self.0;
-        let t = tyre_inputs(p, pre, s);
-        let jets = crate::tyre::four::local_jets4(&pre.tyre.consts, t.fz, t.tan_tyre, t.kappa);
+        let jets = &t.jets;
         let inv_m = p.mass().recip();
         let inv_iz = p.yaw_inertia().recip();
         let spin = -p.wheel_radius() * p.wheel_inertia().recip();
@@ -605,6 +702,137 @@ impl Rhs<f64> {
             c[LAGGED_SLIP + i] = -slip_denominator(p, t.vxw[i]) * inv_sigma;
         }
         cols
+    }
+
+    /// The columns d f / d s of the yaw angle, the four wheel speeds, `ax_load` and (with the
+    /// roll mode) `ay_load_rate` at state `s`, from the tyre data `t` of an evaluation there
+    /// (`p1`: the parameters as [`Dual64`]), without carrying them as dual directions.
+    ///
+    /// The yaw angle enters only the ground-frame velocity; a wheel speed only its own slip
+    /// ratio and spin equation; `ax_load` and `ay_load_rate` only the normal loads (through
+    /// [`normal_loads`]' two inputs) and the load filters' rates. So each column is the
+    /// tyres' force-to-derivative map of [`derivative`] applied to the formula's jets along
+    /// the load and the slip ratio, plus those direct terms. The sums and products are those
+    /// the dual numbers of [`derivative`] carry for that direction, in the same order (terms
+    /// that are exactly zero for it left out: adding a zero does not change a sum), and the
+    /// sub-functions with a derivative of their own (the loads, the friction's smooth sign,
+    /// the pose's rotation) run on [`Dual64`]: the columns are those of the dual directions,
+    /// bit for bit (test `state_columns_are_the_dual_directions`).
+    pub(crate) fn state_columns(
+        &self,
+        p: &Params<f64>,
+        p1: &Params<Dual64>,
+        s: &[f64; NX],
+        t: &TyreSnapshot,
+    ) -> StateColumns {
+        let pre = &self.0;
+        // yaw: (dx, dy) = R(yaw) (vx, vy), as `body_rates`
+        let (sd, cd) = sin_cos(Dual64::new(s[5], 1.0));
+        let (vx, vy) = (Dual64::from(s[0]), Dual64::from(s[1]));
+        let mut yaw = [0.0; NX];
+        yaw[3] = (vx * cd - vy * sd).eps;
+        yaw[4] = (vx * sd + vy * cd).eps;
+        let radius = p.wheel_radius();
+        let wheel_speed = std::array::from_fn(|i| {
+            let mut d = TyreDirection {
+                fz: [0.0; 4],
+                kappa: [0.0; 4],
+                omega: [0.0; 4],
+                ax_load: 0.0,
+                roll_rate: 0.0,
+            };
+            // kappa = (omega R - v_x) / d
+            d.kappa[i] = radius * slip_denominator(p, t.vxw[i]).recip();
+            d.omega[i] = 1.0;
+            self.direction_column(p, p1, s, t, &d)
+        });
+        // the loads' inputs: ax_load and the roll mode's ay_load + c ay_load_rate
+        let (ax_load, ay_load) = (s[10], s[11]);
+        let ay_roll = match pre.roll {
+            None => ay_load,
+            Some((_, _, c)) => ay_load + s[ROLL_RATE] * c,
+        };
+        let loads = |ax: Dual64, ay: Dual64| normal_loads(p1, ax, ay).map(|f| f.eps);
+        let by_ax = TyreDirection {
+            fz: loads(Dual64::new(ax_load, 1.0), Dual64::from(ay_roll)),
+            kappa: [0.0; 4],
+            omega: [0.0; 4],
+            ax_load: 1.0,
+            roll_rate: 0.0,
+        };
+        let roll_rate = pre.roll.map(|(_, _, c)| {
+            let d = TyreDirection {
+                fz: loads(Dual64::from(ax_load), Dual64::new(ay_roll, c)),
+                kappa: [0.0; 4],
+                omega: [0.0; 4],
+                ax_load: 0.0,
+                roll_rate: 1.0,
+            };
+            self.direction_column(p, p1, s, t, &d)
+        });
+        StateColumns {
+            yaw,
+            wheel_speed,
+            ax_load: self.direction_column(p, p1, s, t, &by_ax),
+            roll_rate,
+        }
+    }
+
+    /// d f / d s along one [`TyreDirection`] (see [`Rhs::<f64>::state_columns`]).
+    fn direction_column(
+        &self,
+        p: &Params<f64>,
+        p1: &Params<Dual64>,
+        s: &[f64; NX],
+        t: &TyreSnapshot,
+        d: &TyreDirection,
+    ) -> [f64; NX] {
+        let pre = &self.0;
+        let r = p.wheel_radius();
+        let inv_j = p.wheel_inertia().recip();
+        let mut c = [0.0; NX];
+        let mut fxb = [0.0; 4];
+        let mut fyb = [0.0; 4];
+        let mut mzb = [0.0; 4];
+        for i in 0..4 {
+            let jet = &t.jets[i];
+            // `chain4`: (d fz j_fz + d tan j_tan) + d kappa j_kappa (tan alpha' not moved)
+            let g = |j: &[f64; 4]| d.fz[i] * j[1] + d.kappa[i] * j[3];
+            let (fx, fy, mz) = (g(&jet[0]), g(&jet[1]), g(&jet[2]));
+            let (px, py) = pre.pos[i];
+            let (bx, by) = if i < 2 {
+                let (sd, cd) = t.trig[i];
+                (fx * cd - fy * sd, fx * sd + fy * cd)
+            } else {
+                (fx, fy)
+            };
+            fxb[i] = bx;
+            fyb[i] = by;
+            mzb[i] = px * by - py * bx + mz;
+            // `spin_acceleration`: friction = (T_b + f_r Fz R) sgn(omega / eps)
+            let omega = Dual64::new(s[6 + i], d.omega[i]);
+            let sign = smooth_sign(omega * p1.brake_omega_eps().recip());
+            let torque = pre.brake[i] + p.rolling_resistance() * t.fz[i] * r;
+            let friction = d.fz[i] * p.rolling_resistance() * r * sign.re + sign.eps * torque;
+            c[6 + i] = (-friction - r * fx - p.wheel_damping() * d.omega[i]) * inv_j;
+        }
+        let sfx = (fxb[0] + fxb[1]) + (fxb[2] + fxb[3]);
+        let sfy = (fyb[0] + fyb[1]) + (fyb[2] + fyb[3]);
+        let smz = (mzb[0] + mzb[1]) + (mzb[2] + mzb[3]);
+        let inv_m = p.mass().recip();
+        let (ax, ay) = (sfx * inv_m, sfy * inv_m);
+        c[0] = ax;
+        c[1] = ay;
+        c[2] = smz * p.yaw_inertia().recip();
+        c[10] = (ax - d.ax_load) * pre.inv_tau;
+        match pre.roll {
+            None => c[11] = ay * pre.inv_tau,
+            Some((w2, zw, _)) => {
+                c[11] = d.roll_rate;
+                c[ROLL_RATE] = ay * w2 - d.roll_rate * zw;
+            }
+        }
+        c
     }
 }
 
@@ -964,5 +1192,119 @@ pub fn linear_handling(p: &Params<f64>) -> LinearHandling {
         understeer_gradient_no_trail: m * (p.lr() / cf - p.lf() / cr) / l,
         understeer_gradient: m * ((p.lr() + tr) / cf - (p.lf() - tf) / cr) / (l - tf + tr),
         steering_ratio: p.steering_ratio(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::P;
+    use crate::reference::{model::nominal_vehicle7, RefParams};
+    use num_dual::{Derivative, DualSVec64};
+
+    /// Parameter sets: the nominal reference mapping (compliance steer, roll mode, tyre
+    /// relaxation) and the defaults with each of the two sub-models on and off.
+    fn sets() -> Vec<Params<f64>> {
+        let nominal = *nominal_vehicle7(&RefParams::default()).params();
+        let mut v = vec![nominal];
+        for (roll, relax) in [(0.0, 0.0), (1.3, 0.0), (0.0, 0.4), (1.3, 0.4)] {
+            let mut p = Params::defaults();
+            p[P::roll_frequency] = roll;
+            p[P::roll_damping] = 0.28;
+            p[P::relaxation_length_front] = relax;
+            p[P::relaxation_length_rear] = relax;
+            v.push(p);
+        }
+        let mut compliant = nominal;
+        compliant[P::roll_frequency] = 0.0;
+        v.push(compliant);
+        v
+    }
+
+    /// States of a braked corner: from a roll-out, then with one wheel nearly locked (the
+    /// friction's smooth sign between its saturations), a rolling car, and a wheel lifted.
+    fn states(p: &Params<f64>) -> Vec<(State<f64>, Input<f64>)> {
+        let u = Input {
+            steering_wheel_angle: 1.4,
+            brake_pressure: [60.0, 0.0, 25.0, 5.0],
+            drive_torque: [0.0, 0.0, 10.0, -10.0],
+        };
+        let mut x = State::straight(p, 24.0);
+        for _ in 0..600 {
+            x = step(p, &x, &u, 1e-3);
+        }
+        let mut locked = x;
+        locked.wheel_speed[0] = 4.0;
+        locked.wheel_speed[3] = -2.0;
+        let mut rolling = x;
+        rolling.ay_load_rate = 9.0;
+        rolling.ax_load = -4.0;
+        let mut lifted = x;
+        lifted.ay_load = 14.0;
+        let eps = p.brake_omega_eps();
+        assert!(
+            locked.wheel_speed.iter().any(|w| w.abs() < eps),
+            "a wheel in the smooth sign"
+        );
+        let fz = outputs(p, &lifted, &u).fz;
+        assert!(
+            fz.iter().any(|&f| f < 50.0),
+            "a wheel (nearly) lifted: {fz:?}"
+        );
+        vec![(x, u), (locked, u), (rolling, u), (lifted, u)]
+    }
+
+    /// The columns of `state_columns` are those of the dual directions they replace, bit for
+    /// bit: the right-hand side with every state seeded (17 directions) gives the same numbers.
+    #[test]
+    fn state_columns_are_the_dual_directions() {
+        type D = DualSVec64<NX>;
+        for p in sets() {
+            let p1: Params<Dual64> = p.cast();
+            let pd: Params<D> = p.cast();
+            for (x, u) in states(&p) {
+                let s = x.to_array();
+                let xd: [D; NX] = std::array::from_fn(|v| D::from_re(s[v]).derivative(v));
+                let ud = Input::from_array(&u.to_array().map(D::from_re));
+                let full = derivative(&pd, &State::from_array(&xd), &ud);
+                let col = |v: usize| -> [f64; NX] {
+                    std::array::from_fn(|r| match &full[r].eps {
+                        Derivative(Some(e)) => e[v],
+                        Derivative(None) => 0.0,
+                    })
+                };
+                // the snapshot of a dual evaluation with the filter's four directions
+                type D4 = DualSVec64<4>;
+                let seeds = [0, 1, 2, 11];
+                let x4: [D4; NX] =
+                    std::array::from_fn(|v| match seeds.iter().position(|&c| c == v) {
+                        Some(c) => D4::from_re(s[v]).derivative(c),
+                        None => D4::from_re(s[v]),
+                    });
+                let u4 = Input::from_array(&u.to_array().map(D4::from_re));
+                let re = Rhs::new(&p, &u);
+                let (_, tyres) = Rhs::new(&p.cast(), &u4).derivative_tyres(&p.cast(), &x4, &re);
+                let cols = re.state_columns(&p, &p1, &s, &tyres);
+                let mut expect = vec![(5, cols.yaw), (10, cols.ax_load)];
+                for w in 0..4 {
+                    expect.push((6 + w, cols.wheel_speed[w]));
+                }
+                match cols.roll_rate {
+                    Some(c) => expect.push((ROLL_RATE, c)),
+                    None => assert!(p.roll_frequency() == 0.0),
+                }
+                if p.roll_frequency() == 0.0 {
+                    assert!(col(ROLL_RATE).iter().all(|&v| v == 0.0), "rate unused");
+                }
+                for (v, c) in expect {
+                    assert_eq!(c, col(v), "column {v} ({})", STATE_NAMES[v]);
+                }
+                // and the lagged slips' columns from the same snapshot as from their own
+                assert_eq!(
+                    re.lagged_slip_columns_at(&p, &tyres),
+                    re.lagged_slip_columns(&p, &s)
+                );
+            }
+        }
     }
 }

@@ -41,18 +41,37 @@ impl<T: Scalar> TyreModel<T> {
     /// (parameter Jacobians).
     #[inline(always)]
     pub fn forces4(&self, fz: [T; 4], tan_alpha: [T; 4], kappa: [T; 4]) -> [TyreForces<T>; 4] {
+        self.forces4_jets(fz, tan_alpha, kappa).0
+    }
+
+    /// [`TyreModel::forces4`], and the local jets ([`local_jets4`]) at the inputs' real parts
+    /// when it evaluated them (the chain-rule path, [`chain4`]); `None` on the other paths.
+    #[inline(always)]
+    pub fn forces4_jets(
+        &self,
+        fz: [T; 4],
+        tan_alpha: [T; 4],
+        kappa: [T; 4],
+    ) -> ([TyreForces<T>; 4], Option<[LocalJet; 4]>) {
         let constant = |a: &[T; 4]| a.iter().all(|v| v.is_constant());
         match &self.const_re {
             Some(k) if constant(&fz) && constant(&tan_alpha) && constant(&kappa) => {
                 let re = |a: [T; 4]| a.map(|v| v.re());
-                forces4(k, re(fz), re(tan_alpha), re(kappa)).map(|f| TyreForces {
+                let f = forces4(k, re(fz), re(tan_alpha), re(kappa)).map(|f| TyreForces {
                     fx: T::c(f.fx),
                     fy: T::c(f.fy),
                     mz: T::c(f.mz),
-                })
+                });
+                (f, None)
             }
-            Some(k) => chain4(k, fz, tan_alpha, kappa),
-            None => std::array::from_fn(|i| mf_core(&self.consts, fz[i], tan_alpha[i], kappa[i])),
+            Some(k) => {
+                let (f, jets) = chain4_jets(k, fz, tan_alpha, kappa);
+                (f, Some(jets))
+            }
+            None => (
+                std::array::from_fn(|i| mf_core(&self.consts, fz[i], tan_alpha[i], kappa[i])),
+                None,
+            ),
         }
     }
 }
@@ -292,9 +311,20 @@ pub fn chain4<T: Scalar>(
     tan_alpha: [T; 4],
     kappa: [T; 4],
 ) -> [TyreForces<T>; 4] {
+    chain4_jets(k, fz, tan_alpha, kappa).0
+}
+
+/// [`chain4`] and the local jets it used.
+#[inline(always)]
+fn chain4_jets<T: Scalar>(
+    k: &TyreConsts<f64>,
+    fz: [T; 4],
+    tan_alpha: [T; 4],
+    kappa: [T; 4],
+) -> ([TyreForces<T>; 4], [LocalJet; 4]) {
     let re = |a: [T; 4]| a.map(|v| v.re());
     let jets = local_jets4(k, re(fz), re(tan_alpha), re(kappa));
-    std::array::from_fn(|i| {
+    let forces = std::array::from_fn(|i| {
         // the increments of the inputs (real part exactly 0) carry their derivatives
         let dfz = fz[i] - T::c(fz[i].re());
         let dta = tan_alpha[i] - T::c(tan_alpha[i].re());
@@ -305,7 +335,8 @@ pub fn chain4<T: Scalar>(
             fy: g(jets[i][1]),
             mz: g(jets[i][2]),
         }
-    })
+    });
+    (forces, jets)
 }
 
 #[cfg(test)]
