@@ -298,8 +298,8 @@ impl BrakeJacobian {
         let (mut x, mut a, mut b) = one(x);
         for _ in 1..n {
             let (next, ja, jb) = one(&x);
-            b = ja * b + jb;
-            a = ja * a;
+            b = mul_sparse(&ja, &b) + jb;
+            a = mul_sparse(&ja, &a);
             x = next;
         }
         (x, a, b)
@@ -395,29 +395,34 @@ impl BrakeJacobian {
         let mut dp = SMatrix::<f64, NX, 4>::zeros();
         dp.fixed_view_mut::<R, 4>(0, 0)
             .copy_from(&dz.fixed_view::<R, 4>(0, R));
-        (step_with(self.method, &self.p, x, u, h), dx, dp)
+        (re.step(self.method, &self.p, x, h), dx, dp)
     }
 }
 
 /// The product `a b` with the same numbers as nalgebra's (each entry the sum over k, in
-/// order, of a_ik b_kj, accumulated as a_ik b_kj + partial sum), the terms of `b`'s zero
+/// order, of a_ik b_kj, added to the partial sum one by one), the terms of `b`'s zero
 /// entries left out: a zero product does not change a sum, so for finite `a` the result is
-/// the same (to the sign of an exact zero) for less work. The stage Jacobians [df/ds | df/dp]
-/// and the stage points' derivatives are about half zeros.
+/// the same (to the sign of an exact zero) for less work (the stage Jacobians [df/ds | df/dp]
+/// and the stage points' derivatives are about half zeros), and a column of the result is
+/// summed in registers rather than in memory.
 fn mul_sparse<const R: usize, const K: usize, const C: usize>(
     a: &SMatrix<f64, R, K>,
     b: &SMatrix<f64, K, C>,
 ) -> SMatrix<f64, R, C> {
     let mut out = SMatrix::<f64, R, C>::zeros();
+    let av = a.as_slice();
     for j in 0..C {
-        let mut col = out.column_mut(j);
+        let mut acc = [0.0; R];
         for k in 0..K {
             let bkj = b[(k, j)];
             if bkj != 0.0 {
-                // col <- bkj a_k + 1 col
-                col.axpy(bkj, &a.column(k), 1.0);
+                let ak = &av[k * R..(k + 1) * R];
+                for (o, &aik) in acc.iter_mut().zip(ak) {
+                    *o += aik * bkj;
+                }
             }
         }
+        out.column_mut(j).copy_from_slice(&acc);
     }
     out
 }

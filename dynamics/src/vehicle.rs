@@ -578,6 +578,12 @@ impl<T: Scalar> Rhs<T> {
     pub fn derivative(&self, p: &Params<T>, s: &[T; NX]) -> [T; NX] {
         evaluate(p, &self.0, s).dx
     }
+
+    /// [`step_with`] from `x` over `h` \[s\] with the parameters and the input this was made
+    /// for (the same numbers, without preparing the input's part again).
+    pub fn step(&self, method: Integrator, p: &Params<T>, x: &State<T>, h: f64) -> State<T> {
+        step_prepared(method, p, &self.0, x, h)
+    }
 }
 
 impl<T: Scalar> Rhs<T> {
@@ -598,6 +604,7 @@ impl<T: Scalar> Rhs<T> {
             fz,
             vxw: re4(t.vxw),
             jets: jets.unwrap_or_else(|| local_jets4(&re.0.tyre.consts, fz, tan_tyre, kappa)),
+            ground_velocity: (e.dx[3].re(), e.dx[4].re()),
         };
         (e.dx, snapshot)
     }
@@ -615,6 +622,8 @@ pub(crate) struct TyreSnapshot {
     vxw: [f64; 4],
     /// The formula's values and local derivatives at these inputs ([`local_jets4`]).
     jets: [LocalJet; 4],
+    /// The evaluation's ground-frame velocity (dx/dt, dy/dt).
+    ground_velocity: (f64, f64),
 }
 
 /// One direction of the state that moves the right-hand side only through the tyres' loads
@@ -660,6 +669,7 @@ impl Rhs<f64> {
             fz: t.fz,
             vxw: t.vxw,
             jets: local_jets4(&self.0.tyre.consts, t.fz, t.tan_tyre, t.kappa),
+            ground_velocity: (0.0, 0.0),
         };
         self.lagged_slip_columns_at(p, &snapshot)
     }
@@ -708,16 +718,16 @@ impl Rhs<f64> {
     /// roll mode) `ay_load_rate` at state `s`, from the tyre data `t` of an evaluation there
     /// (`p1`: the parameters as [`Dual64`]), without carrying them as dual directions.
     ///
-    /// The yaw angle enters only the ground-frame velocity; a wheel speed only its own slip
-    /// ratio and spin equation; `ax_load` and `ay_load_rate` only the normal loads (through
-    /// [`normal_loads`]' two inputs) and the load filters' rates. So each column is the
-    /// tyres' force-to-derivative map of [`derivative`] applied to the formula's jets along
-    /// the load and the slip ratio, plus those direct terms. The sums and products are those
-    /// the dual numbers of [`derivative`] carry for that direction, in the same order (terms
-    /// that are exactly zero for it left out: adding a zero does not change a sum), and the
-    /// sub-functions with a derivative of their own (the loads, the friction's smooth sign,
-    /// the pose's rotation) run on [`Dual64`]: the columns are those of the dual directions,
-    /// bit for bit (test `state_columns_are_the_dual_directions`).
+    /// The yaw angle enters only the ground-frame velocity (its column: that velocity rotated
+    /// by 90 degrees); a wheel speed only its own slip ratio and spin equation; `ax_load` and
+    /// `ay_load_rate` only the normal loads (through [`normal_loads`]' two inputs) and the load
+    /// filters' rates. So each of the others is the tyres' force-to-derivative map of
+    /// [`derivative`] applied to the formula's jets along the load and the slip ratio, plus
+    /// those direct terms. The sums and products are those the dual numbers of [`derivative`]
+    /// carry for that direction, in the same order (terms that are exactly zero for it left
+    /// out: adding a zero does not change a sum), and the sub-functions with a derivative of
+    /// their own (the loads, the friction's smooth sign) run on [`Dual64`]: the columns are
+    /// those of the dual directions, bit for bit (test `state_columns_are_the_dual_directions`).
     pub(crate) fn state_columns(
         &self,
         p: &Params<f64>,
@@ -726,12 +736,12 @@ impl Rhs<f64> {
         t: &TyreSnapshot,
     ) -> StateColumns {
         let pre = &self.0;
-        // yaw: (dx, dy) = R(yaw) (vx, vy), as `body_rates`
-        let (sd, cd) = sin_cos(Dual64::new(s[5], 1.0));
-        let (vx, vy) = (Dual64::from(s[0]), Dual64::from(s[1]));
+        // yaw: (dx, dy) = (vx c - vy s, vx s + vy c) of `body_rates`, so d/d yaw is
+        // (-dy, dx): the dual direction's (-s vx) - c vy and c vx + (-s) vy are these sums
+        // negated and reordered, the same rounded numbers
         let mut yaw = [0.0; NX];
-        yaw[3] = (vx * cd - vy * sd).eps;
-        yaw[4] = (vx * sd + vy * cd).eps;
+        yaw[3] = -t.ground_velocity.1;
+        yaw[4] = t.ground_velocity.0;
         let radius = p.wheel_radius();
         let wheel_speed = std::array::from_fn(|i| {
             let mut d = TyreDirection {
@@ -889,19 +899,30 @@ pub fn step_with<T: Scalar>(
     u: &Input<T>,
     h: f64,
 ) -> State<T> {
-    let pre = prepare(p, u);
+    step_prepared(method, p, &prepare(p, u), x, h)
+}
+
+/// [`step_with`] with the input's part of the right-hand side prepared.
+#[inline(always)]
+fn step_prepared<T: Scalar>(
+    method: Integrator,
+    p: &Params<T>,
+    pre: &Prepared<T>,
+    x: &State<T>,
+    h: f64,
+) -> State<T> {
     let s0 = x.to_array();
-    let k1 = evaluate(p, &pre, &s0).dx;
+    let k1 = evaluate(p, pre, &s0).dx;
     let s1 = match method {
         Integrator::Heun => {
-            let k2 = evaluate(p, &pre, &axpy(&s0, h, &k1)).dx;
+            let k2 = evaluate(p, pre, &axpy(&s0, h, &k1)).dx;
             let h2 = 0.5 * h;
             std::array::from_fn(|i| s0[i] + (k1[i] + k2[i]) * h2)
         }
         Integrator::Rk4 => {
-            let k2 = evaluate(p, &pre, &axpy(&s0, 0.5 * h, &k1)).dx;
-            let k3 = evaluate(p, &pre, &axpy(&s0, 0.5 * h, &k2)).dx;
-            let k4 = evaluate(p, &pre, &axpy(&s0, h, &k3)).dx;
+            let k2 = evaluate(p, pre, &axpy(&s0, 0.5 * h, &k1)).dx;
+            let k3 = evaluate(p, pre, &axpy(&s0, 0.5 * h, &k2)).dx;
+            let k4 = evaluate(p, pre, &axpy(&s0, h, &k3)).dx;
             let h6 = h / 6.0;
             std::array::from_fn(|i| s0[i] + (k1[i] + (k2[i] + k3[i]) * 2.0 + k4[i]) * h6)
         }

@@ -8,7 +8,7 @@
 //! needs no change here.
 
 use dynamics::wheel::slips;
-use dynamics::{free_rolling_wheel_speeds, Input, Params, State, NX, STATE_NAMES};
+use dynamics::{free_rolling_wheel_speeds, Input, Integrator, Params, State, NX, STATE_NAMES};
 use nalgebra::SMatrix;
 use num_dual::{Derivative, DualSVec64};
 
@@ -124,9 +124,11 @@ impl Model {
     /// One interval from `x` with input `u`.
     pub fn interval_step(&self, x: &State<f64>, u: &Input<f64>) -> State<f64> {
         let h = self.h();
+        // `dynamics::step` with the input's part prepared once for the sub-steps
+        let rhs = dynamics::vehicle::Rhs::new(&self.params, u);
         let mut s = *x;
         for _ in 0..self.substeps {
-            s = dynamics::step(&self.params, &s, u, h);
+            s = rhs.step(Integrator::Heun, &self.params, &s, h);
         }
         s
     }
