@@ -362,11 +362,8 @@ impl BrakeJacobian {
                 column(ROLL_RATE, col);
             }
             if self.relax {
-                for (c, col) in re
-                    .lagged_slip_columns_at(&self.p, &tyres)
-                    .iter()
-                    .enumerate()
-                {
+                let lagged = re.lagged_slip_columns_reusing(&self.p, &si, Some(&tyres));
+                for (c, col) in lagged.iter().enumerate() {
                     column(LAGGED_SLIP + c, col);
                 }
             }

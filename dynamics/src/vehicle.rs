@@ -602,6 +602,8 @@ impl<T: Scalar> Rhs<T> {
         let snapshot = TyreSnapshot {
             trig: t.trig.map(|(sd, cd)| (sd.re(), cd.re())),
             fz,
+            tan_tyre,
+            kappa,
             vxw: re4(t.vxw),
             jets: jets.unwrap_or_else(|| local_jets4(&re.0.tyre.consts, fz, tan_tyre, kappa)),
             ground_velocity: (e.dx[3].re(), e.dx[4].re()),
@@ -618,6 +620,10 @@ pub(crate) struct TyreSnapshot {
     trig: [(f64, f64); 2],
     /// Normal loads.
     fz: [f64; 4],
+    /// The tan(slip angle) the formula sees.
+    tan_tyre: [f64; 4],
+    /// Slip ratios.
+    kappa: [f64; 4],
     /// Longitudinal wheel-frame speeds.
     vxw: [f64; 4],
     /// The formula's values and local derivatives at these inputs ([`local_jets4`]).
@@ -663,23 +669,47 @@ impl Rhs<f64> {
     /// to d (Fx, Fy, Mz) / d tan a' from the formula's jet, plus the lag equation's own
     /// -d / sigma.
     pub fn lagged_slip_columns(&self, p: &Params<f64>, s: &[f64; NX]) -> [[f64; NX]; 4] {
-        let t = tyre_inputs(p, &self.0, s);
+        self.lagged_slip_columns_reusing(p, s, None)
+    }
+
+    /// [`Rhs::lagged_slip_columns`], taking the tyre formula's jets from `t` (an evaluation at
+    /// the same state, e.g. in dual numbers) where they are those of this evaluation's inputs:
+    /// when the `f64` tyre inputs equal `t`'s bit for bit. (They need not: the input's part of
+    /// a dual right-hand side can differ from the `f64` one in the last bit, e.g. `tan` is
+    /// sin / cos for dual numbers, so the jets are evaluated anew then.)
+    pub(crate) fn lagged_slip_columns_reusing(
+        &self,
+        p: &Params<f64>,
+        s: &[f64; NX],
+        t: Option<&TyreSnapshot>,
+    ) -> [[f64; NX]; 4] {
+        let ti = tyre_inputs(p, &self.0, s);
+        let same =
+            |a: &[f64; 4], b: &[f64; 4]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        let jets = match t {
+            Some(t)
+                if same(&ti.fz, &t.fz)
+                    && same(&ti.tan_tyre, &t.tan_tyre)
+                    && same(&ti.kappa, &t.kappa) =>
+            {
+                t.jets
+            }
+            _ => local_jets4(&self.0.tyre.consts, ti.fz, ti.tan_tyre, ti.kappa),
+        };
         let snapshot = TyreSnapshot {
-            trig: t.trig,
-            fz: t.fz,
-            vxw: t.vxw,
-            jets: local_jets4(&self.0.tyre.consts, t.fz, t.tan_tyre, t.kappa),
+            trig: ti.trig,
+            fz: ti.fz,
+            tan_tyre: ti.tan_tyre,
+            kappa: ti.kappa,
+            vxw: ti.vxw,
+            jets,
             ground_velocity: (0.0, 0.0),
         };
         self.lagged_slip_columns_at(p, &snapshot)
     }
 
-    /// [`Rhs::lagged_slip_columns`] from the tyre data of an evaluation at the state.
-    pub(crate) fn lagged_slip_columns_at(
-        &self,
-        p: &Params<f64>,
-        t: &TyreSnapshot,
-    ) -> [[f64; NX]; 4] {
+    /// [`Rhs::lagged_slip_columns`] from a snapshot of the tyre data.
+    fn lagged_slip_columns_at(&self, p: &Params<f64>, t: &TyreSnapshot) -> [[f64; NX]; 4] {
         let pre = &self.0;
         let jets = &t.jets;
         let inv_m = p.mass().recip();
@@ -1320,9 +1350,9 @@ mod tests {
                 for (v, c) in expect {
                     assert_eq!(c, col(v), "column {v} ({})", STATE_NAMES[v]);
                 }
-                // and the lagged slips' columns from the same snapshot as from their own
+                // and the lagged slips' columns with the snapshot's jets as without
                 assert_eq!(
-                    re.lagged_slip_columns_at(&p, &tyres),
+                    re.lagged_slip_columns_reusing(&p, &s, Some(&tyres)),
                     re.lagged_slip_columns(&p, &s)
                 );
             }
