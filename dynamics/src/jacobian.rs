@@ -288,25 +288,36 @@ impl BrakeJacobian {
         }
     }
 
-    /// `n` steps of `one`, their Jacobians chained.
-    fn chain(
+    /// `n` steps of `one` (x_{k+1} and [A | B] over the first `R` live states), their
+    /// Jacobians chained ([A_j A | A_j B + B_j]) and embedded in the full-size ones
+    /// (identity rows and columns for the other states).
+    fn chain<const R: usize, const C: usize>(
         &self,
         n: usize,
         x: &State<f64>,
-        one: impl Fn(&State<f64>) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>),
+        one: impl Fn(&State<f64>) -> (State<f64>, SMatrix<f64, R, C>),
     ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
-        let (mut x, mut a, mut b) = one(x);
+        let (mut x, mut z) = one(x);
         for _ in 1..n {
-            let (next, ja, jb) = one(&x);
-            b = mul_sparse(&ja, &b) + jb;
-            a = mul_sparse(&ja, &a);
+            let (next, zj) = one(&x);
+            // A_j is the first R columns of zj (column-major storage: its first R * R numbers)
+            let mut chained = mul_sparse::<R, R, C>(&zj.as_slice()[..R * R], &z);
+            let mut b = chained.fixed_view_mut::<R, 4>(0, R);
+            b += zj.fixed_view::<R, 4>(0, R);
+            z = chained;
             x = next;
         }
-        (x, a, b)
+        let mut dx = SMatrix::<f64, NX, NX>::identity();
+        dx.fixed_view_mut::<R, R>(0, 0)
+            .copy_from(&z.fixed_view::<R, R>(0, 0));
+        let mut dp = SMatrix::<f64, NX, 4>::zeros();
+        dp.fixed_view_mut::<R, 4>(0, 0)
+            .copy_from(&z.fixed_view::<R, 4>(0, R));
+        (x, dx, dp)
     }
 
-    /// One step over the first `R` states (the live ones; C = R + 4), embedded in the
-    /// full-size Jacobians (identity rows and columns for the rest); `rhs`: the dual pass's
+    /// One step over the first `R` states (the live ones; C = R + 4): x_{n+1} and
+    /// [d x_{n+1} / d x_n | d x_{n+1} / d P] of those states; `rhs`: the dual pass's
     /// right-hand side for `u`, `re`: the same in `f64` (the columns without dual directions).
     fn step_n<const R: usize, const C: usize>(
         &self,
@@ -315,7 +326,7 @@ impl BrakeJacobian {
         x: &State<f64>,
         u: &Input<f64>,
         h: f64,
-    ) -> (State<f64>, SMatrix<f64, NX, NX>, SMatrix<f64, NX, 4>) {
+    ) -> (State<f64>, SMatrix<f64, R, C>) {
         type D = DualSVec64<4>;
         let (a, b) = self.method.tableau();
         let x0 = x.to_array();
@@ -374,7 +385,7 @@ impl BrakeJacobian {
                 m.fixed_view_mut::<R, R>(0, 0).copy_from(&fs);
                 m
             } else {
-                mul_sparse(&fs, &ds)
+                mul_sparse::<R, R, C>(fs.as_slice(), &ds)
             };
             for w in 0..4 {
                 dki[(6 + w, R + w)] += d_pressure[w];
@@ -386,13 +397,7 @@ impl BrakeJacobian {
         for (bi, dki) in b.iter().zip(&dk) {
             dz += dki * (h * bi);
         }
-        let mut dx = SMatrix::<f64, NX, NX>::identity();
-        dx.fixed_view_mut::<R, R>(0, 0)
-            .copy_from(&dz.fixed_view::<R, R>(0, 0));
-        let mut dp = SMatrix::<f64, NX, 4>::zeros();
-        dp.fixed_view_mut::<R, 4>(0, 0)
-            .copy_from(&dz.fixed_view::<R, 4>(0, R));
-        (re.step(self.method, &self.p, x, h), dx, dp)
+        (re.step(self.method, &self.p, x, h), dz)
     }
 }
 
@@ -402,12 +407,14 @@ impl BrakeJacobian {
 /// the same (to the sign of an exact zero) for less work (the stage Jacobians [df/ds | df/dp]
 /// and the stage points' derivatives are about half zeros), and a column of the result is
 /// summed in registers rather than in memory.
+/// `a`: the R x K matrix's numbers in column-major order.
 fn mul_sparse<const R: usize, const K: usize, const C: usize>(
-    a: &SMatrix<f64, R, K>,
+    a: &[f64],
     b: &SMatrix<f64, K, C>,
 ) -> SMatrix<f64, R, C> {
+    assert_eq!(a.len(), R * K, "an R x K matrix");
     let mut out = SMatrix::<f64, R, C>::zeros();
-    let av = a.as_slice();
+    let av = a;
     for j in 0..C {
         let mut acc = [0.0; R];
         for k in 0..K {
