@@ -93,14 +93,22 @@ pub struct CallError {
 /// Result of an FMI call: the status to return on success (fmi2OK, fmi2Warning, fmi2Discard).
 pub type CallResult<T = Fmi2Status> = Result<T, CallError>;
 
-/// Magic and format version of a serialised FMU state.
+/// Magic of a serialised FMU state.
 const STATE_MAGIC: &[u8; 8] = b"YAWGSTAT";
-const STATE_FORMAT_VERSION: u16 = 1;
+/// Version of the header after the magic: the format version itself, then (since version
+/// 2) the layout tag ([`crate::layout`]) of what follows. The tag covers the layer's
+/// [`Snapshot`] and the model in it, so this number changes only with the header.
+const STATE_FORMAT_VERSION: u16 = 2;
+/// The length of a serialised state's header: magic, format version, layout tag; the
+/// snapshot (postcard) follows.
+pub const STATE_HEADER_LEN: usize = STATE_MAGIC.len() + 2 + 16;
 
 /// A saved FMU state (fmi2GetFMUstate): the model and the layer's own state.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Snapshot<M> {
-    /// Guards against a foreign pointer or a state of another model.
+    /// Guards against a foreign pointer or a state of another model. The first field: a
+    /// serialised state's GUID is read before the rest, to name a state of another model as
+    /// such whatever its layout.
     guid: String,
     state: State,
     time: f64,
@@ -160,25 +168,47 @@ extern "C" fn free_shared_tables() {
 #[link_section = ".fini_array"]
 static FREE_SHARED_TABLES: extern "C" fn() = free_shared_tables;
 
+/// The value [`SHARED`] holds for `key`, made by `make` (outside the lock) the first time.
+fn shared<T: Clone + Send + Sync + 'static>(key: TypeId, make: impl FnOnce() -> T) -> T {
+    let find = |known: &[Shared]| {
+        known
+            .iter()
+            .find(|(t, _)| *t == key)
+            .and_then(|(_, e)| e.downcast_ref::<T>())
+            .cloned()
+    };
+    if let Some(e) = find(&SHARED.lock().unwrap_or_else(|e| e.into_inner())) {
+        return e;
+    }
+    let made = make();
+    let mut known = SHARED.lock().unwrap_or_else(|e| e.into_inner());
+    // another thread may have made it meanwhile: every instance sees the first one
+    if let Some(e) = find(&known) {
+        return e;
+    }
+    known.push((key, Box::new(made.clone())));
+    made
+}
+
 /// `M`'s table and the GUID of its description ([`describe`]), built once per process and
 /// model type and shared by its instances: both are functions of the static table, and
 /// rendering and hashing the modelDescription at every fmi2Instantiate was most of what
 /// an instantiation cost.
 pub fn shared_table<M: FmuModel>() -> (Arc<Table<M>>, Result<String, String>) {
-    let id = TypeId::of::<M>();
-    let mut known = SHARED.lock().unwrap_or_else(|e| e.into_inner());
-    let found = known
-        .iter()
-        .find(|(t, _)| *t == id)
-        .and_then(|(_, e)| e.downcast_ref::<(Arc<Table<M>>, Result<String, String>)>());
-    if let Some(e) = found {
-        return e.clone();
-    }
-    let table = Table::new(M::variables());
-    let guid = build_description(&M::info(), &table).map(|md| md.guid);
-    let e = (Arc::new(table), guid);
-    known.push((id, Box::new(e.clone())));
-    e
+    shared(TypeId::of::<M>(), || {
+        let table = Table::new(M::variables());
+        let guid = build_description(&M::info(), &table).map(|md| md.guid);
+        (Arc::new(table), guid)
+    })
+}
+
+/// The layout tag of `M`'s serialised state ([`crate::layout`]: the shape of [`Snapshot`]
+/// with `M` in it), traced once per process and model type, at the first serialisation.
+pub fn state_layout_tag<M: FmuModel>() -> Result<[u8; 16], String> {
+    shared(
+        TypeId::of::<Snapshot<M>>(),
+        crate::layout::tag::<Snapshot<M>>,
+    )
 }
 
 impl<M: FmuModel> Instance<M> {
@@ -726,46 +756,77 @@ impl<M: FmuModel> Instance<M> {
         Ok(Fmi2Status::Ok)
     }
 
-    /// fmi2SerializeFMUstate's bytes: magic, format version, then the snapshot (postcard).
+    /// fmi2SerializeFMUstate's bytes: magic, format version, the layout tag of this binary's
+    /// state type ([`state_layout_tag`]), then the snapshot (postcard).
     pub fn serialize(&self, s: &Snapshot<M>) -> CallResult<Vec<u8>> {
         self.require("fmi2SerializeFMUstate", allowed::ANY_BUT_FATAL)?;
+        let err = |m: String| self.fail(Fmi2Status::Error, format!("fmi2SerializeFMUstate: {m}"));
+        let tag = state_layout_tag::<M>().map_err(|e| {
+            err(format!(
+                "the layout of this model's state cannot be derived, so no state of it can be \
+                 serialised: {e}"
+            ))
+        })?;
         let mut out = STATE_MAGIC.to_vec();
         out.extend_from_slice(&STATE_FORMAT_VERSION.to_le_bytes());
-        let body = postcard::to_stdvec(s).map_err(|e| {
-            self.fail(
-                Fmi2Status::Error,
-                format!("fmi2SerializeFMUstate: cannot encode the state: {e}"),
-            )
-        })?;
+        out.extend_from_slice(&tag);
+        let body =
+            postcard::to_stdvec(s).map_err(|e| err(format!("cannot encode the state: {e}")))?;
         out.extend_from_slice(&body);
         Ok(out)
     }
 
-    /// fmi2DeSerializeFMUstate: refuses foreign bytes, other format versions and other GUIDs.
+    /// fmi2DeSerializeFMUstate: refuses foreign bytes, other format versions, states of
+    /// other GUIDs and states whose layout tag is not this binary's (bytes that a build with
+    /// another state type wrote, which postcard could misread without an error).
     pub fn deserialize(&self, bytes: &[u8]) -> CallResult<Snapshot<M>> {
         self.require("fmi2DeSerializeFMUstate", allowed::ANY_BUT_FATAL)?;
         let err = |m: String| self.fail(Fmi2Status::Error, format!("fmi2DeSerializeFMUstate: {m}"));
-        if bytes.len() < STATE_MAGIC.len() + 2 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
+        let n = STATE_MAGIC.len();
+        if bytes.len() < n + 2 || &bytes[..n] != STATE_MAGIC {
             return Err(err(
                 "the bytes are not a serialized yawguard FMU state".into()
             ));
         }
-        let n = STATE_MAGIC.len();
         let version = u16::from_le_bytes([bytes[n], bytes[n + 1]]);
         if version != STATE_FORMAT_VERSION {
             return Err(err(format!(
                 "state format version {version}, this FMU reads version {STATE_FORMAT_VERSION}"
             )));
         }
-        let s: Snapshot<M> = postcard::from_bytes(&bytes[n + 2..])
-            .map_err(|e| err(format!("the state is damaged or of another model: {e}")))?;
-        if s.guid != self.guid {
+        if bytes.len() < STATE_HEADER_LEN {
+            return Err(err("the state is damaged: its header is cut short".into()));
+        }
+        let mut tag = [0u8; 16];
+        tag.copy_from_slice(&bytes[n + 2..STATE_HEADER_LEN]);
+        let body = &bytes[STATE_HEADER_LEN..];
+        // the GUID first (the snapshot's first field, a string in every layout)
+        let guid = postcard::take_from_bytes::<String>(body)
+            .map_err(|e| err(format!("the state is damaged: {e}")))?
+            .0;
+        if guid != self.guid {
             return Err(err(format!(
-                "the state belongs to GUID {}, this FMU is {}",
-                s.guid, self.guid
+                "the state belongs to GUID {guid}, this FMU is {}",
+                self.guid
             )));
         }
-        Ok(s)
+        let ours = state_layout_tag::<M>().map_err(|e| {
+            err(format!(
+                "the layout of this model's state cannot be derived, so no state can be \
+                 checked: {e}"
+            ))
+        })?;
+        if tag != ours {
+            return Err(err(format!(
+                "the state was saved by a build of '{}' whose saved-state layout differs from \
+                 this binary's (layout tag {}, this binary's {}): its bytes would be misread, so \
+                 it is refused; restore it with the build that saved it",
+                M::info().model_identifier,
+                crate::layout::tag_hex(&tag),
+                crate::layout::tag_hex(&ours)
+            )));
+        }
+        postcard::from_bytes(body).map_err(|e| err(format!("the state is damaged: {e}")))
     }
 
     /// After a caught panic: the instance can no longer be trusted to step.

@@ -5,7 +5,9 @@
 //! The layer owns the state machine, the GUID check, resource-URI decoding, logging with
 //! categories, panic catching at every entry point, null/length checks, refusal of NaN and
 //! out-of-range values and of unknown value references, the NaN guard on outputs (after
-//! initialisation, and on every fmi2GetReal of an output), FMU state get/set/serialize, and
+//! initialisation, and on every fmi2GetReal of an output), FMU state get/set/serialize (the
+//! serialised header carries a layout tag derived from the state type, [`layout`], so that a
+//! state written by a build with another state layout is refused, not misread), and
 //! fmi2Reset: a fresh model from [`FmuModel::reinstantiate`] (by default `instantiate` again;
 //! an adapter overrides it to keep caches it checks before each use, such as a
 //! [`kept::FileCache`] of the file a parameter names) with the start values applied.
@@ -22,6 +24,7 @@ pub mod entry;
 pub mod ffi;
 pub mod instance;
 pub mod kept;
+pub mod layout;
 pub mod log;
 pub mod model;
 pub mod ranges;
@@ -457,6 +460,17 @@ macro_rules! export_fmu {
             #[test]
             fn model_description_passes_the_full_check() {
                 if let Err(e) = $crate::model::validate::<M>() {
+                    panic!("{e}");
+                }
+            }
+
+            /// Every FMU crate gets this test by construction too: the layout tag of its
+            /// serialised state can be derived from its state type
+            /// (`fmu_export::layout`), so fmi2SerializeFMUstate can write it.
+            #[cfg(test)]
+            #[test]
+            fn state_layout_can_be_derived() {
+                if let Err(e) = $crate::instance::state_layout_tag::<M>() {
                     panic!("{e}");
                 }
             }

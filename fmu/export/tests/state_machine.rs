@@ -4,14 +4,13 @@
 
 mod common;
 
-use common::callbacks;
+use common::{callbacks, count_logged, recording_logger};
 use fmu_export::entry;
 use fmu_export::ffi::*;
 use fmu_export::instance::{describe, shared_table, Instance, State};
 use fmu_export::{Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use serde::{Deserialize, Serialize};
-use std::ffi::{c_char, c_int, c_void, CStr, CString};
-use std::sync::Mutex;
+use std::ffi::{c_char, c_int, CString};
 
 /// x' = u, with a parameter k that scales the output y = k x; mode selects a failure:
 /// 1 = error at t >= 0.5, 2 = discard at t >= 0.5, 3 = panic at t >= 0.5, 4 = the output
@@ -505,29 +504,11 @@ fn instances_share_one_table_and_guid() {
 
 // ---- the C entry points ----
 
-static MESSAGES: Mutex<Vec<(i32, String, String)>> = Mutex::new(Vec::new());
-
-unsafe extern "C" fn test_logger(
-    _env: *mut c_void,
-    _name: *const c_char,
-    status: c_int,
-    category: *const c_char,
-    message: *const c_char,
-) {
-    let cat = unsafe { CStr::from_ptr(category) }
-        .to_string_lossy()
-        .into_owned();
-    let msg = unsafe { CStr::from_ptr(message) }
-        .to_string_lossy()
-        .into_owned();
-    MESSAGES.lock().unwrap().push((status, cat, msg));
-}
-
 fn c_instantiate(guid: &str, logging: bool) -> Fmi2Component {
     let name = CString::new("entry").unwrap();
     let g = CString::new(guid).unwrap();
     let res = CString::new("file:///tmp/some%20dir/resources").unwrap();
-    let cb = Box::leak(Box::new(callbacks(test_logger)));
+    let cb = Box::leak(Box::new(callbacks(recording_logger)));
     unsafe {
         entry::instantiate::<Integrator>(
             name.as_ptr(),
@@ -542,11 +523,7 @@ fn c_instantiate(guid: &str, logging: bool) -> Fmi2Component {
 }
 
 fn logged_containing(text: &str) -> bool {
-    MESSAGES
-        .lock()
-        .unwrap()
-        .iter()
-        .any(|(_, _, m)| m.contains(text))
+    count_logged(text) > 0
 }
 
 #[test]
@@ -667,7 +644,7 @@ fn instantiate_refuses_wrong_guid_and_model_exchange() {
     assert!(logged_containing("GUID '{wrong}' does not match"));
     let name = CString::new("me").unwrap();
     let g = CString::new(guid()).unwrap();
-    let cb = callbacks(test_logger);
+    let cb = callbacks(recording_logger);
     let c = unsafe {
         entry::instantiate::<Integrator>(
             name.as_ptr(),
@@ -709,15 +686,8 @@ fn categories_follow_logging_on_and_set_debug_logging() {
     let name = CString::new("cats").unwrap();
     let g = CString::new(guid()).unwrap();
     let bad_uri = CString::new("http://example/res-cats").unwrap();
-    let cb = Box::leak(Box::new(callbacks(test_logger)));
-    let count = |text: &str| {
-        MESSAGES
-            .lock()
-            .unwrap()
-            .iter()
-            .filter(|(_, _, m)| m.contains(text))
-            .count()
-    };
+    let cb = Box::leak(Box::new(callbacks(recording_logger)));
+    let count = count_logged;
     for logging_on in [0, 1] {
         let before = count("res-cats");
         let c = unsafe {
