@@ -218,6 +218,7 @@ export_fmu!(BaselineFmu);
 mod tests {
     use super::*;
     use fmu_export::instance::Instance;
+    use fmu_export::testing::{check_reset_keeps_file, ScratchDir};
     use std::path::Path;
 
     fn vr(name: &str) -> u32 {
@@ -226,10 +227,6 @@ mod tests {
 
     fn instance() -> Instance<BaselineFmu> {
         fmu_export::testing::instance("baseline", None)
-    }
-
-    fn serialised(i: &Instance<BaselineFmu>) -> Vec<u8> {
-        fmu_export::testing::serialised(i)
     }
 
     /// A run with the car of `file`: an understeering car at 20 m/s, 50 steps of 1 ms; the
@@ -261,35 +258,26 @@ mod tests {
 
     /// fmi2Reset keeps the car read: the reset instance is a fresh one (same serialised
     /// state) and reruns bit for bit as one without parsing the file again; the file
-    /// rewritten in place is read again and runs as in a fresh instance.
+    /// rewritten in place (a heavier, wider car) is read again and runs as in a fresh
+    /// instance.
     #[test]
     fn reset_keeps_the_vehicle_while_its_file_reads_the_same() {
-        let dir =
-            std::env::temp_dir().join(format!("yawguard-baseline-reset-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = ScratchDir::new("baseline-reset");
         let file = dir.join("car.toml");
         ParameterSet::bmw_320i().save(&file).unwrap();
-        let mut i = instance();
-        let first = run(&mut i, &file);
-        assert_eq!(i.model().read.loads(), 1);
-        i.reset().unwrap();
-        assert_eq!(serialised(&i), serialised(&instance()));
-        assert_eq!(run(&mut i, &file), first);
-        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
-
-        // a heavier, wider car in the same file, after the reset
-        i.reset().unwrap();
-        let mut set = ParameterSet::bmw_320i();
-        for (name, f) in [("yaw_inertia", 1.3), ("track_front", 1.1)] {
-            let x = set.get_by_name(name).unwrap();
-            set.set_by_name(name, x * f).unwrap();
-        }
-        set.save(&file).unwrap();
-        let other = run(&mut i, &file);
-        assert_eq!(i.model().read.loads(), 2);
-        assert_ne!(other, first);
-        assert_eq!(other, run(&mut instance(), &file));
-        std::fs::remove_dir_all(&dir).unwrap();
+        check_reset_keeps_file(
+            instance,
+            &file,
+            run,
+            |m| m.read.loads(),
+            |file| {
+                let mut set = ParameterSet::bmw_320i();
+                for (name, f) in [("yaw_inertia", 1.3), ("track_front", 1.1)] {
+                    let x = set.get_by_name(name).unwrap();
+                    set.set_by_name(name, x * f).unwrap();
+                }
+                set.save(file).unwrap();
+            },
+        );
     }
 }

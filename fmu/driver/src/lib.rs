@@ -393,6 +393,7 @@ export_fmu!(DriverFmu);
 mod tests {
     use super::*;
     use fmu_export::instance::Instance;
+    use fmu_export::testing::{check_reset_keeps_file, ScratchDir};
     use std::path::Path;
 
     fn vr(name: &str) -> u32 {
@@ -401,10 +402,6 @@ mod tests {
 
     fn instance() -> Instance<DriverFmu> {
         fmu_export::testing::instance("driver", None)
-    }
-
-    fn serialised(i: &Instance<DriverFmu>) -> Vec<u8> {
-        fmu_export::testing::serialised(i)
     }
 
     /// A replay of `file` at 20 m/s, 1 s at 10 ms; the bits of the steering and the target.
@@ -431,39 +428,33 @@ mod tests {
 
     /// fmi2Reset keeps the replay table read: the reset instance is a fresh one (same
     /// serialised state) and replays bit for bit as one without parsing the file again; the
-    /// file rewritten in place is read again and replays as in a fresh instance.
+    /// file rewritten in place (the trace mirrored) is read again and replays as in a fresh
+    /// instance.
     #[test]
     fn reset_keeps_the_replay_table_while_its_file_reads_the_same() {
-        let dir =
-            std::env::temp_dir().join(format!("yawguard-driver-reset-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = ScratchDir::new("driver-reset");
         let file = dir.join("steering.csv");
         let text = sample_steering_csv();
         std::fs::write(&file, &text).unwrap();
-        let mut i = instance();
-        let first = run(&mut i, &file);
+        let (first, _) = check_reset_keeps_file(
+            instance,
+            &file,
+            run,
+            |m| m.read.loads(),
+            |file| {
+                // every angle's sign flipped
+                let mirrored: String = text
+                    .lines()
+                    .map(|l| match l.split_once(',') {
+                        Some((t, a)) if t != "time" => {
+                            format!("{t},{}\n", -a.parse::<f64>().unwrap())
+                        }
+                        _ => format!("{l}\n"),
+                    })
+                    .collect();
+                std::fs::write(file, mirrored).unwrap();
+            },
+        );
         assert!(first.iter().any(|b| f64::from_bits(*b).abs() > 0.01));
-        assert_eq!(i.model().read.loads(), 1);
-        i.reset().unwrap();
-        assert_eq!(serialised(&i), serialised(&instance()));
-        assert_eq!(run(&mut i, &file), first);
-        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
-
-        // the trace mirrored (every angle's sign flipped) in the same file, after the reset
-        i.reset().unwrap();
-        let mirrored: String = text
-            .lines()
-            .map(|l| match l.split_once(',') {
-                Some((t, a)) if t != "time" => format!("{t},{}\n", -a.parse::<f64>().unwrap()),
-                _ => format!("{l}\n"),
-            })
-            .collect();
-        std::fs::write(&file, mirrored).unwrap();
-        let other = run(&mut i, &file);
-        assert_eq!(i.model().read.loads(), 2);
-        assert_ne!(other, first);
-        assert_eq!(other, run(&mut instance(), &file));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -429,6 +429,7 @@ export_fmu!(SafetyFilterFmu);
 mod tests {
     use super::*;
     use fmu_export::instance::Instance;
+    use fmu_export::testing::{check_reset_keeps_file, ScratchDir};
     use std::path::Path;
 
     /// The generated resources/vehicle7.toml reads back as the calibrated set it was written
@@ -455,10 +456,6 @@ mod tests {
 
     fn instance() -> Instance<SafetyFilterFmu> {
         fmu_export::testing::instance("sf", None)
-    }
-
-    fn serialised(i: &Instance<SafetyFilterFmu>) -> Vec<u8> {
-        fmu_export::testing::serialised(i)
     }
 
     /// A run on the parameter file `file`: a car at 20 m/s turning less than the target
@@ -506,33 +503,26 @@ mod tests {
 
     /// fmi2Reset keeps the parameter set read: the reset instance is a fresh one (same
     /// serialised state) and reruns bit for bit as one without parsing the file again; the
-    /// file rewritten in place is read again and predicts as in a fresh instance.
+    /// file rewritten in place (a heavier car) is read again and predicts as in a fresh
+    /// instance.
     #[test]
     fn reset_keeps_the_parameter_set_while_the_file_reads_the_same() {
-        let dir = std::env::temp_dir().join(format!("yawguard-sf-reset-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = ScratchDir::new("sf-reset");
         let file = dir.join(PARAMETER_FILE);
         std::fs::write(&file, default_parameter_file()).unwrap();
-        let mut i = instance();
-        let first = run(&mut i, &file);
-        assert_eq!(i.model().read.loads(), 1);
-        i.reset().unwrap();
-        assert_eq!(serialised(&i), serialised(&instance()));
-        assert_eq!(run(&mut i, &file), first);
-        assert_eq!(i.model().read.loads(), 1, "parsed again though unchanged");
-
-        // the file rewritten in place with a heavier car, after the reset
-        i.reset().unwrap();
-        let mut set = ParameterSet::from_toml_str(&default_parameter_file(), "default").unwrap();
-        let m = set.get_by_name("mass").unwrap();
-        set.set_by_name("mass", m * 1.3).unwrap();
-        set.save(&file).unwrap();
-        let heavier = run(&mut i, &file);
-        assert_eq!(i.model().read.loads(), 2);
-        assert_ne!(heavier, first);
-        assert_eq!(heavier, run(&mut instance(), &file));
-        std::fs::remove_dir_all(&dir).unwrap();
+        check_reset_keeps_file(
+            instance,
+            &file,
+            run,
+            |m| m.read.loads(),
+            |file| {
+                let mut set =
+                    ParameterSet::from_toml_str(&default_parameter_file(), "default").unwrap();
+                let m = set.get_by_name("mass").unwrap();
+                set.set_by_name("mass", m * 1.3).unwrap();
+                set.save(file).unwrap();
+            },
+        );
     }
 
     /// A filter instantiated with its start values in a resources/ directory holding the
