@@ -8,88 +8,11 @@
 
 mod common;
 
-use common::{callbacks, quiet_logger};
+use common::{callbacks, quiet_logger, vr, Keeping};
 use fmu_export::entry;
 use fmu_export::ffi::*;
-use fmu_export::{Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
 use rand::{RngExt, SeedableRng};
-use serde::{Deserialize, Serialize};
 use std::ffi::{c_char, c_int, CString};
-
-#[derive(Clone, Serialize, Deserialize, Debug, PartialEq)]
-struct Fuzzed {
-    u: f64,
-    x: f64,
-    k: f64,
-    mode: i32,
-    label: String,
-    flag: bool,
-}
-
-impl FmuModel for Fuzzed {
-    fn info() -> ModelInfo {
-        ModelInfo {
-            model_name: "fuzzed",
-            model_identifier: "fuzzed",
-            description: "random call sequences",
-            version: "0.0.1",
-            default_experiment: None,
-            type_definitions: vec![],
-        }
-    }
-    fn variables() -> Vec<Variable<Self>> {
-        vec![
-            Variable::real("u", 1, |m: &Self| m.u)
-                .set_real(|m, v| m.u = v)
-                .input(0.0.into())
-                .unit("m/s")
-                .range(-100.0, 100.0),
-            Variable::real("k", 2, |m: &Self| m.k)
-                .set_real(|m, v| m.k = v)
-                .parameter(1.0.into())
-                .unit("1"),
-            Variable::real("x", 3, |m: &Self| m.x).output().unit("m"),
-            Variable::integer("mode", 4, |m: &Self| m.mode)
-                .set_integer(|m, v| m.mode = v)
-                .parameter(fmu_export::Start::Integer(0))
-                .integer_range(0, 3),
-            Variable::string("label", 5, |m: &Self| m.label.clone())
-                .set_string(|m, v| m.label = v)
-                .parameter(fmu_export::Start::String("a".into())),
-            Variable::boolean("flag", 6, |m: &Self| m.flag)
-                .set_boolean(|m, v| m.flag = v)
-                .input(fmu_export::Start::Boolean(false)),
-        ]
-    }
-    fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Fuzzed {
-            u: 0.0,
-            x: 0.0,
-            k: 1.0,
-            mode: 0,
-            label: String::new(),
-            flag: false,
-        })
-    }
-    fn initialize(&mut self, _log: &Log, _t: f64) -> Result<(), String> {
-        self.x = 0.0;
-        Ok(())
-    }
-    fn do_step(&mut self, _log: &Log, t: f64, h: f64) -> Result<StepOutcome, String> {
-        match self.mode {
-            1 if t > 0.5 => Err("mode 1: error".into()),
-            2 if t > 0.5 => Ok(StepOutcome::Discard {
-                reason: "mode 2: discard".into(),
-                terminate: true,
-            }),
-            3 if t > 0.5 => panic!("mode 3: panic in do_step"),
-            _ => {
-                self.x += self.k * self.u * h;
-                Ok(StepOutcome::Done)
-            }
-        }
-    }
-}
 
 fn valid(s: Fmi2Status) -> bool {
     matches!(
@@ -114,7 +37,7 @@ fn random_call_sequences_never_crash() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(18);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let guid = CString::new(fmu_export::instance::describe::<Fuzzed>().unwrap().1.guid).unwrap();
+    let guid = CString::new(fmu_export::instance::describe::<Keeping>().unwrap().1.guid).unwrap();
     let bad_guid = CString::new("{not-the-guid}").unwrap();
     let name = CString::new("fuzz").unwrap();
     let res = CString::new("file:///tmp/fuzz%20dir/resources/").unwrap();
@@ -154,7 +77,7 @@ fn random_call_sequences_never_crash() {
             };
             // SAFETY: valid strings and callbacks (the layer copies what it keeps).
             comp = unsafe {
-                entry::instantiate::<Fuzzed>(
+                entry::instantiate::<Keeping>(
                     name.as_ptr(),
                     ty,
                     g.as_ptr(),
@@ -174,7 +97,7 @@ fn random_call_sequences_never_crash() {
         let mut vr = [0u32; 8];
         for v in vr.iter_mut() {
             *v = if rng.random_bool(0.9) {
-                rng.random_range(1..=6)
+                rng.random_range(1..=vr::SCALE_FILE)
             } else {
                 rng.random_range(0..1000)
             };
@@ -204,7 +127,7 @@ fn random_call_sequences_never_crash() {
         // SAFETY: every pointer is valid for n elements or NULL; the layer must refuse NULL.
         let status = unsafe {
             match rng.random_range(0..24) {
-                0 => entry::setup_experiment::<Fuzzed>(
+                0 => entry::setup_experiment::<Keeping>(
                     comp,
                     rng.random_bool(0.5) as c_int,
                     1e-6,
@@ -212,17 +135,17 @@ fn random_call_sequences_never_crash() {
                     rng.random_bool(0.5) as c_int,
                     10.0,
                 ),
-                1 => entry::enter_initialization_mode::<Fuzzed>(comp),
-                2 => entry::exit_initialization_mode::<Fuzzed>(comp),
+                1 => entry::enter_initialization_mode::<Keeping>(comp),
+                2 => entry::exit_initialization_mode::<Keeping>(comp),
                 3..=5 => {
                     let h = if rng.random_bool(0.9) { 0.01 } else { reals[1] };
-                    let s = entry::do_step::<Fuzzed>(comp, t, h, 1);
+                    let s = entry::do_step::<Keeping>(comp, t, h, 1);
                     if s == Fmi2Status::Ok && h.is_finite() {
                         t += h;
                     }
                     s
                 }
-                6 => entry::get_real::<Fuzzed>(
+                6 => entry::get_real::<Keeping>(
                     comp,
                     vrp,
                     n,
@@ -232,43 +155,43 @@ fn random_call_sequences_never_crash() {
                         reals.as_mut_ptr()
                     },
                 ),
-                7 | 8 => entry::set_real::<Fuzzed>(comp, vrp, n, reals.as_ptr()),
-                9 => entry::get_integer::<Fuzzed>(comp, vrp, n, ints.as_mut_ptr()),
-                10 => entry::set_integer::<Fuzzed>(comp, vrp, n, ints.as_ptr()),
-                11 => entry::get_boolean::<Fuzzed>(comp, vrp, n, ints.as_mut_ptr()),
-                12 => entry::set_boolean::<Fuzzed>(comp, vrp, n, ints.as_ptr()),
+                7 | 8 => entry::set_real::<Keeping>(comp, vrp, n, reals.as_ptr()),
+                9 => entry::get_integer::<Keeping>(comp, vrp, n, ints.as_mut_ptr()),
+                10 => entry::set_integer::<Keeping>(comp, vrp, n, ints.as_ptr()),
+                11 => entry::get_boolean::<Keeping>(comp, vrp, n, ints.as_mut_ptr()),
+                12 => entry::set_boolean::<Keeping>(comp, vrp, n, ints.as_ptr()),
                 13 => {
                     let mut out: [*const c_char; 8] = [std::ptr::null(); 8];
-                    entry::get_string::<Fuzzed>(comp, vrp, n, out.as_mut_ptr())
+                    entry::get_string::<Keeping>(comp, vrp, n, out.as_mut_ptr())
                 }
-                14 => entry::set_string::<Fuzzed>(comp, vrp, n, strings.as_ptr()),
-                15 => entry::terminate::<Fuzzed>(comp),
-                16 => entry::reset::<Fuzzed>(comp),
+                14 => entry::set_string::<Keeping>(comp, vrp, n, strings.as_ptr()),
+                15 => entry::terminate::<Keeping>(comp),
+                16 => entry::reset::<Keeping>(comp),
                 17 => {
                     let mut st: Fmi2FmuState = std::ptr::null_mut();
-                    let s = entry::get_fmu_state::<Fuzzed>(comp, &mut st);
+                    let s = entry::get_fmu_state::<Keeping>(comp, &mut st);
                     if !st.is_null() {
                         states.push(st);
                     }
                     s
                 }
                 18 => match states.last() {
-                    Some(&st) => entry::set_fmu_state::<Fuzzed>(comp, st),
-                    None => entry::set_fmu_state::<Fuzzed>(comp, std::ptr::null_mut()),
+                    Some(&st) => entry::set_fmu_state::<Keeping>(comp, st),
+                    None => entry::set_fmu_state::<Keeping>(comp, std::ptr::null_mut()),
                 },
                 19 => match states.pop() {
-                    Some(mut st) => entry::free_fmu_state::<Fuzzed>(comp, &mut st),
-                    None => entry::free_fmu_state::<Fuzzed>(comp, std::ptr::null_mut()),
+                    Some(mut st) => entry::free_fmu_state::<Keeping>(comp, &mut st),
+                    None => entry::free_fmu_state::<Keeping>(comp, std::ptr::null_mut()),
                 },
                 20 => match states.last() {
                     Some(&st) => {
                         let mut size = 0usize;
-                        let s = entry::serialized_fmu_state_size::<Fuzzed>(comp, st, &mut size);
+                        let s = entry::serialized_fmu_state_size::<Keeping>(comp, st, &mut size);
                         if s == Fmi2Status::Ok && size < 1 << 20 {
                             let mut buf = vec![0 as c_char; size];
                             // a wrong (short) length now and then
                             let len = if rng.random_bool(0.1) { size / 2 } else { size };
-                            let s = entry::serialize_fmu_state::<Fuzzed>(
+                            let s = entry::serialize_fmu_state::<Keeping>(
                                 comp,
                                 st,
                                 buf.as_mut_ptr(),
@@ -280,7 +203,7 @@ fn random_call_sequences_never_crash() {
                                     buf[k] = buf[k].wrapping_add(1);
                                 }
                                 let mut back: Fmi2FmuState = std::ptr::null_mut();
-                                let s = entry::deserialize_fmu_state::<Fuzzed>(
+                                let s = entry::deserialize_fmu_state::<Keeping>(
                                     comp,
                                     buf.as_ptr(),
                                     buf.len(),
@@ -301,19 +224,19 @@ fn random_call_sequences_never_crash() {
                 },
                 21 => {
                     let mut v = 0.0;
-                    entry::get_real_status::<Fuzzed>(comp, rng.random_range(0..5), &mut v)
+                    entry::get_real_status::<Keeping>(comp, rng.random_range(0..5), &mut v)
                 }
                 22 => {
                     let mut v = 0;
-                    entry::get_boolean_status::<Fuzzed>(comp, rng.random_range(0..5), &mut v)
+                    entry::get_boolean_status::<Keeping>(comp, rng.random_range(0..5), &mut v)
                 }
                 _ => {
                     // free the instance (and its states) now and then
                     if rng.random_bool(0.2) {
                         for mut st in states.drain(..) {
-                            entry::free_fmu_state::<Fuzzed>(comp, &mut st);
+                            entry::free_fmu_state::<Keeping>(comp, &mut st);
                         }
-                        entry::free_instance::<Fuzzed>(comp);
+                        entry::free_instance::<Keeping>(comp);
                         comp = std::ptr::null_mut();
                     }
                     Fmi2Status::Ok
@@ -327,9 +250,9 @@ fn random_call_sequences_never_crash() {
         // SAFETY: the live instance and its states, freed once.
         unsafe {
             for mut st in states.drain(..) {
-                entry::free_fmu_state::<Fuzzed>(comp, &mut st);
+                entry::free_fmu_state::<Keeping>(comp, &mut st);
             }
-            entry::free_instance::<Fuzzed>(comp);
+            entry::free_instance::<Keeping>(comp);
         }
     }
     drop(cb_box);

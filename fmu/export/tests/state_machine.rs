@@ -1,127 +1,22 @@
 //! The FMI 2.0 Co-Simulation state machine of the export layer, call by call and state by
-//! state, on a small test model; and the C entry points' handling of panics, NULL pointers,
-//! wrong GUIDs and FMU states.
+//! state, on the test model of `common` (the one without a reinstantiate hook of its own);
+//! and the C entry points' handling of panics, NULL pointers, wrong GUIDs and FMU states.
 
 mod common;
 
-use common::{callbacks, count_logged, recording_logger};
+use common::{callbacks, count_logged, recording_logger, Integrator};
 use fmu_export::entry;
 use fmu_export::ffi::*;
 use fmu_export::instance::{describe, shared_table, Instance, State};
-use fmu_export::{Context, FmuModel, Log, ModelInfo, StepOutcome, Variable};
-use serde::{Deserialize, Serialize};
+use fmu_export::{Context, Log};
 use std::ffi::{c_char, c_int, CString};
-
-/// x' = u, with a parameter k that scales the output y = k x; mode selects a failure:
-/// 1 = error at t >= 0.5, 2 = discard at t >= 0.5, 3 = panic at t >= 0.5, 4 = the output
-/// becomes NaN at t >= 0.5.
-#[derive(Clone, Serialize, Deserialize, Debug, PartialEq)]
-struct Integrator {
-    u: f64,
-    x: f64,
-    k: f64,
-    gain: f64,
-    mode: i32,
-    y: f64,
-    label: String,
-    flag: bool,
-}
-
-impl FmuModel for Integrator {
-    fn info() -> ModelInfo {
-        ModelInfo {
-            model_name: "integrator",
-            model_identifier: "integrator",
-            description: "test integrator",
-            version: "0.0.1",
-            default_experiment: None,
-            type_definitions: vec![],
-        }
-    }
-    fn variables() -> Vec<Variable<Self>> {
-        vec![
-            Variable::real("u", 1, |m: &Self| m.u)
-                .set_real(|m, v| m.u = v)
-                .input(0.0.into())
-                .unit("m/s")
-                .range(-100.0, 100.0),
-            Variable::real("k", 2, |m: &Self| m.k)
-                .set_real(|m, v| m.k = v)
-                .parameter(1.0.into())
-                .unit("1"),
-            Variable::real("gain", 3, |m: &Self| m.gain)
-                .set_real(|m, v| m.gain = v)
-                .parameter(1.0.into())
-                .tunable()
-                .unit("1"),
-            Variable::real("y", 4, |m: &Self| m.y).output().unit("m"),
-            Variable::integer("mode", 5, |m: &Self| m.mode)
-                .set_integer(|m, v| m.mode = v)
-                .parameter(fmu_export::Start::Integer(0))
-                .integer_range(0, 4),
-            Variable::string("label", 6, |m: &Self| m.label.clone())
-                .set_string(|m, v| m.label = v)
-                .parameter(fmu_export::Start::String("hello".into())),
-            Variable::boolean("flag", 7, |m: &Self| m.flag)
-                .set_boolean(|m, v| m.flag = v)
-                .input(fmu_export::Start::Boolean(false)),
-        ]
-    }
-    fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Integrator {
-            u: 7.0, // overwritten by the table's start value
-            x: 0.0,
-            k: 0.0,
-            gain: 0.0,
-            mode: 0,
-            y: 0.0,
-            label: String::new(),
-            flag: true,
-        })
-    }
-    fn initialize(&mut self, _log: &Log, _t: f64) -> Result<(), String> {
-        self.x = 0.0;
-        self.y = self.k * self.gain * self.x;
-        Ok(())
-    }
-    fn do_step(&mut self, _log: &Log, t: f64, h: f64) -> Result<StepOutcome, String> {
-        if t >= 0.5 - 1e-12 {
-            match self.mode {
-                1 => return Err("model failure for the test".into()),
-                2 => {
-                    return Ok(StepOutcome::Discard {
-                        reason: "end reached".into(),
-                        terminate: true,
-                    })
-                }
-                3 => panic!("deliberate panic in do_step"),
-                4 => {
-                    self.y = f64::NAN;
-                    return Ok(StepOutcome::Done);
-                }
-                _ => {}
-            }
-        }
-        self.x += self.u * h;
-        self.y = self.k * self.gain * self.x;
-        Ok(StepOutcome::Done)
-    }
-}
 
 fn guid() -> String {
     describe::<Integrator>().unwrap().1.guid
 }
 
 fn new_inst() -> Instance<Integrator> {
-    Instance::new(
-        &guid(),
-        Context {
-            instance_name: "i".into(),
-            resources: None,
-        },
-        Log::silent(),
-    )
-    .unwrap()
+    common::new_inst()
 }
 
 /// An instance driven into `s`.
@@ -350,7 +245,7 @@ fn reset_without_the_hook_is_a_fresh_instance() {
     }
     i.reset().unwrap();
     let fresh = new_inst();
-    assert_eq!(i.model(), fresh.model());
+    assert_eq!(format!("{:?}", i.model()), format!("{:?}", fresh.model()));
     assert_eq!((i.state(), i.time()), (State::Instantiated, 0.0));
     assert_eq!(
         i.serialize(&i.snapshot().unwrap()).unwrap(),
