@@ -95,9 +95,9 @@ pub type CallResult<T = Fmi2Status> = Result<T, CallError>;
 
 /// Magic of a serialised FMU state.
 const STATE_MAGIC: &[u8; 8] = b"YAWGSTAT";
-/// Version of the header after the magic: the format version itself, then (since version
-/// 2) the layout tag ([`crate::layout`]) of what follows. The tag covers the layer's
-/// [`Snapshot`] and the model in it, so this number changes only with the header.
+/// Version of the header after the magic, which is this version itself and then the layout
+/// tag ([`crate::layout`]) of what follows. The tag covers the layer's [`Snapshot`] and the
+/// model in it, so this number changes only with the header.
 const STATE_FORMAT_VERSION: u16 = 2;
 /// The length of a serialised state's header: magic, format version, layout tag; the
 /// snapshot (postcard) follows.

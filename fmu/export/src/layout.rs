@@ -14,14 +14,14 @@
 //!
 //! Why a tag derived from the type, rather than a version number each model declares: a
 //! number is correct only while every author of every type nested in a state remembers to
-//! bump it, and the change that made this check necessary was exactly a forgotten bump (a
-//! field dropped from the policy FMU's state). The shape is traced from the type's serde
-//! `Deserialize` implementation, the same code that decodes the bytes, by a deserializer
-//! that records what it is asked for instead of reading anything ([`describe`]): every
-//! struct with its field names in order, every enum with all its variants, every sequence,
-//! map, option, tuple length and primitive type. What postcard would read differently
-//! changes the tag, with no one having to remember anything; there is no second list of
-//! fields to keep in step.
+//! bump it, including the authors of `control` and `dynamics` types who need not know that
+//! their type is part of an FMU's state; a field dropped without a bump is exactly what it
+//! would miss. The shape is traced from the type's serde `Deserialize` implementation, the
+//! same code that decodes the bytes, by a deserializer that records what it is asked for
+//! instead of reading anything ([`describe`]): every struct with its field names in order,
+//! every enum with all its variants, every sequence, map, option, tuple length and
+//! primitive type. What postcard would read differently changes the tag, with no one having
+//! to remember anything; there is no second list of fields to keep in step.
 //!
 //! What it does not see: a field whose meaning or unit changes while its name and type stay
 //! the same (rename the field with it); fields marked `#[serde(skip)]` (they are not in the
@@ -31,9 +31,14 @@
 //! A state type must be traceable: no `deserialize_any` (postcard cannot decode it either:
 //! no `#[serde(flatten)]` or untagged enums), no recursion but through an enum with a
 //! variant that ends it (an `Option` is always traced as `Some`, a sequence with one
-//! element, so a type that contains itself through them has no end), and a conversion (`#[serde(from = ...)]`) must not panic on
-//! zeros, empty strings and one-element sequences. The test `export_fmu!` adds to every FMU
-//! crate checks that its state traces.
+//! element, so a type that contains itself through them has no end), and a conversion
+//! (`#[serde(from = ...)]`) must not panic on zeros, empty strings and one-element
+//! sequences. The test `export_fmu!` adds to every FMU crate checks that its state traces.
+//!
+//! Cost: one pass over the type per variant of its largest enum (the layer's `State` has
+//! 8), each running the type's conversions; the layer traces each model once per process,
+//! at its first serialisation (for the reference FMU, whose conversion recomputes its
+//! outputs, about 1 ms in a release build; for the others under 0.1 ms).
 
 use serde::de::{
     self, DeserializeOwned, DeserializeSeed, EnumAccess, IntoDeserializer, MapAccess, SeqAccess,
