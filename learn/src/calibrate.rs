@@ -29,8 +29,9 @@
 //! A seeded share (`holdout`) of the training windows is never trained on; after every epoch
 //! the loss over them decides: the best parameters by held-out loss are the result, and a
 //! stage ends after `patience` epochs without improvement. Without held-out windows (holdout
-//! 0, or a share that rounds to none) the loss over all training windows decides. A stop request (Ctrl-C in the
-//! command) ends the loop after the current batch and keeps the best parameters too.
+//! 0, or a share that rounds to none) the loss over all training windows decides. A stop
+//! request (Ctrl-C in the command) ends the loop after the current batch and keeps the best
+//! parameters too.
 //!
 //! # Determinism
 //!
