@@ -17,7 +17,8 @@
 //!    slack-softened linearised slip limits, solved by Clarabel.
 //! 5. The first interval's pressures are applied; the solution is kept for the next warm
 //!    start. If the optimisation fails (non-finite values, solver failure) the output is the
-//!    AI proposal clipped to the bounds, with [`Status::Fallback`].
+//!    AI proposal clipped to the bounds and guarded against locking a wheel (below), with
+//!    [`Status::Fallback`]; on non-finite inputs the clipped proposal itself.
 //!
 //! Brake hydraulics ([`actuator`]): the model is driven by the wheel pressures the commands
 //! produce through the brake line of `dynamics::brake` (dead time, fractional intervals
@@ -40,7 +41,10 @@
 //! `min_speed` = 10 m/s up (wheel spin is stiff at low speed: at 5 ms steps the nominal
 //! reference vehicle's wheels go unstable below about 15 m/s, at 2.5 ms below about 8 m/s;
 //! `predict::tests::prediction_grid_is_stable_above_min_speed`). Below `min_speed` the filter
-//! passes the clipped proposal through ([`Status::Passive`]).
+//! passes the clipped proposal through ([`Status::Passive`]), guarded against locking a wheel
+//! without the prediction: a wheel whose measured braking slip is beyond its axle's limit is
+//! released, any other capped at the pressure whose brake torque the tyre takes at the limit
+//! slip and at the lowest one it was seen locking at since the optimisation last ran.
 
 pub mod actuator;
 pub mod gradient;
@@ -135,9 +139,11 @@ pub enum Status {
     /// The optimised pressures are applied.
     #[default]
     Ok,
-    /// The optimisation failed: the AI proposal clipped to the bounds is applied.
+    /// The optimisation failed: the AI proposal clipped to the bounds is applied, guarded
+    /// against locking a wheel (`SafetyFilter::guard_proposal`; not on non-finite inputs).
     Fallback,
-    /// Below `min_speed` (or not yet invoked): the clipped AI proposal passes through.
+    /// Below `min_speed` (or not yet invoked): the clipped AI proposal passes through, guarded
+    /// against locking a wheel (`SafetyFilter::guard_proposal`).
     Passive,
 }
 
@@ -375,6 +381,11 @@ pub struct SafetyFilter {
     /// the measured ay).
     #[serde(default)]
     load_filters: Option<(f64, [f64; 3], (f64, f64))>,
+    /// Per wheel, the estimated pressure at the wheel when its measured braking slip last
+    /// passed the limit while the filter passed the proposal through (a cap on the proposal
+    /// there, see [`SafetyFilter::guard_proposal`]); forgotten when the optimisation runs.
+    #[serde(default)]
+    lock_pressure: [Option<f64>; 4],
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -440,6 +451,7 @@ impl SafetyFilter {
             brake: Self::line(&params, config.interval),
             issued: None,
             load_filters: None,
+            lock_pressure: [None; 4],
             steer_history: History::default(),
             target_history: History::default(),
             output: FilterOutput {
@@ -533,6 +545,7 @@ impl SafetyFilter {
         self.brake = Self::line(&self.params(), self.config.interval);
         self.issued = None;
         self.load_filters = None;
+        self.lock_pressure = [None; 4];
         self.steer_history.clear();
         self.target_history.clear();
         self.output = FilterOutput {
@@ -620,13 +633,13 @@ impl SafetyFilter {
         let finite_inputs = inp.measurement.vx.is_finite()
             && x0.to_array().iter().all(|v| v.is_finite())
             && h.swa.iter().chain(&h.target).all(|v| v.is_finite());
+        let swa = inp.steering_wheel_angle;
         if !finite_inputs || inp.measurement.vx < c.min_speed {
-            let status = if finite_inputs {
-                Status::Passive
-            } else {
-                Status::Fallback
-            };
-            return self.finish_passthrough(ai, status);
+            if !finite_inputs {
+                return self.finish_passthrough(ai, ai, Status::Fallback);
+            }
+            let guarded = self.guard_proposal(&x0, swa, ai);
+            return self.finish_passthrough(guarded, ai, Status::Passive);
         }
         let model = self.model();
         let prep = Prepared {
@@ -651,7 +664,8 @@ impl SafetyFilter {
                     c.max_pressure,
                 );
                 if !ok {
-                    return self.finish_passthrough(ai, Status::Fallback);
+                    let guarded = self.guard_proposal(&x0, swa, ai);
+                    return self.finish_passthrough(guarded, ai, Status::Fallback);
                 }
                 c.iterations as u32
             }
@@ -679,16 +693,21 @@ impl SafetyFilter {
                         p = sol.p;
                         sol.iterations
                     }
-                    _ => return self.finish_passthrough(ai, Status::Fallback),
+                    _ => {
+                        let guarded = self.guard_proposal(&x0, swa, ai);
+                        return self.finish_passthrough(guarded, ai, Status::Fallback);
+                    }
                 }
             }
         };
         let x = model.rollout_from(&prefix, &h.swa, &h.actuator.wheel_pressures(&p));
         let v = evaluate(&c.weights, &h, &model.layout, &prep.p4, &x, &p, false);
         if !v.cost.is_finite() || p.iter().flatten().any(|q| !q.is_finite()) {
-            return self.finish_passthrough(ai, Status::Fallback);
+            let guarded = self.guard_proposal(&x0, swa, ai);
+            return self.finish_passthrough(guarded, ai, Status::Fallback);
         }
         let applied = p[0];
+        self.lock_pressure = [None; 4];
         self.solution = p;
         self.record(applied);
         self.output = FilterOutput {
@@ -708,12 +727,61 @@ impl SafetyFilter {
         self.issued = Some(applied);
     }
 
-    fn finish_passthrough(&mut self, ai: [f64; 4], status: Status) -> FilterOutput {
+    /// The clipped proposal `ai` as far as the measured state `x0` (steering `swa`) says it
+    /// keeps every wheel within its axle's slip limit ([`Weights::slip_limit`]): what passes
+    /// when the prediction is not used (below `min_speed`, or after a failed optimisation).
+    /// A wheel whose braking slip is beyond the limit is released (0 bar), and the estimated
+    /// pressure at its brake then (the brake line's) is remembered. Any other wheel's pressure
+    /// is capped at the one whose brake torque equals the tyre's braking force at the limit
+    /// slip (the prediction model's tyre at the wheel's load and slip angle now: the largest
+    /// steady torque that keeps it within the limit) and at the lowest pressure remembered for
+    /// it (the plant's tyre may lock earlier than the model's). The commands already in the
+    /// brake line still arrive.
+    fn guard_proposal(&mut self, x0: &State<f64>, swa: f64, ai: [f64; 4]) -> [f64; 4] {
+        let model = self.model();
+        let p = &model.params;
+        let p4: Params<DualSVec64<4>> = p.cast();
+        let (kappa, _) = predict::slip_ratios(&p4, &model.layout, &x0.to_array(), swa);
+        let o = dynamics::outputs(p, x0, &predict::input(swa, self.brake.pressure()));
+        let gain = [
+            p.brake_gain_front(),
+            p.brake_gain_front(),
+            p.brake_gain_rear(),
+            p.brake_gain_rear(),
+        ];
+        let wheel = self.brake.pressure();
+        let mut out = [0.0; 4];
+        for w in 0..4 {
+            let limit = self.config.weights.slip_limit(w);
+            if kappa[w] < -limit {
+                let locked = self.lock_pressure[w].map_or(wheel[w], |q| q.min(wheel[w]));
+                self.lock_pressure[w] = Some(locked);
+                continue;
+            }
+            let tan_alpha = o.slip_angle[w].tan();
+            let fx = dynamics::tyre::magic_formula(p, o.fz[w], tan_alpha, -limit).fx;
+            let cap = (fx.abs() * p.wheel_radius() / gain[w])
+                .min(self.lock_pressure[w].unwrap_or(f64::INFINITY));
+            if cap.is_finite() {
+                out[w] = ai[w].min(cap);
+            }
+        }
+        out
+    }
+
+    /// Ends an invocation without the optimisation: `pressure` (the clipped proposal `ai`
+    /// guarded by [`SafetyFilter::guard_proposal`], or `ai` itself) is applied.
+    fn finish_passthrough(
+        &mut self,
+        pressure: [f64; 4],
+        ai: [f64; 4],
+        status: Status,
+    ) -> FilterOutput {
         self.solution.clear();
-        self.record(ai);
+        self.record(pressure);
         self.output = FilterOutput {
-            pressure: ai,
-            intervention: 0.0,
+            pressure,
+            intervention: norm(pressure, ai),
             cost: 0.0,
             iterations: 0,
             max_slip: 0.0,

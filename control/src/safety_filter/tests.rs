@@ -640,3 +640,103 @@ fn load_filters_carry_the_roll_across_invocations() {
     f.reset();
     assert!(f.load_filters.is_none());
 }
+
+/// Below `min_speed` the filter does not predict, but a proposal that locks a wheel does not
+/// pass: the faulty AI's full pressure on the front right wheel of a slow car in a left turn
+/// (the J-turn's end on the reference plant) locks that wheel when passed through (slip
+/// ratio below -0.5 for most of the run); with the filter, on a plant without hydraulics and
+/// on one with a 40 ms dead time and a 30 ms lag, the pressure is capped at the wheel's
+/// limit-slip pressure (and released past the limit), so the slip stays near the front limit
+/// (0.12), and the other wheels' proposal (0 bar) passes unchanged.
+#[test]
+fn slow_car_does_not_lock_a_wheel_on_the_proposal() {
+    let ai = [0.0, 200.0, 0.0, 0.0];
+    for hydraulics in [false, true] {
+        let mut f = if hydraulics {
+            SafetyFilter::new(
+                Config {
+                    horizon: 16,
+                    brake_lag: Some(0.03),
+                    brake_dead_time: Some(0.04),
+                    ..Config::default()
+                },
+                &set(),
+            )
+            .unwrap()
+        } else {
+            filter(Mode::Gradient)
+        };
+        let p = f.params();
+        let swa = 1.5;
+        let x = cornering(&p, 9.0, swa);
+        let (mut filtered, mut open) = (LaggedPlant::new(x), LaggedPlant::new(x));
+        if !hydraulics {
+            for plant in [&mut filtered, &mut open] {
+                plant.line = BrakeLine::new(dynamics::BrakeCoefficients::new(0.0, 0.0, 1e-3));
+            }
+        }
+        let mut cmd = [0.0; 4];
+        let (mut locked_filtered, mut locked_open, mut worst) = (0, 0, 0.0_f64);
+        let n = 800;
+        for i in 0..n {
+            if i % 5 == 0 {
+                let inp = input_at(&p, &filtered.x, swa, filtered.x.yaw_rate, ai);
+                let out = f.step(i as f64 * 1e-3, &inp);
+                assert_eq!(out.status, Status::Passive, "{out:?}");
+                assert_eq!(
+                    [out.pressure[0], out.pressure[2], out.pressure[3]],
+                    [0.0; 3]
+                );
+                cmd = out.pressure;
+            }
+            filtered.step(&p, swa, cmd);
+            open.step(&p, swa, ai);
+            let k = |x: &State<f64>| outputs(&p, x, &predict::input(swa, ai)).slip_ratio[1];
+            let (kf, ko) = (k(&filtered.x), k(&open.x));
+            worst = worst.min(kf);
+            locked_filtered += usize::from(kf < -0.5);
+            locked_open += usize::from(ko < -0.5);
+        }
+        assert!(
+            locked_open > n / 2,
+            "hydraulics {hydraulics}: open loop locked {locked_open} ms"
+        );
+        assert!(
+            locked_filtered == 0 && worst > -0.2,
+            "hydraulics {hydraulics}: locked {locked_filtered} ms of {n}, worst slip {worst}"
+        );
+    }
+}
+
+/// Below `min_speed` a wheel seen past its slip limit is released, and from then on its
+/// proposal is capped at the pressure its brakes had then (the estimate of the brake line,
+/// here the command itself), until the optimisation runs again or the filter is reset; the
+/// other wheels' proposals pass.
+#[test]
+fn passive_guard_remembers_the_lock_pressure() {
+    let mut f = filter(Mode::Gradient);
+    let p = f.params();
+    let x = cornering(&p, 8.0, 1.0);
+    let mut locked = x;
+    locked.wheel_speed[1] *= 0.5;
+    let run = |f: &mut SafetyFilter, t: f64, x: &State<f64>, ai: [f64; 4]| {
+        let out = f.step(t, &input_at(&p, x, 1.0, x.yaw_rate, ai));
+        assert_eq!(out.status, Status::Passive);
+        out.pressure
+    };
+    assert_eq!(
+        run(&mut f, 0.0, &x, [10.0, 50.0, 0.0, 0.0]),
+        [10.0, 50.0, 0.0, 0.0]
+    );
+    assert_eq!(
+        run(&mut f, 0.005, &locked, [10.0, 200.0, 0.0, 0.0]),
+        [10.0, 0.0, 0.0, 0.0]
+    );
+    assert_eq!(
+        run(&mut f, 0.01, &x, [10.0, 200.0, 0.0, 0.0]),
+        [10.0, 50.0, 0.0, 0.0]
+    );
+    f.reset();
+    let free = run(&mut f, 0.0, &x, [10.0, 200.0, 0.0, 0.0]);
+    assert!(free[1] > 50.0 && free[1] < 200.0, "{free:?}");
+}
