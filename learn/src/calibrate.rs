@@ -94,11 +94,13 @@ pub struct Outcome {
     pub fitted: ParameterSet,
     /// Mean training loss of each epoch (over its batches).
     pub train_loss: Vec<f64>,
-    /// Held-out loss after each epoch.
+    /// Held-out loss after each epoch, by its stage's yardstick (its held-out windows, or its
+    /// training windows when none are held out; the geometric mean under the log objective),
+    /// so it may jump where a stage changes windows or objective.
     pub heldout_loss: Vec<f64>,
-    /// Held-out loss of the start guess.
+    /// Held-out loss of the start guess (the first stage's yardstick).
     pub heldout_start: f64,
-    /// Held-out loss of the fitted set (the best one).
+    /// Held-out loss of the fitted set (the best one; the last stage's yardstick).
     pub heldout_fitted: f64,
     /// Mean loss over every training window (the full-batch objective) at the start guess
     /// and at the fitted set.

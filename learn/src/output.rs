@@ -6,9 +6,11 @@
 //! - `OUT/report.json`: `{"wall_time_s", "epochs", "train_loss": [per epoch],
 //!   "validation": {"<trace>": {"<signal>": {"before": rmse, "after": rmse}}},
 //!   "parameters": {"<name>": {"start", "fitted", "min", "max", "free"}}}` plus
-//!   `heldout_loss`, `heldout_start`, `objective` (mean loss over all training and over all
-//!   held-out windows, at the start guess and at the fitted set), `stages`, `interrupted`, `windows`, `diverged_windows`,
-//!   `seed`, `threads`, `config`. Signal keys carry their unit ([`REPORT_KEYS`]): the yaw
+//!   `heldout_loss`, `heldout_start` (each epoch's by its stage's yardstick,
+//!   [`crate::calibrate::Outcome::heldout_loss`]), `objective` (mean loss over all training
+//!   and over all held-out windows, at the start guess and at the fitted set), `stages` (each
+//!   with its window length and stride and its window counts), `interrupted`, `windows`,
+//!   `diverged_windows`, `seed`, `threads`, `config`. Signal keys carry their unit ([`REPORT_KEYS`]): the yaw
 //!   rate is `yaw_rate_deg_s` (RMSE in deg/s); an RMSE of a diverged roll-out is `null`;
 //! - `OUT/loss.png`: training and held-out loss per epoch;
 //! - `OUT/validation_<trace>.png`: yaw rate, side slip, lateral acceleration and speed of the
