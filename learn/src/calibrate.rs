@@ -234,8 +234,7 @@ impl Split {
 fn split(
     train: &[Trace],
     cfg: &Config,
-    window: usize,
-    stride: usize,
+    (window, stride, holdout): (usize, usize, f64),
     rng: &mut rand_chacha::ChaCha8Rng,
 ) -> Result<Split> {
     let mut all = windows(train, window, stride);
@@ -247,14 +246,13 @@ fn split(
         };
         all.extend(windows(train, cfg.long_window, stride));
     }
-    if all.len() < 2 {
+    if all.is_empty() {
         bail!(
-            "{} window(s) of {window} samples in the training traces: need at least 2 (shorter windows or longer traces)",
-            all.len(),
+            "no window of {window} samples fits in the training traces (shorter windows or longer traces)"
         );
     }
     all.shuffle(rng);
-    let n_hold = ((all.len() as f64 * cfg.holdout).round() as usize).min(all.len() - 1);
+    let n_hold = ((all.len() as f64 * holdout).round() as usize).min(all.len() - 1);
     let mut heldout = all[..n_hold].to_vec();
     let mut train_ws = all[n_hold..].to_vec();
     heldout.sort();
@@ -284,7 +282,7 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
         spread: spreads(train),
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed);
-    let global = split(train, cfg, cfg.window, cfg.stride, &mut rng)?;
+    let global = split(train, cfg, (cfg.window, cfg.stride, cfg.holdout), &mut rng)?;
     // a stage with windows of its own splits them with a generator of its own, so the
     // stages that use the config's windows see the same random sequence either way
     let splits: Vec<Option<Split>> = cfg
@@ -304,9 +302,14 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
             let stride = st.stride.unwrap_or(window);
             let mut r =
                 rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ (0x9e37_79b9 * (si as u64 + 1)));
-            split(train, cfg, window, stride, &mut r)
-                .with_context(|| format!("stage {} ({})", si + 1, st.name))
-                .map(Some)
+            split(
+                train,
+                cfg,
+                (window, stride, st.holdout.unwrap_or(cfg.holdout)),
+                &mut r,
+            )
+            .with_context(|| format!("stage {} ({})", si + 1, st.name))
+            .map(Some)
         })
         .collect::<Result<_>>()?;
     let split_of = |si: usize| splits[si].as_ref().unwrap_or(&global);

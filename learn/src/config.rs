@@ -16,7 +16,10 @@
 //! patience = 6             # epochs without a better held-out loss before a stage ends
 //! lr = 0.01                # Adam step in normalised units (a fraction of each parameter's scale)
 //! lr_final = 0.1           # cosine schedule to lr * lr_final at the end of each stage
-//! frozen = ["mu"]          # never fitted (added to the defaults' environment/numerics constants)
+//! frozen = ["mu", "mass"]  # never fitted; REPLACES the default list ALWAYS_FROZEN (mu, air
+//!                          # density, MF nominal load and radius, numerical speeds, mass, lf,
+//!                          # lr, tracks): a name left out is fitted where a stage's group
+//!                          # frees it (`yawguard calibrate` warns about each one)
 //!
 //! [weights]                # loss weight per observable (0 leaves it out); wheel_speed sets all four
 //! yaw_rate = 1.0
@@ -33,6 +36,7 @@
 //! stride = 8999
 //! objective = "log"        # optional per-stage objective
 //! batch = 3                # optional per-stage batch
+//! holdout = 0.0            # optional per-stage held-out share (own windows, own split)
 //!
 //! [columns.yaw_rate]       # foreign traces: column name, gain, offset per signal (data::ColumnMap)
 //! name = "AVz"
@@ -83,12 +87,16 @@ pub struct Stage {
     /// Windows per Adam step in this stage (default: the config's `batch`).
     #[serde(default)]
     pub batch: Option<usize>,
+    /// Held-out share of this stage's windows (default: the config's `holdout`); 0 trains on
+    /// all of them, and the training windows then pick the stage's result.
+    #[serde(default)]
+    pub holdout: Option<f64>,
 }
 
 impl Stage {
     /// Whether this stage trains on windows of its own (not the config's).
     pub fn own_windows(&self) -> bool {
-        self.window.is_some() || self.stride.is_some()
+        self.window.is_some() || self.stride.is_some() || self.holdout.is_some()
     }
 }
 
@@ -179,6 +187,7 @@ impl Default for Config {
             stride: None,
             objective: None,
             batch: None,
+            holdout: None,
         };
         Config {
             start: "reference".into(),
@@ -286,6 +295,11 @@ impl Config {
                     bail!("{}: lr = {lr} must be positive", ctx());
                 }
             }
+            if let Some(h) = s.holdout {
+                if !(0.0..0.9).contains(&h) {
+                    bail!("{}: holdout = {h} must be in [0, 0.9)", ctx());
+                }
+            }
             if s.window == Some(0) || s.stride == Some(0) || s.batch == Some(0) {
                 bail!("{}: window, stride and batch must be at least 1", ctx());
             }
@@ -342,6 +356,18 @@ impl Config {
             }
         }
         (0..N_PARAMS).filter(|&i| free[i]).collect()
+    }
+
+    /// The names of [`ALWAYS_FROZEN`] that this config fits in some stage (a file's `frozen`
+    /// list replaces the default one, so leaving a name out frees it): worth a warning, since
+    /// mass, geometry and the numerical speeds are not meant to be fitted.
+    pub fn fitted_defaults(&self) -> Vec<&'static str> {
+        let free = self.ever_free();
+        ALWAYS_FROZEN
+            .iter()
+            .copied()
+            .filter(|n| index_of(n).is_some_and(|i| free[i]))
+            .collect()
     }
 
     /// Parameters free in at least one stage.
@@ -406,6 +432,22 @@ mod tests {
             .map(|&i| PARAM_INFO[i].name)
             .collect();
         assert_eq!(names, ["steering_ratio", "steering_compliance", "pky1"]);
+        // a file's list replaces the default one: the chassis group then frees mass and lf
+        assert!(Config::default().fitted_defaults().is_empty());
+        let c: Config = toml::from_str(
+            "frozen = [\"mu\", \"lr\"]\n[[stage]]\nname = \"s\"\nepochs = 1\n\
+             groups = [\"chassis\"]\n",
+        )
+        .unwrap();
+        let fitted = c.fitted_defaults();
+        assert!(
+            fitted.contains(&"mass") && fitted.contains(&"lf"),
+            "{fitted:?}"
+        );
+        assert!(
+            !fitted.contains(&"lr") && !fitted.contains(&"mu"),
+            "{fitted:?}"
+        );
     }
 
     #[test]

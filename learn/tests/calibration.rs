@@ -272,6 +272,7 @@ fn small_config(start: &std::path::Path, epochs: usize) -> Config {
             stride: None,
             objective: None,
             batch: None,
+            holdout: None,
         }],
         ..Config::default()
     }
@@ -441,6 +442,26 @@ fn a_whole_trace_stage_with_the_log_objective() {
     // the same seed gives the same set with a stage of its own windows too
     let again = calibrate(&traces, &cfg, &opts).unwrap();
     assert_eq!(out.fitted.to_toml_string(), again.fitted.to_toml_string());
+    // one trace alone fits too (one window, no held-out share: the structure bound of a
+    // single trace), and a window longer than it is refused clearly
+    let mut one = cfg.clone();
+    one.stages.remove(0);
+    one.stages[0].epochs = 2;
+    let single = calibrate(&traces[..1], &one, &opts).unwrap();
+    assert_eq!(single.stages[0].windows, (1, 0));
+    one.window = whole + 1;
+    one.stages[0].window = None;
+    let e = format!("{:#}", calibrate(&traces[..1], &one, &opts).unwrap_err());
+    assert!(e.contains("no window of"), "{e}");
+    // a stage's own held-out share splits its own windows
+    let mut held = cfg.clone();
+    held.stages[1].holdout = Some(0.5);
+    held.stages[1].epochs = 1;
+    let h = calibrate(&traces, &held, &opts).unwrap();
+    assert_eq!(h.stages[1].windows, (1, 2));
+    assert_eq!(h.stages[0].windows, out.stages[0].windows);
+    held.stages[1].holdout = Some(f64::NAN);
+    assert!(format!("{:#}", held.check().unwrap_err()).contains("holdout"));
     // a stage of 0-sample windows is refused
     let mut bad = cfg.clone();
     bad.stages[1].window = Some(0);

@@ -203,6 +203,14 @@ fn run_calibrate(
     if threads == Some(0) {
         anyhow::bail!("--threads must be at least 1");
     }
+    let fitted = cfg.fitted_defaults();
+    if !fitted.is_empty() {
+        eprintln!(
+            "warning: the config's `frozen` list replaces the default one, so these are fitted: \
+             {} (name them in `frozen` to keep them fixed)",
+            fitted.join(", ")
+        );
+    }
     let set = read_set(&traces, &cfg.columns)?;
     let overlap = set.overlap();
     if !overlap.is_empty() {
