@@ -16,7 +16,7 @@
 //! compute A_j S_j + B_j directly, and the loss (a dual number too) comes out with its
 //! gradient. Measured by `cargo run --release -p learn --bin bench_grad` (BENCHMARKS.md,
 //! "Calibration gradients"), CPU time per step of a 250-step window with the 54 parameters
-//! of the default config's last stage, 2026-12-18 on the Intel Xeon of BENCHMARKS.md:
+//! the default config's last stage freed then (60 now), 2026-12-18 on the Intel Xeon of BENCHMARKS.md:
 //!
 //! | method | us / step |
 //! |---|---|
