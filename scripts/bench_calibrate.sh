@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
 # Calibration benchmark (BENCHMARKS.md, "Calibration"). Modes:
 #   default    the default run: yawguard calibrate --traces runs/traces --out runs/bench_calibrate/default
-#   windows    what the window length L and stride s do to time and accuracy (12 epochs each)
-#   structure  the model-structure bound: fit on the validation traces themselves
+#   windows    what the window length L and stride s do to time and accuracy (12 epochs each,
+#              the default's three windowed stages: scripts/calib/stages123.toml)
+#   structure  the model-structure bound: the committed set fitted further on the validation
+#              traces themselves, by the validation metric (whole traces, log objective,
+#              scripts/calib/structure.toml)
+#   single     the same bound for each trace in $SINGLE alone (default: the three near-limit
+#              validation traces), 150 epochs
 #   ablation   which reference effect is the gap: the full reference against variants with
 #              one effect removed (open-loop replay, no fitting; learn example
 #              structure_ablation), then the structure bound against the traces of the
@@ -33,7 +38,8 @@ default)
 windows)
     for ls in "100 100" "250 250" "500 500" "250 125"; do
         set -- $ls
-        printf 'window = %s\nstride = %s\n' "$1" "$2" > "$OUT/L$1_s$2.toml"
+        { printf 'window = %s\nstride = %s\n' "$1" "$2"; cat scripts/calib/stages123.toml; } \
+            > "$OUT/L$1_s$2.toml"
         run "L$1_s$2" --traces "$TRACES" --config "$OUT/L$1_s$2.toml" --epochs 12
     done
     ;;
@@ -42,7 +48,24 @@ structure)
     mkdir -p "$s"
     ln -sfn "$(realpath "$TRACES/validation")" "$s/train"
     ln -sfn "$(realpath "$TRACES/validation")" "$s/validation"
-    run structure --traces "$s"
+    run structure --traces "$s" --config scripts/calib/structure.toml
+    ;;
+single)
+    sed -e 's/^epochs = 40/epochs = 150/' -e 's/^patience = 40/patience = 150/' \
+        -e 's/^lr = 0.002/lr = 0.004/' scripts/calib/structure.toml > "$OUT/single.toml"
+    for t in ${SINGLE:-jturn_150deg_right fmvss126_150deg_right_90kmh fmvss126_110deg_right}; do
+        s="$OUT/traces_single_$t"
+        mkdir -p "$s/train"
+        cp "$TRACES/validation/$t.csv" "$s/train/"
+        python3 - "$TRACES/validation/manifest.json" "$s/train/manifest.json" "$t" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+m["maneuvers"] = [x for x in m["maneuvers"] if x["name"] == sys.argv[3]]
+json.dump(m, open(sys.argv[2], "w"), indent=1)
+PY
+        ln -sfn "$(realpath "$s/train")" "$s/validation"
+        run "single_$t" --traces "$s" --config "$OUT/single.toml"
+    done
     ;;
 ablation)
     cargo build --release --quiet -p learn --example structure_ablation
@@ -54,7 +77,7 @@ ablation)
     done
     ;;
 summary) ;;
-*) echo "unknown mode '$mode' (default, windows, structure, ablation, summary)" >&2; exit 2 ;;
+*) echo "unknown mode '$mode' (default, windows, structure, single, ablation, summary)" >&2; exit 2 ;;
 esac
 python3 - "$OUT" <<'PY'
 import json, pathlib, sys
