@@ -473,6 +473,59 @@ mod tests {
         assert_eq!(t.inputs[0].brake_pressure, [0.0; 4]);
     }
 
+    /// A test-rig export in rpm and MPa, mapped by the `[columns]` tables of a config file
+    /// (as `yawguard calibrate --config` reads them).
+    #[test]
+    fn rpm_and_mpa_through_a_config_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let wheels = ["fl", "fr", "rl", "rr"];
+        let mut header = "time,steering_wheel_angle,vx,vy,ax,ay,yaw_rate".to_string();
+        for w in wheels {
+            header += &format!(",P_{w}_MPa,N_{w}_rpm");
+        }
+        let row = |t: f64| {
+            let mut r = format!("{t},0.1,20,0,0,0,0");
+            for (i, _) in wheels.iter().enumerate() {
+                r += &format!(",{},{}", 0.5 * (i + 1) as f64, 600.0 + i as f64);
+            }
+            r
+        };
+        let p = write(
+            dir.path(),
+            "rig.csv",
+            &format!("{header}\n{}\n{}\n", row(0.0), row(0.001)),
+        );
+        let mut cfg = String::new();
+        for w in wheels {
+            cfg += &format!(
+                "[columns.brake_pressure_{w}]\nname = \"P_{w}_MPa\"\ngain = 10.0\n\
+                 [columns.wheel_speed_{w}]\nname = \"N_{w}_rpm\"\ngain = 0.10471975511965977\n"
+            );
+        }
+        let cfg_path = write(dir.path(), "calib.toml", &cfg);
+        let c = crate::config::Config::load(&cfg_path).unwrap();
+        let t = read_trace(&p, &c.columns).unwrap();
+        assert!(t.has_wheel_speeds);
+        for i in 0..4 {
+            let bar = t.inputs[1].brake_pressure[i];
+            assert!((bar - 5.0 * (i + 1) as f64).abs() < 1e-12, "{bar} bar");
+            let omega = t.obs[1][6 + i];
+            let want = (600.0 + i as f64) * std::f64::consts::PI / 30.0;
+            assert!((omega - want).abs() < 1e-12, "{omega} rad/s");
+        }
+        // a misspelt signal in the file is refused with the list of known ones
+        let bad = write(
+            dir.path(),
+            "bad.toml",
+            "[columns.wheel_speed_f]\nname = \"x\"\n",
+        );
+        let e = format!("{:#}", crate::config::Config::load(&bad).unwrap_err());
+        assert!(
+            e.contains("columns.wheel_speed_f") && e.contains("wheel_speed_fl"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn clear_errors() {
         let dir = tempfile::tempdir().unwrap();

@@ -363,6 +363,36 @@ fn same_seed_same_parameters_whatever_the_thread_count() {
     let _ = NOBS;
 }
 
+/// A stop request (what Ctrl-C sets in `yawguard calibrate`) ends the run after the current
+/// batch: one epoch recorded, the run marked interrupted, and the result the best set seen
+/// (here the one Adam step, which lowers the held-out loss), not the start guess.
+#[test]
+fn a_stop_request_keeps_the_best_parameters_so_far() {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let traces = train_set(truth().params());
+    let dir = tempfile::tempdir().unwrap();
+    let start = dir.path().join("start.toml");
+    perturbed().save(&start).unwrap();
+    let cfg = small_config(&start, 50);
+    let o = calibrate(
+        &traces,
+        &cfg,
+        &Options {
+            seed: 3,
+            stop: Some(Arc::new(AtomicBool::new(true))),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(o.interrupted);
+    assert_eq!(o.epochs, 1);
+    assert_eq!(o.train_loss.len(), 1);
+    let best = o.heldout_loss[0];
+    assert!(best < o.heldout_start, "{best} vs {}", o.heldout_start);
+    assert_ne!(o.fitted.to_toml_string(), perturbed().to_toml_string());
+}
+
 /// `long_window` adds windows of that length to the same objective (held out and trained on
 /// like the others), inside the traces, and the fit still lowers the held-out loss.
 #[test]
