@@ -229,11 +229,14 @@ impl Default for Config {
                     Some(0.005),
                 ),
                 // 3 s windows, each window's relative error alike: the drift that a
-                // near-limit roll-out accumulates, without letting those traces decide alone
+                // near-limit roll-out accumulates, without letting those traces decide alone.
+                // 2999 steps tile a 9000-sample trace with 3 windows (3000 leave the last 3 s
+                // out); no held-out share: a few long windows held out select by chance.
                 Stage {
-                    window: Some(3000),
+                    window: Some(2999),
                     objective: Some(Objective::Log),
                     batch: Some(4),
+                    holdout: Some(0.0),
                     ..stage(
                         "all, 3 s windows",
                         20,
