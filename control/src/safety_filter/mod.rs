@@ -44,7 +44,9 @@
 //! passes the clipped proposal through ([`Status::Passive`]), guarded against locking a wheel
 //! without the prediction: a wheel whose measured braking slip is beyond its axle's limit is
 //! released, any other capped at the pressure whose brake torque the tyre takes at the limit
-//! slip and at the lowest one it was seen locking at since the optimisation last ran.
+//! slip and at the pressure at the onset of its last lock, which rises again at
+//! `lock_recovery_rate` while the wheel stays within its limit; below `guard_cutoff_speed`
+//! (2 m/s) the guard hands the brakes back and the clipped proposal passes unguarded.
 
 pub mod actuator;
 pub mod gradient;
@@ -143,7 +145,7 @@ pub enum Status {
     /// against locking a wheel (`SafetyFilter::guard_proposal`; not on non-finite inputs).
     Fallback,
     /// Below `min_speed` (or not yet invoked): the clipped AI proposal passes through, guarded
-    /// against locking a wheel (`SafetyFilter::guard_proposal`).
+    /// against locking a wheel above `guard_cutoff_speed` (`SafetyFilter::guard_proposal`).
     Passive,
 }
 
@@ -189,6 +191,15 @@ pub struct Config {
     pub max_pressure: f64,
     /// No optimisation below this speed [m/s].
     pub min_speed: f64,
+    /// Below this |vx| [m/s] the passive guard hands the brakes back: the clipped proposal
+    /// passes unguarded (`SafetyFilter::guard_proposal`), as production ABS does below its
+    /// cut-off speed; in [0, `min_speed`].
+    #[serde(default = "default_guard_cutoff_speed")]
+    pub guard_cutoff_speed: f64,
+    /// Rate [bar/s] at which the passive guard's memory of a wheel's lock pressure rises again
+    /// while that wheel's slip is within its limit (`SafetyFilter::guard_proposal`); > 0.
+    #[serde(default = "default_lock_recovery_rate")]
+    pub lock_recovery_rate: f64,
     /// Loss weights and limits.
     pub weights: Weights,
     /// QP mode settings.
@@ -205,6 +216,22 @@ pub struct Config {
 
 fn default_step_size_max() -> f64 {
     0.5
+}
+
+/// 2 m/s (7.2 km/h): the filter's slip ratio is (omega R - vx) / max(|vx|, `slip_v_low`) with
+/// the calibrated set's `slip_v_low` = 5 m/s, so near standstill a braked wheel's slip says
+/// little about its grip (a wheel that stops a few tenths of a second before the car reads
+/// "locked" down to 0.6 m/s), while a wheel locked from 2 m/s slides at most v^2 / (2 mu g)
+/// = 0.2 m at mu 1 (0.4 m at mu 0.5), at a speed where no yaw motion worth guarding is left.
+fn default_guard_cutoff_speed() -> f64 {
+    2.0
+}
+
+/// 100 bar/s: a wheel that locked at p bar is allowed p again once it has spun up, and 10 bar
+/// more per 100 ms it stays within its limit, the slow build-up phase of an ABS cycle (the
+/// memory is forgotten when it reaches `max_pressure`, 2 s from 0 at the defaults).
+fn default_lock_recovery_rate() -> f64 {
+    100.0
 }
 
 /// [`Config::horizon`] for a horizon that follows from the brake line's dead time.
@@ -232,6 +259,8 @@ impl Default for Config {
             step_size_max: default_step_size_max(),
             max_pressure: 200.0,
             min_speed: 10.0,
+            guard_cutoff_speed: default_guard_cutoff_speed(),
+            lock_recovery_rate: default_lock_recovery_rate(),
             weights: Weights::default(),
             qp: QpSettings::default(),
             brake_lag: None,
@@ -286,6 +315,16 @@ impl Config {
         nonneg("step_size", self.step_size)?;
         nonneg("step_size_max", self.step_size_max)?;
         nonneg("min_speed", self.min_speed)?;
+        nonneg("guard_cutoff_speed", self.guard_cutoff_speed)?;
+        if self.guard_cutoff_speed > self.min_speed {
+            return Err(format!(
+                "guard_cutoff_speed = {} m/s: must be in [0, min_speed = {} m/s] (above \
+                 min_speed the optimisation relies on the same slip ratios, and a failed one \
+                 falls back to the guard)",
+                self.guard_cutoff_speed, self.min_speed
+            ));
+        }
+        pos("lock_recovery_rate", self.lock_recovery_rate)?;
         let w = &self.weights;
         for (n, v) in [
             ("weight_yaw_rate", w.yaw),
@@ -381,11 +420,10 @@ pub struct SafetyFilter {
     /// the measured ay).
     #[serde(default)]
     load_filters: Option<(f64, [f64; 3], (f64, f64))>,
-    /// Per wheel, the estimated pressure at the wheel when its measured braking slip last
-    /// passed the limit while the filter passed the proposal through (a cap on the proposal
+    /// Per wheel, the passive guard's memory of the wheel's last lock (a cap on the proposal
     /// there, see [`SafetyFilter::guard_proposal`]); forgotten when the optimisation runs.
     #[serde(default)]
-    lock_pressure: [Option<f64>; 4],
+    lock_memory: [Option<LockMemory>; 4],
     steer_history: History,
     target_history: History,
     /// The last output.
@@ -393,6 +431,17 @@ pub struct SafetyFilter {
     /// The QP solver kept between invocations (not state: rebuilt when empty).
     #[serde(skip)]
     qp_cache: qp::QpCache,
+}
+
+/// What the passive guard remembers of one wheel's last lock ([`SafetyFilter::guard_proposal`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+struct LockMemory {
+    /// The estimated pressure at the wheel at the lock's onset (the first guarded invocation
+    /// that saw its slip past the limit), raised by [`Config::lock_recovery_rate`] times the
+    /// interval at each later guarded invocation that sees the slip within the limit \[bar\].
+    pressure: f64,
+    /// The wheel's slip was past the limit at the last guarded invocation.
+    locked: bool,
 }
 
 /// Longest time between invocations \[s\] over which the load-transfer filters are carried
@@ -451,7 +500,7 @@ impl SafetyFilter {
             brake: Self::line(&params, config.interval),
             issued: None,
             load_filters: None,
-            lock_pressure: [None; 4],
+            lock_memory: [None; 4],
             steer_history: History::default(),
             target_history: History::default(),
             output: FilterOutput {
@@ -545,7 +594,7 @@ impl SafetyFilter {
         self.brake = Self::line(&self.params(), self.config.interval);
         self.issued = None;
         self.load_filters = None;
-        self.lock_pressure = [None; 4];
+        self.lock_memory = [None; 4];
         self.steer_history.clear();
         self.target_history.clear();
         self.output = FilterOutput {
@@ -707,7 +756,7 @@ impl SafetyFilter {
             return self.finish_passthrough(guarded, ai, Status::Fallback);
         }
         let applied = p[0];
-        self.lock_pressure = [None; 4];
+        self.lock_memory = [None; 4];
         self.solution = p;
         self.record(applied);
         self.output = FilterOutput {
@@ -730,14 +779,32 @@ impl SafetyFilter {
     /// The clipped proposal `ai` as far as the measured state `x0` (steering `swa`) says it
     /// keeps every wheel within its axle's slip limit ([`Weights::slip_limit`]): what passes
     /// when the prediction is not used (below `min_speed`, or after a failed optimisation).
-    /// A wheel whose braking slip is beyond the limit is released (0 bar), and the estimated
-    /// pressure at its brake then (the brake line's) is remembered. Any other wheel's pressure
-    /// is capped at the one whose brake torque equals the tyre's braking force at the limit
-    /// slip (the prediction model's tyre at the wheel's load and slip angle now: the largest
-    /// steady torque that keeps it within the limit) and at the lowest pressure remembered for
-    /// it (the plant's tyre may lock earlier than the model's). The commands already in the
-    /// brake line still arrive.
+    ///
+    /// - Below [`Config::guard_cutoff_speed`] (|vx|) `ai` passes unguarded and the memory is
+    ///   forgotten: near standstill the slip ratio says little, and a guard that releases a
+    ///   stopping car's brakes keeps it from coming to rest.
+    /// - A wheel whose braking slip is beyond the limit is released (0 bar). At the onset of
+    ///   such a lock (the first guarded invocation past the limit) the estimated pressure at its
+    ///   brake then (the brake line's) is remembered ([`LockMemory`]): the pressure that locked
+    ///   it, not the lower ones the line decays through while the wheel is still locked after
+    ///   the release, which would ratchet the memory down to nothing.
+    /// - Any other wheel's pressure is capped at the one whose brake torque equals the tyre's
+    ///   braking force at the limit slip (the prediction model's tyre at the wheel's load and
+    ///   slip angle now: the largest steady torque that keeps it within the limit) and at the
+    ///   remembered lock pressure (the plant's tyre may lock earlier than the model's). From
+    ///   the second guarded invocation with the wheel within its limit on, the memory rises at
+    ///   [`Config::lock_recovery_rate`] (rate x interval per invocation) and is forgotten once
+    ///   it reaches `max_pressure`, so one lock (on a patch of low friction, or in the
+    ///   transient of a step in pressure) does not keep the wheel from braking for the rest of
+    ///   the stop; a new lock replaces it with that lock's onset pressure.
+    ///
+    /// The commands already in the brake line still arrive.
     fn guard_proposal(&mut self, x0: &State<f64>, swa: f64, ai: [f64; 4]) -> [f64; 4] {
+        let c = self.config;
+        if x0.vx.abs() < c.guard_cutoff_speed {
+            self.lock_memory = [None; 4];
+            return ai;
+        }
         let model = self.model();
         let p = &model.params;
         let p4: Params<DualSVec64<4>> = p.cast();
@@ -750,18 +817,35 @@ impl SafetyFilter {
             p.brake_gain_rear(),
         ];
         let wheel = self.brake.pressure();
+        let rise = c.lock_recovery_rate * c.interval;
         let mut out = [0.0; 4];
         for w in 0..4 {
-            let limit = self.config.weights.slip_limit(w);
+            let limit = c.weights.slip_limit(w);
+            let memory = &mut self.lock_memory[w];
             if kappa[w] < -limit {
-                let locked = self.lock_pressure[w].map_or(wheel[w], |q| q.min(wheel[w]));
-                self.lock_pressure[w] = Some(locked);
+                *memory = Some(match *memory {
+                    Some(m) if m.locked => m,
+                    _ => LockMemory {
+                        pressure: wheel[w],
+                        locked: true,
+                    },
+                });
                 continue;
+            }
+            if let Some(m) = memory.as_mut() {
+                if m.locked {
+                    m.locked = false;
+                } else {
+                    m.pressure += rise;
+                }
+            }
+            if memory.is_some_and(|m| m.pressure >= c.max_pressure) {
+                *memory = None;
             }
             let tan_alpha = o.slip_angle[w].tan();
             let fx = dynamics::tyre::magic_formula(p, o.fz[w], tan_alpha, -limit).fx;
             let cap = (fx.abs() * p.wheel_radius() / gain[w])
-                .min(self.lock_pressure[w].unwrap_or(f64::INFINITY));
+                .min(memory.map_or(f64::INFINITY, |m| m.pressure));
             if cap.is_finite() {
                 out[w] = ai[w].min(cap);
             }

@@ -740,3 +740,315 @@ fn passive_guard_remembers_the_lock_pressure() {
     let free = run(&mut f, 0.0, &x, [10.0, 200.0, 0.0, 0.0]);
     assert!(free[1] > 50.0 && free[1] < 200.0, "{free:?}");
 }
+
+/// Read the passive guard's memory of wheel `w`'s lock pressure \[bar\].
+fn remembered(f: &SafetyFilter, w: usize) -> Option<f64> {
+    f.lock_memory[w].map(|m| m.pressure)
+}
+
+/// One filter invocation of a [`stop_on_reference`] run.
+struct Invocation {
+    t: f64,
+    vx: f64,
+    /// The filter's output \[bar\].
+    pressure: [f64; 4],
+    /// The filter's estimate of the pressure at the wheels \[bar\].
+    wheel: [f64; 4],
+    /// The guard's memory after the invocation \[bar\].
+    memory: [Option<f64>; 4],
+}
+
+/// One 1 ms sample of the plant in a [`stop_on_reference`] run: time, vx, slip ratios.
+struct Sample {
+    t: f64,
+    vx: f64,
+    slip: [f64; 4],
+}
+
+/// A [`stop_on_reference`] run: the filter's invocations, the plant every 1 ms and the
+/// distance travelled \[m\].
+struct Stop {
+    invocations: Vec<Invocation>,
+    samples: Vec<Sample>,
+    distance: f64,
+}
+
+/// A straight stop on the reference plant (`dynamics::reference`, the stand-in for the real
+/// car: a different model from the filter's, with its own tyres, relaxation and a 40 ms / 30
+/// ms brake line) on a road of friction `mu` from 9 m/s, every wheel proposed `ai` bar, the
+/// filter (`cfg`, predicting with the car's nominal Vehicle7 mapping and its brake line)
+/// invoked every 5 ms for 6 s.
+fn stop_on_reference(cfg: Config, mu: f64, ai: [f64; 4]) -> Stop {
+    use dynamics::reference::ReferenceVehicle;
+    let mut rp = RefParams::default();
+    rp.set_by_name("mu", mu).unwrap();
+    let mut car = ReferenceVehicle::straight(rp, 9.0, 0.0);
+    let mut f = SafetyFilter::new(cfg, &set()).unwrap();
+    let (mut invocations, mut samples, mut distance) = (Vec::new(), Vec::new(), 0.0);
+    let mut u = Input::steer(0.0);
+    for i in 0..6000 {
+        let t = i as f64 * 1e-3;
+        let o = car.outputs();
+        if i % 5 == 0 {
+            let measurement = Measurement {
+                ax: o.ax,
+                ay: o.ay,
+                vx: o.vx,
+                vy: o.vy,
+                yaw_rate: o.yaw_rate,
+                wheel_speed: o.wheel_speed,
+            };
+            let inp = FilterInput {
+                measurement,
+                steering_wheel_angle: 0.0,
+                yaw_rate_target: 0.0,
+                ai_pressure: ai,
+            };
+            let out = f.step(t, &inp);
+            assert_eq!(out.status, Status::Passive);
+            u.brake_pressure = out.pressure;
+            invocations.push(Invocation {
+                t,
+                vx: o.vx,
+                pressure: out.pressure,
+                wheel: f.wheel_pressure(),
+                memory: std::array::from_fn(|w| remembered(&f, w)),
+            });
+        }
+        samples.push(Sample {
+            t,
+            vx: o.vx,
+            slip: o.slip_ratio,
+        });
+        car.step(&u, 1e-3);
+        distance += car.outputs().vx * 1e-3;
+    }
+    Stop {
+        invocations,
+        samples,
+        distance,
+    }
+}
+
+/// Below `min_speed` a wheel released past its slip limit keeps, as its cap, the pressure at
+/// the lock's onset, not the lower ones its brake line decays through while the wheel is
+/// still locked after the release; once it has spun up it brakes again at that pressure.
+/// The reference plant at mu 0.5 from 9 m/s, 200 bar proposed on every wheel: each wheel's
+/// first lock (the first invocation that releases it) starts with its brake at some pressure
+/// p0 (tens of bar, still rising through the line); during the lock the memory stays within
+/// 0.5 bar of p0, and the first command after it is at least p0 - 0.5 bar. (Before, the
+/// memory followed the line down to 17 bar on the front wheels in the first lock, 2-7 bar
+/// later, and the car was still at 5.8 m/s after 6 s.)
+#[test]
+fn released_wheel_brakes_again_at_its_lock_pressure() {
+    let tol = 0.5;
+    let inv = stop_on_reference(Config::default(), 0.5, [200.0; 4]).invocations;
+    for w in 0..4 {
+        let start = inv
+            .iter()
+            .position(|k| k.pressure[w] == 0.0)
+            .unwrap_or_else(|| panic!("wheel {w} never released"));
+        let p0 = inv[start].wheel[w];
+        assert!(p0 > 20.0, "wheel {w}: lock onset at {p0} bar");
+        let end = start
+            + inv[start..]
+                .iter()
+                .position(|k| k.pressure[w] > 0.0)
+                .unwrap_or_else(|| panic!("wheel {w} released for good"));
+        for k in &inv[start..end] {
+            let m = k.memory[w].unwrap_or(0.0);
+            assert!(
+                m >= p0 - tol,
+                "wheel {w} at {:.3} s: remembered {m} bar, the lock began at {p0} bar",
+                k.t
+            );
+        }
+        let again = inv[end].pressure[w];
+        assert!(
+            again >= p0 - tol,
+            "wheel {w} at {:.3} s: brakes again at {again} bar, locked at {p0} bar",
+            inv[end].t
+        );
+    }
+}
+
+/// A stop under the passive guard: from 9 m/s with 200 bar proposed on every wheel, on the
+/// reference plant at mu 1 and 0.5, the car comes to rest (|vx| < 0.05 m/s from then on, with
+/// the pitch rebound at the stop included) within 4 s, in at most 2.5 times the ideal
+/// distance v^2 / (2 mu g) (the guard releases and re-applies through a 70 ms brake line:
+/// about 2.1 and 1.8 times; before, 3.1 times at mu 1 and no stop at mu 0.5), and above
+/// `guard_cutoff_speed` no wheel stays locked (plant slip ratio below -0.5) for more than
+/// 150 ms at a time. Below the cut-off the proposal passes (200 bar on every wheel).
+#[test]
+fn passive_guard_brings_the_car_to_rest() {
+    let cfg = Config::default();
+    for mu in [1.0, 0.5] {
+        let Stop {
+            invocations: inv,
+            samples,
+            distance,
+        } = stop_on_reference(cfg, mu, [200.0; 4]);
+        let ideal = 81.0 / (2.0 * mu * 9.81);
+        assert!(
+            distance < 2.5 * ideal,
+            "mu {mu}: {distance} m to stop, ideal {ideal} m"
+        );
+        let moving = samples.iter().rposition(|s| s.vx.abs() >= 0.05).unwrap();
+        let rest = samples[moving].t + 1e-3;
+        assert!(rest < 4.0, "mu {mu}: at rest only from {rest} s");
+        let mut longest = [0usize; 4];
+        let mut run = [0usize; 4];
+        for s in &samples {
+            for w in 0..4 {
+                run[w] = if s.vx > cfg.guard_cutoff_speed && s.slip[w] < -0.5 {
+                    run[w] + 1
+                } else {
+                    0
+                };
+                longest[w] = longest[w].max(run[w]);
+            }
+        }
+        assert!(
+            longest.iter().all(|&n| n <= 150),
+            "mu {mu}: longest locks {longest:?} ms"
+        );
+        for k in inv.iter().filter(|k| k.vx.abs() < cfg.guard_cutoff_speed) {
+            assert_eq!(k.pressure, [200.0; 4], "mu {mu} at {:.3} s", k.t);
+        }
+    }
+}
+
+/// Below `guard_cutoff_speed` the passive guard hands the brakes back: a wheel that reads
+/// locked (stopped while the car rolls at 1.5 m/s) keeps the proposal, which passes clipped
+/// and unguarded, and the guard's memory is forgotten; above it (3 m/s) the same wheel is
+/// released, and the other wheels are capped at their limit-slip pressure.
+#[test]
+fn guard_hands_the_brakes_back_below_the_cutoff() {
+    let ai = [250.0, 200.0, 150.0, -5.0];
+    for (vx, guarded) in [(1.5, false), (3.0, true)] {
+        let mut f = SafetyFilter::new(Config::default(), &set()).unwrap();
+        let p = f.params();
+        let mut x = State::straight(&p, vx);
+        x.wheel_speed[1] = 0.0;
+        let out = f.step(0.0, &input_at(&p, &x, 0.0, 0.0, ai));
+        assert_eq!(out.status, Status::Passive);
+        if guarded {
+            assert_eq!(out.pressure[1], 0.0, "{vx} m/s: {out:?}");
+            assert!(remembered(&f, 1).is_some());
+            assert!(out.pressure[0] < 200.0, "{vx} m/s: {out:?}");
+        } else {
+            assert_eq!(out.pressure, [200.0, 200.0, 150.0, 0.0], "{vx} m/s");
+            assert_eq!(f.lock_memory, [None; 4]);
+        }
+    }
+    // a memory from above the cut-off is forgotten below it
+    let mut f = SafetyFilter::new(Config::default(), &set()).unwrap();
+    let p = f.params();
+    let mut x = State::straight(&p, 3.0);
+    x.wheel_speed[1] = 0.0;
+    f.step(0.0, &input_at(&p, &x, 0.0, 0.0, ai));
+    assert!(remembered(&f, 1).is_some());
+    let slow = State::straight(&p, 1.0);
+    f.step(0.005, &input_at(&p, &slow, 0.0, 0.0, ai));
+    assert_eq!(f.lock_memory, [None; 4]);
+}
+
+/// A remembered lock pressure rises again at `lock_recovery_rate` while the wheel is within
+/// its limit (from the second such invocation on) and is forgotten at `max_pressure`.
+#[test]
+fn lock_memory_relaxes_back_up() {
+    let cfg = Config {
+        lock_recovery_rate: 400.0,
+        ..Config::default()
+    };
+    let mut f = SafetyFilter::new(cfg, &set()).unwrap();
+    let p = f.params();
+    let x = State::straight(&p, 8.0);
+    let mut locked = x;
+    locked.wheel_speed[1] *= 0.5;
+    let ai = [0.0, 200.0, 0.0, 0.0];
+    f.step(0.0, &input_at(&p, &x, 0.0, 0.0, [0.0, 50.0, 0.0, 0.0]));
+    // the wheel pressure estimate follows the nominal line (40 ms dead time): at the lock
+    // it is the pressure of the commands that have arrived by then
+    let mut t = 0.005;
+    for _ in 0..20 {
+        f.step(t, &input_at(&p, &x, 0.0, 0.0, [0.0, 50.0, 0.0, 0.0]));
+        t += 0.005;
+    }
+    let p0 = f.brake.pressure()[1];
+    let out = f.step(t, &input_at(&p, &locked, 0.0, 0.0, ai));
+    assert_eq!(out.pressure[1], 0.0);
+    let onset = remembered(&f, 1).unwrap();
+    assert!(onset >= p0, "{onset} vs {p0}");
+    let step = cfg.lock_recovery_rate * cfg.interval;
+    let mut expected = onset;
+    for k in 0..200 {
+        t += 0.005;
+        let out = f.step(t, &input_at(&p, &x, 0.0, 0.0, ai));
+        if k > 0 {
+            expected += step;
+        }
+        match remembered(&f, 1) {
+            Some(m) => {
+                assert!((m - expected).abs() < 1e-9, "{k}: {m} vs {expected}");
+                assert!(out.pressure[1] <= m, "{k}: {out:?} over {m}");
+            }
+            None => {
+                assert!(expected >= cfg.max_pressure, "{k}: forgotten at {expected}");
+                return;
+            }
+        }
+    }
+    panic!("the memory was never forgotten");
+}
+
+/// The guard's settings are checked like the others: a cut-off speed that is not finite,
+/// negative or above `min_speed`, and a recovery rate that is not finite and positive, are
+/// refused with a message naming the setting.
+#[test]
+fn guard_settings_are_validated() {
+    let ok = Config::default();
+    assert!(ok.validate().is_ok());
+    assert_eq!((ok.guard_cutoff_speed, ok.lock_recovery_rate), (2.0, 100.0));
+    for bad in [f64::NAN, -0.1, f64::INFINITY, 10.5] {
+        let c = Config {
+            guard_cutoff_speed: bad,
+            ..ok
+        };
+        let e = c.validate().unwrap_err();
+        assert!(e.contains("guard_cutoff_speed"), "{bad}: {e}");
+        assert!(SafetyFilter::new(c, &set()).is_err());
+    }
+    let e = Config {
+        min_speed: 1.0,
+        ..ok
+    }
+    .validate()
+    .unwrap_err();
+    assert!(
+        e.contains("guard_cutoff_speed") && e.contains("min_speed"),
+        "{e}"
+    );
+    assert!(Config {
+        min_speed: 1.0,
+        guard_cutoff_speed: 1.0,
+        ..ok
+    }
+    .validate()
+    .is_ok());
+    assert!(Config {
+        guard_cutoff_speed: 0.0,
+        ..ok
+    }
+    .validate()
+    .is_ok());
+    for bad in [f64::NAN, 0.0, -1.0, f64::INFINITY] {
+        let e = Config {
+            lock_recovery_rate: bad,
+            ..ok
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.contains("lock_recovery_rate"), "{bad}: {e}");
+    }
+}
