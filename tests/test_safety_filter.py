@@ -101,6 +101,28 @@ def test_bounds_hold_and_slow_car_passes(mode):
             run_filter(s, 1.5, -0.5, bad, mode=mode)
 
 
+def test_guard_cutoff_speed():
+    """The passive guard's cut-off speed and lock recovery rate are parameters (start: the
+    filter's defaults, 2 m/s and 100 bar/s): a wheel that reads locked (stopped while the car
+    rolls at 1.5 m/s) keeps its proposal below the cut-off and is released above it; a cut-off
+    above min_speed is refused at initialisation."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu_path("safety_filter")))
+    var = {v.name: v for v in md.modelVariables}
+    assert (float(var["guard_cutoff_speed"].start), var["guard_cutoff_speed"].unit) == (2.0, "m/s")
+    assert (float(var["lock_recovery_rate"].start), var["lock_recovery_rate"].unit) == (100.0, "bar/s")
+    s = straight(1.5)
+    s["wheel_speed_fr"] = 0.0
+    ai = [0.0, 150.0, 0.0, 0.0]
+    res = run_filter(s, 0.0, 0.0, ai)
+    assert np.all(res["status"] == 2)
+    assert list(out_pressures(res)) == ai
+    guarded = run_filter(s, 0.0, 0.0, ai, guard_cutoff_speed=1.0)
+    assert list(out_pressures(guarded)) == [0.0] * 4
+    with pytest.raises(FMICallException):
+        run_filter(s, 0.0, 0.0, ai, guard_cutoff_speed=12.0)
+
+
 def test_parameter_file_is_replaceable(tmp_path):
     text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
     slippery = tmp_path / "slippery.toml"

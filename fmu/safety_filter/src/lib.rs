@@ -297,7 +297,7 @@ impl FmuModel for SafetyFilterFmu {
             Variable::real("predicted_slip_max", 27, |m: &Self| m.out.max_slip).output().unit("1")
                 .describe("Largest predicted |slip ratio| over the horizon of the applied solution"),
             Variable::integer("status", 28, |m: &Self| m.out.status.code()).output()
-                .describe("0 ok, 1 fallback (optimisation failed: the clipped proposal is applied), 2 passive (below min_speed: the clipped proposal passes)"),
+                .describe("0 ok, 1 fallback (optimisation failed: the clipped proposal is applied, guarded against wheel lock), 2 passive (below min_speed: the clipped proposal passes, guarded against wheel lock above guard_cutoff_speed)"),
             Variable::string("params_file", 1, |m: &Self| m.params_file.clone())
                 .set_string(|m, s| m.params_file = s).parameter(Start::String(PARAMETER_FILE.into()))
                 .describe("Prediction model parameter file (dynamics format): relative to the FMU's resources/ or absolute"),
@@ -316,7 +316,9 @@ impl FmuModel for SafetyFilterFmu {
             real_param("step_size", 50, |c| c.step_size, |c, x| c.step_size = x, "1", (0.0, 100.0), "Gradient step size alpha on pressures scaled by 100 bar"),
             real_param("step_size_max", 66, |c| c.step_size_max, |c, x| c.step_size_max = x, "1", (0.0, 100.0), "Largest gradient step of step_rule 1 (Barzilai-Borwein), same scale as step_size"),
             real_param("max_pressure", 51, |c| c.max_pressure, |c, x| c.max_pressure = x, "bar", (1.0, 400.0), "Largest pressure (hard bound in both modes)"),
-            real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it)"),
+            real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it), guarded against wheel lock above guard_cutoff_speed"),
+            real_param("guard_cutoff_speed", 69, |c| c.guard_cutoff_speed, |c, x| c.guard_cutoff_speed = x, "m/s", (0.0, 100.0), "Below this |vx| the guard of the passed proposal hands the brakes back: the clipped proposal passes unguarded (as ABS below its cut-off speed: near standstill the slip ratio says little); at most min_speed (refused at initialisation otherwise)"),
+            real_param("lock_recovery_rate", 70, |c| c.lock_recovery_rate, |c, x| c.lock_recovery_rate = x, "bar/s", (1.0, 1e6), "Rate at which the guard's cap on a wheel it released (the pressure at its brake at the lock's onset) rises again while the wheel's slip is within its limit; forgotten at max_pressure"),
             real_param("weight_yaw_rate", 53, |c| c.weights.yaw, |c, x| c.weights.yaw = x, "1", (0.0, 1e9), "Weight of yaw-rate tracking (error scale 0.01 rad/s)"),
             real_param("yaw_rate_tolerance", 54, |c| c.weights.yaw_tolerance, |c, x| c.weights.yaw_tolerance = x, "rad/s", (0.0, 10.0), "Yaw-rate error left unpenalised"),
             real_param("weight_ai", 55, |c| c.weights.ai, |c, x| c.weights.ai = x, "1", (0.0, 1e9), "Weight of closeness to the AI proposal (scale 100 bar)"),
@@ -578,6 +580,27 @@ mod tests {
         m.plant_params_file = "no_such.toml".into();
         let e = m.initialize(&Log::silent(), 0.0).unwrap_err();
         assert!(e.contains("plant_params_file"), "{e}");
+    }
+
+    /// The passive guard's settings are FMI parameters whose start values are the filter's
+    /// defaults; a cut-off speed above min_speed is refused at initialisation, naming both.
+    #[test]
+    fn guard_settings_are_parameters() {
+        let d = Config::default();
+        let (m, _) = fresh("guard");
+        assert_eq!(
+            (m.cfg.guard_cutoff_speed, m.cfg.lock_recovery_rate),
+            (d.guard_cutoff_speed, d.lock_recovery_rate)
+        );
+        let (mut m, _) = fresh("guard_bad");
+        m.cfg.guard_cutoff_speed = d.min_speed + 1.0;
+        let e = m.initialize(&Log::silent(), 0.0).unwrap_err();
+        assert!(
+            e.contains("guard_cutoff_speed") && e.contains("min_speed"),
+            "{e}"
+        );
+        m.cfg.min_speed = d.min_speed + 1.0;
+        m.initialize(&Log::silent(), 0.0).unwrap();
     }
 
     /// The start values (applied at instantiate, as the export layer does) leave the brake
