@@ -14,6 +14,12 @@
 //!   deterministic;
 //! - [`output`]: validation, params.toml, report.json and the plots.
 //!
+//! The known answer (learn/tests/calibration.rs, `recovers_perturbed_parameters`): traces
+//! made by Vehicle7 itself, the six well-excited parameters steering_ratio, yaw_inertia,
+//! pky1, brake_gain_front, cg_height and pdy1 perturbed by -20 % to +20 %; the fit recovers
+//! each within 2 % of its true value and at least 4x closer than its start, the held-out
+//! loss falls below 1 % of its start, and the parameters outside the fit stay put.
+//!
 //! RL (`yawguard train`, the binary `yawguard-learn train`): [`rl`], the vector environment
 //! over Vehicle7 (or the reference plant), PPO on candle, the three-stage curriculum and the
 //! policy export read by `control::policy`.
