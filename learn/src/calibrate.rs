@@ -299,7 +299,13 @@ fn run(train: &[Trace], cfg: &Config, opts: &Options, start: ParameterSet) -> Re
                 .window
                 .unwrap_or(cfg.window)
                 .min(longest.saturating_sub(1).max(1));
-            let stride = st.stride.unwrap_or(window);
+            // a stage's own window strides by itself; a stage with only its own held-out
+            // share keeps the config's stride
+            let stride = st.stride.unwrap_or(if st.window.is_some() {
+                window
+            } else {
+                cfg.stride
+            });
             let mut r =
                 rand_chacha::ChaCha8Rng::seed_from_u64(opts.seed ^ (0x9e37_79b9 * (si as u64 + 1)));
             split(

@@ -77,7 +77,8 @@ pub struct Stage {
     /// grow the horizon, up to whole traces.
     #[serde(default)]
     pub window: Option<usize>,
-    /// Window stride of this stage \[samples\] (default: its window length). A window
+    /// Window stride of this stage \[samples\] (default: its window length when it sets
+    /// one, else the config's `stride`). A window
     /// longer than the longest trace is cut to that trace's whole length.
     #[serde(default)]
     pub stride: Option<usize>,

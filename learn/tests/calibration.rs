@@ -490,6 +490,17 @@ fn a_whole_trace_stage_with_the_log_objective() {
     let h = calibrate(&traces, &held, &opts).unwrap();
     assert_eq!(h.stages[1].windows, (1, 2));
     assert_eq!(h.stages[0].windows, out.stages[0].windows);
+    // a stage with only a held-out share of its own keeps the config's windows and stride
+    let mut own = base.clone();
+    own.stages[0].holdout = Some(0.0);
+    own.stages[0].epochs = 1;
+    let o = calibrate(&traces, &own, &opts).unwrap();
+    assert_eq!(o.stages[0].window, (200, 100));
+    assert_eq!(o.stages[0].windows.1, 0);
+    assert_eq!(
+        o.stages[0].windows.0,
+        out.stages[0].windows.0 + out.stages[0].windows.1
+    );
     held.stages[1].holdout = Some(f64::NAN);
     assert!(format!("{:#}", held.check().unwrap_err()).contains("holdout"));
     // a stage of 0-sample windows is refused
