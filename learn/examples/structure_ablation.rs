@@ -20,7 +20,10 @@
 //! - `simple_mf`: the PAC2002 terms Vehicle7's Magic Formula does not have set to 0 (shifts,
 //!   camber terms, kappa-induced side force, combined-slip curvatures and shifts, residual
 //!   torque, the trail's camber and shift terms; what `nominal_vehicle7` maps is kept);
-//! - `no_lift`: aero lift 0.
+//! - `no_lift`: aero lift 0;
+//! - `all_but_body`: `no_relax`, `no_camber`, `rigid_steer`, `simple_mf` and `no_lift` at
+//!   once: what differs from Vehicle7 then is the body (heave, pitch and roll on springs and
+//!   dampers, unsprung masses, a wheel in the air) and the brake hydraulics.
 //!
 //! Run: `cargo run --release -p learn --example structure_ablation [-- DIR]` (DIR default
 //! runs/traces, made by `yawguard traces`; both sets, validation first).
@@ -45,7 +48,7 @@ const FINE_SUBSTEP: f64 = 2.5e-5;
 
 /// Sub-step of a variant.
 fn substep_of(name: &str) -> f64 {
-    if name.contains("relax") {
+    if name.contains("relax") || name == "all_but_body" {
         FINE_SUBSTEP
     } else {
         dynamics::reference::MAX_SUBSTEP
@@ -63,7 +66,7 @@ fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
         "qbz9", "qbz10", "qdz3", "qdz4", "qdz6", "qdz7", "qdz8", "qdz9", "qez3", "qez4", "qez5",
         "qhz1", "qhz2", "qhz3", "qhz4", "ssz1", "ssz3", "ssz4",
     ];
-    vec![
+    let mut v = vec![
         (
             "no_lat_relax",
             vec![("pty1", 0.1), ("relaxation_length_min", 0.005)],
@@ -111,7 +114,25 @@ fn variants() -> Vec<(&'static str, Vec<(&'static str, f64)>)> {
                 ("lift_coefficient_rear", 0.0),
             ],
         ),
-    ]
+    ];
+    // every effect above but the body's at once: what is left is the 14-DOF body
+    // (heave, pitch, roll on springs, unsprung masses, a wheel in the air)
+    let all_but_body: Vec<(&str, f64)> = v
+        .iter()
+        .filter(|(n, _)| {
+            [
+                "no_relax",
+                "no_camber",
+                "rigid_steer",
+                "simple_mf",
+                "no_lift",
+            ]
+            .contains(n)
+        })
+        .flat_map(|(_, vals)| vals.iter().copied())
+        .collect();
+    v.push(("all_but_body", all_but_body));
+    v
 }
 
 fn variant_params(name: &str) -> anyhow::Result<RefParams> {
