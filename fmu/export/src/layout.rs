@@ -35,6 +35,23 @@
 //! (`#[serde(from = ...)]`) must not panic on zeros, empty strings and one-element
 //! sequences. The test `export_fmu!` adds to every FMU crate checks that its state traces.
 //!
+//! Why not the `serde-reflection` crate (0.6), which traces serde types into a registry of
+//! formats: it scans the variants of the traced type itself only when that type is an enum.
+//! A state is a struct ([`crate::instance::Snapshot`]) whose enums sit inside it, so
+//! `trace_type::<Snapshot<M>>()` leaves its `registry()` at `MissingVariants` for every FMU
+//! (the layer's `State` and e.g. the safety filter's `Mode`, `Status`, `StepRule`, ...).
+//! The crate's remedy is tracing each enum type on its own, which means a hand-kept list of
+//! the enums in each state, `control` and `dynamics` types among them: the second list this
+//! module exists to avoid. Driving its passes from outside (`trace_type_once` again while
+//! `check_incomplete_enum` reports an enum) does not help: it explores the content of an
+//! `Option` or a sequence once, so an enum reached only through one (the reference model's
+//! `Integrator`, the policy's `Activation`) keeps its first variant alone, the registry
+//! reports no error, and a changed later variant leaves the tag as it was.
+//! It also keys structs by their bare name, so two different types of one name (a `Config`
+//! in two crates) fail the trace until one of them is renamed. The test
+//! `every_variant_of_an_enum_behind_an_option_or_a_sequence_is_in_the_tag` holds this tracer
+//! to what that one misses.
+//!
 //! Cost: one pass over the type per variant of its largest enum (the layer's `State` has
 //! 8), each running the type's conversions; the layer traces each model once per process,
 //! at its first serialisation (for the reference FMU, whose conversion recomputes its
@@ -848,6 +865,72 @@ mod tests {
         assert_ne!(tag::<v2_field::Outer>().unwrap(), t);
         assert_ne!(tag::<v2_variant::Outer>().unwrap(), t);
         assert_eq!(tag::<v2_skipped::Outer>().unwrap(), t);
+    }
+
+    /// Two builds of a state whose enums are reached only through an `Option` and a
+    /// sequence (as the reference model's integrator is, inside `Option<SavedReference>`),
+    /// differing only in the last variant of one of them.
+    mod behind {
+        pub mod old {
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub struct Outer {
+                pub kept: Option<Saved>,
+                pub list: Vec<Act>,
+            }
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub struct Saved {
+                pub scheme: Scheme,
+            }
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub enum Scheme {
+                Ab2,
+                Heun,
+                Rk4,
+            }
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub enum Act {
+                Tanh,
+                Relu,
+            }
+        }
+        pub mod new {
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub struct Outer {
+                pub kept: Option<Saved>,
+                pub list: Vec<super::old::Act>,
+            }
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub struct Saved {
+                pub scheme: Scheme,
+            }
+            #[allow(dead_code)]
+            #[derive(serde::Deserialize)]
+            pub enum Scheme {
+                Ab2,
+                Heun,
+                Rk4(u8),
+            }
+        }
+    }
+
+    #[test]
+    fn every_variant_of_an_enum_behind_an_option_or_a_sequence_is_in_the_tag() {
+        assert_eq!(
+            describe::<behind::old::Outer>().unwrap(),
+            "struct Outer{kept:option(struct Saved{scheme:enum Scheme}),list:seq(enum Act)}\n\
+             enum Act{Tanh:unit,Relu:unit}\n\
+             enum Scheme{Ab2:unit,Heun:unit,Rk4:unit}"
+        );
+        assert_ne!(
+            tag::<behind::old::Outer>().unwrap(),
+            tag::<behind::new::Outer>().unwrap()
+        );
     }
 
     #[allow(dead_code)]
