@@ -79,7 +79,7 @@ pub use vehicle::{
     advance_load_filters, derivative, free_rolling_wheel_speeds, init_state, init_state_filtered,
     kinematic_tan_slip, linear_handling, load_filter_memory, load_filters, outputs, step,
     step_substeps, step_with, substeps, Input, Integrator, LinearHandling, Measurement, Outputs,
-    State, INPUT_NAMES, LAGGED_SLIP, NU, NX, ROLL_RATE, STATE_NAMES,
+    State, INPUT_NAMES, LAGGED_SLIP, NU, NX, PITCH_RATE, ROLL_RATE, STATE_NAMES,
 };
 
 /// Standard gravity [m/s^2] (the value the control crate uses too).

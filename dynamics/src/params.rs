@@ -159,6 +159,10 @@ parameters! {
         "natural frequency of the roll mode that drives lateral load transfer; 0: first-order lag instead";
     roll_damping: Chassis, "1", 0.5, [0.05, 3.0], false,
         "damping ratio of the roll mode (used when roll_frequency > 0)";
+    pitch_frequency: Chassis, "Hz", 0.0, [0.0, 10.0], false,
+        "natural frequency of the pitch mode that drives longitudinal load transfer; 0: first-order lag instead";
+    pitch_damping: Chassis, "1", 0.5, [0.05, 3.0], false,
+        "damping ratio of the pitch mode (used when pitch_frequency > 0)";
     // ---- steering
     steering_ratio: Steering, "1", 15.0, [5.0, 40.0], false,
         "steering-wheel angle / road-wheel angle (typical, unverified)";

@@ -14,8 +14,15 @@
 //! dampers, ay_load + (2 zeta / w) ay_load_rate (K phi + C dphi/dt over the roll stiffness);
 //! in steady state both are ay, as before. With f = 0 (the default) the lateral transfer
 //! is the first-order lag of `load_transfer_lag` and `ay_load_rate` is unused and constant:
-//! the model is exactly the one without the roll mode. The longitudinal transfer keeps the
-//! first-order lag either way.
+//! the model is exactly the one without the roll mode.
+//!
+//! # Pitch mode of the longitudinal load transfer
+//!
+//! The same for the longitudinal transfer and the body pitch: with `pitch_frequency` f > 0,
+//! w = 2 pi f and zeta = `pitch_damping`, d^2 ax_load/dt^2 = w^2 (ax - ax_load) - 2 zeta w
+//! d ax_load/dt (state `ax_load_rate`, the last of the state vector), and the loads see
+//! ax_load + (2 zeta / w) ax_load_rate. With f = 0 (the default) `ax_load` is the first-order
+//! lag of `load_transfer_lag` and `ax_load_rate` is unused and constant.
 //!
 //! # Tyre lateral relaxation
 //!
@@ -50,10 +57,12 @@ use crate::wheel::{brake_torques, slip_denominator, slips, spin_acceleration};
 use crate::GRAVITY;
 
 /// Number of state variables.
-pub const NX: usize = 17;
+pub const NX: usize = 18;
 
 /// Index of the roll-mode state (`ay_load_rate`) in [`STATE_NAMES`].
 pub const ROLL_RATE: usize = 12;
+/// Index of the pitch-mode state (`ax_load_rate`) in [`STATE_NAMES`].
+pub const PITCH_RATE: usize = 17;
 /// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
 pub const LAGGED_SLIP: usize = 13;
 /// Number of input variables.
@@ -78,6 +87,7 @@ pub const STATE_NAMES: [&str; NX] = [
     "tan_slip_angle_fr",
     "tan_slip_angle_rl",
     "tan_slip_angle_rr",
+    "ax_load_rate",
 ];
 
 /// Names of the input vector entries, in [`Input::to_array`] order (CONVENTIONS.md names).
@@ -122,6 +132,9 @@ pub struct State<T> {
     /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
     /// an axle whose relaxation length is 0) \[1\].
     pub tan_slip_angle: [T; 4],
+    /// d ax_load / dt of the pitch mode (unused and constant when `pitch_frequency` is 0)
+    /// [m/s^3].
+    pub ax_load_rate: T,
 }
 
 impl<T: Copy> State<T> {
@@ -148,6 +161,7 @@ impl<T: Copy> State<T> {
             a[1],
             a[2],
             a[3],
+            self.ax_load_rate,
         ]
     }
 
@@ -166,6 +180,7 @@ impl<T: Copy> State<T> {
             ay_load: a[11],
             ay_load_rate: a[12],
             tan_slip_angle: [a[13], a[14], a[15], a[16]],
+            ax_load_rate: a[17],
         }
     }
 }
@@ -186,6 +201,7 @@ impl<T: Scalar> State<T> {
             ay_load: T::c(0.0),
             ay_load_rate: T::c(0.0),
             tan_slip_angle: [T::c(0.0); 4],
+            ax_load_rate: T::c(0.0),
         }
     }
 
@@ -323,6 +339,9 @@ struct Prepared<T> {
     /// The roll mode (w^2, 2 zeta w, 2 zeta / w); `None` when `roll_frequency` is 0 (the
     /// first-order lag `inv_tau` drives the lateral transfer).
     roll: Option<(T, T, T)>,
+    /// The pitch mode (w^2, 2 zeta w, 2 zeta / w); `None` when `pitch_frequency` is 0 (the
+    /// first-order lag `inv_tau` drives the longitudinal transfer).
+    pitch: Option<(T, T, T)>,
     tyre: TyreModel<T>,
     /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
     inv_sigma: [Option<T>; 2],
@@ -337,6 +356,17 @@ fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
         let w = p.roll_frequency() * std::f64::consts::TAU;
         let zw = p.roll_damping() * w * 2.0;
         (w * w, zw, p.roll_damping() * 2.0 * w.recip())
+    })
+}
+
+/// The pitch mode's coefficients (w^2, 2 zeta w, 2 zeta / w), w = 2 pi `pitch_frequency`;
+/// `None` when the frequency is 0 (as [`roll_mode`]).
+#[inline(always)]
+fn pitch_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
+    (p.pitch_frequency().re() != 0.0).then(|| {
+        let w = p.pitch_frequency() * std::f64::consts::TAU;
+        let zw = p.pitch_damping() * w * 2.0;
+        (w * w, zw, p.pitch_damping() * 2.0 * w.recip())
     })
 }
 
@@ -357,6 +387,7 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         drive: u.drive_torque,
         inv_tau: p.load_transfer_lag().recip(),
         roll: roll_mode(p),
+        pitch: pitch_mode(p),
         tyre: TyreModel::new(p),
         // a length of 0 switches the lag off whatever its derivative parts (the derivative
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
@@ -418,7 +449,11 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
         None => ay_load,
         Some((_, _, c)) => ay_load + s[ROLL_RATE] * c,
     };
-    let fz = normal_loads(p, s[10], ay_roll);
+    let ax_pitch = match pre.pitch {
+        None => s[10],
+        Some((_, _, c)) => s[10] + s[PITCH_RATE] * c,
+    };
+    let fz = normal_loads(p, ax_pitch, ay_roll);
 
     // slips
     let zero = T::c(0.0);
@@ -521,25 +556,17 @@ fn evaluate_parts<T: Scalar>(
             (rate, (b.ay - ay_load) * w2 - rate * zw)
         }
     };
+    let (dax_load, dpitch) = match pre.pitch {
+        None => ((b.ax - ax_load) * pre.inv_tau, zero),
+        Some((w2, zw, _)) => {
+            let rate = s[PITCH_RATE];
+            (rate, (b.ax - ax_load) * w2 - rate * zw)
+        }
+    };
 
     let dx = [
-        b.dvx,
-        b.dvy,
-        b.dr,
-        b.dx,
-        b.dy,
-        r,
-        domega[0],
-        domega[1],
-        domega[2],
-        domega[3],
-        (b.ax - ax_load) * pre.inv_tau,
-        day_load,
-        droll,
-        dlag[0],
-        dlag[1],
-        dlag[2],
-        dlag[3],
+        b.dvx, b.dvy, b.dr, b.dx, b.dy, r, domega[0], domega[1], domega[2], domega[3], dax_load,
+        day_load, droll, dlag[0], dlag[1], dlag[2], dlag[3], dpitch,
     ];
     let eval = Eval {
         dx,
@@ -1064,17 +1091,17 @@ pub fn init_state<T: Scalar>(
     u: &Input<T>,
     m: &Measurement<T>,
 ) -> (State<T>, Outputs<T>) {
-    init_state_filtered(p, u, m, [m.ax, m.ay, T::c(0.0)])
+    init_state_filtered(p, u, m, [m.ax, m.ay, T::c(0.0), T::c(0.0)])
 }
 
 /// [`init_state`] with the load-transfer filter states given: `filters` = (ax_load, ay_load,
-/// ay_load_rate), e.g. from [`load_filters`] over the measured accelerations before the
+/// ay_load_rate, ax_load_rate), e.g. from [`load_filters`] over the measured accelerations before the
 /// start (the car may be rolling there; [`init_state`] starts the roll mode at rest).
 pub fn init_state_filtered<T: Scalar>(
     p: &Params<T>,
     u: &Input<T>,
     m: &Measurement<T>,
-    filters: [T; 3],
+    filters: [T; 4],
 ) -> (State<T>, Outputs<T>) {
     let zero = T::c(0.0);
     let x = State {
@@ -1089,6 +1116,7 @@ pub fn init_state_filtered<T: Scalar>(
         ay_load: filters[1],
         ay_load_rate: filters[2],
         tan_slip_angle: [zero; 4],
+        ax_load_rate: filters[3],
     };
     let x = State {
         tan_slip_angle: kinematic_tan_slip(p, &x, u),
@@ -1099,59 +1127,67 @@ pub fn init_state_filtered<T: Scalar>(
 }
 
 /// How far back \[s\] the load-transfer filters remember their input: ten time constants
-/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll mode), after
+/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll and pitch modes), after
 /// which an older input's share is below exp(-10).
 pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
     let lag = p.load_transfer_lag().re();
-    let roll = p.roll_frequency().re();
-    let decay = if roll > 0.0 {
-        1.0 / (p.roll_damping().re() * roll * std::f64::consts::TAU)
-    } else {
-        0.0
+    let decay = |f: f64, zeta: f64| {
+        if f > 0.0 {
+            1.0 / (zeta * f * std::f64::consts::TAU)
+        } else {
+            0.0
+        }
     };
-    10.0 * lag.max(decay)
+    let roll = decay(p.roll_frequency().re(), p.roll_damping().re());
+    let pitch = decay(p.pitch_frequency().re(), p.pitch_damping().re());
+    10.0 * lag.max(roll).max(pitch)
 }
 
-/// The load-transfer filter states (ax_load, ay_load, ay_load_rate) after the model's
+/// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate) after the model's
 /// filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
 /// (oldest first; a Heun step per interval, the measurements at its two ends where the model
 /// evaluates its own accelerations), from rest at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
-pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; 3] {
+pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; 4] {
     let Some(&(ax0, ay0)) = acc.first() else {
-        return [T::c(0.0); 3];
+        return [T::c(0.0); 4];
     };
-    let mut f = [T::c(ax0), T::c(ay0), T::c(0.0)];
+    let mut f = [T::c(ax0), T::c(ay0), T::c(0.0), T::c(0.0)];
     for w in acc.windows(2) {
         f = advance_load_filters(p, &f, w[0], w[1], dt);
     }
     f
 }
 
-/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate) one Heun step of
+/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate, ax_load_rate) one Heun step of
 /// `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
 /// start and `to` at the end of the step: the model's own filter equations with the
 /// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
 /// an observer runs between calls).
 pub fn advance_load_filters<T: Scalar>(
     p: &Params<T>,
-    f: &[T; 3],
+    f: &[T; 4],
     from: (f64, f64),
     to: (f64, f64),
     dt: f64,
-) -> [T; 3] {
+) -> [T; 4] {
     let inv_tau = p.load_transfer_lag().recip();
     let roll = roll_mode(p);
-    let rate = |f: &[T; 3], (ax, ay): (f64, f64)| -> [T; 3] {
-        let dax = (T::c(ax) - f[0]) * inv_tau;
-        match roll {
-            None => [dax, (T::c(ay) - f[1]) * inv_tau, T::c(0.0)],
-            Some((w2, zw, _)) => [dax, f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw],
-        }
+    let pitch = pitch_mode(p);
+    let rate = |f: &[T; 4], (ax, ay): (f64, f64)| -> [T; 4] {
+        let (dax, dpitch) = match pitch {
+            None => ((T::c(ax) - f[0]) * inv_tau, T::c(0.0)),
+            Some((w2, zw, _)) => (f[3], (T::c(ax) - f[0]) * w2 - f[3] * zw),
+        };
+        let (day, droll) = match roll {
+            None => ((T::c(ay) - f[1]) * inv_tau, T::c(0.0)),
+            Some((w2, zw, _)) => (f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw),
+        };
+        [dax, day, droll, dpitch]
     };
     let k1 = rate(f, from);
-    let s1: [T; 3] = std::array::from_fn(|i| f[i] + k1[i] * dt);
+    let s1: [T; 4] = std::array::from_fn(|i| f[i] + k1[i] * dt);
     let k2 = rate(&s1, to);
     std::array::from_fn(|i| f[i] + (k1[i] + k2[i]) * (0.5 * dt))
 }

@@ -16,6 +16,7 @@ use dynamics::{
 
 const STATE_SCALE: [f64; NX] = [
     10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 0.1, 0.1, 0.1, 0.1,
+    20.0,
 ];
 const INPUT_SCALE: [f64; NU] = [0.1, 10.0, 10.0, 10.0, 10.0, 50.0, 50.0, 50.0, 50.0];
 
@@ -75,6 +76,7 @@ fn points() -> Vec<Point> {
             ay_load: 7.0,
             ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
+            ax_load_rate: 0.0,
         },
         u: Input {
             steering_wheel_angle: 1.5,
@@ -98,6 +100,7 @@ fn points() -> Vec<Point> {
             ay_load: 0.5,
             ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
+            ax_load_rate: 0.0,
         },
         u: Input {
             steering_wheel_angle: 0.5,
@@ -287,9 +290,11 @@ fn parameter_jacobian_matches_finite_differences() {
             for (k, info) in PARAM_INFO.iter().enumerate() {
                 let v = pt.p.v[k];
                 if v == 0.0
-                    && (info.name.starts_with("relaxation_length") || info.name == "roll_frequency")
+                    && (info.name.starts_with("relaxation_length")
+                        || info.name == "roll_frequency"
+                        || info.name == "pitch_frequency")
                 {
-                    // 0 switches the lag (the roll mode) off: the model without it, derivative
+                    // 0 switches the lag (the roll or pitch mode) off: the model without it, derivative
                     // 0 by definition, and no two-sided difference exists
                     assert!(cols[k].iter().all(|&c| c == 0.0), "{}", info.name);
                     continue;

@@ -11,7 +11,9 @@ use crate::lanes::{self, L4};
 /// tracks, the elastic roll-stiffness split (springs and anti-roll bars), the sprung mass's
 /// roll mode (natural frequency and damping ratio about the roll axis: springs and anti-roll
 /// bars in series with the tyres' vertical stiffness, less the gravity moment m_s g h';
-/// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis),
+/// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis), the
+/// sprung mass's pitch mode (the same about the ground-level pitch axis: each wheel's spring
+/// in series with its tyre at the sprung CG's distance to its axle),
 /// steering ratio and
 /// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
@@ -63,6 +65,17 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
     let c_roll = (p.damper_rate_front() * tf * tf + p.damper_rate_rear() * tr * tr) * 0.5;
     let i_roll = p.roll_inertia() + d.ms * h_roll * h_roll;
     let roll_omega = (k_roll.max(1.0) / i_roll).sqrt();
+    // the pitch mode: the same about the ground-level pitch axis under the sprung CG
+    // (springs per wheel in series with the tyre at lever arms a, b; the dampers alone)
+    let wheel_series = |k: f64| k * d.kt / (k + d.kt);
+    let h_pitch = p.sprung_cg_height();
+    let k_pitch = 2.0
+        * (wheel_series(p.spring_rate_front()) * a * a
+            + wheel_series(p.spring_rate_rear()) * b * b)
+        - d.ms * crate::GRAVITY * h_pitch;
+    let c_pitch = 2.0 * (p.damper_rate_front() * a * a + p.damper_rate_rear() * b * b);
+    let i_pitch = p.pitch_inertia() + d.ms * h_pitch * h_pitch;
+    let pitch_omega = (k_pitch.max(1.0) / i_pitch).sqrt();
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
@@ -74,6 +87,8 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("roll_stiffness_front", ksf / (ksf + ksr)),
         ("roll_frequency", roll_omega / std::f64::consts::TAU),
         ("roll_damping", c_roll / (2.0 * i_roll * roll_omega)),
+        ("pitch_frequency", pitch_omega / std::f64::consts::TAU),
+        ("pitch_damping", c_pitch / (2.0 * i_pitch * pitch_omega)),
         ("steering_ratio", p.steering_ratio()),
         ("ackermann", p.ackermann()),
         (
