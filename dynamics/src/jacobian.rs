@@ -6,7 +6,8 @@ use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
 use crate::vehicle::{
-    derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX, ROLL_RATE,
+    derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX, PITCH_RATE,
+    ROLL_RATE,
 };
 use crate::wheel::spin_input_partials;
 
@@ -38,7 +39,8 @@ pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) ->
 
 /// The dual directions of one stage: the state entries the right-hand side depends on (all
 /// but the ground-frame position x, y, which nothing depends on, the roll-mode rate when
-/// `roll_frequency` is 0 and the lagged slips when both relaxation lengths are 0: then
+/// `roll_frequency` is 0, the pitch-mode rate when `pitch_frequency` is 0 and the lagged
+/// slips when both relaxation lengths are 0: then
 /// nothing depends on them and their derivatives are 0, so their rows and columns of the step
 /// Jacobian are those of the identity) and the steering input. Brake pressures and drive
 /// torques enter only their own wheel's spin equation; their columns come from
@@ -48,21 +50,80 @@ const STAGE_SEEDS: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, NX];
 /// [`STAGE_SEEDS`] with the roll-mode rate (`roll_frequency` is not 0).
 const STAGE_SEEDS_ROLL: [usize; 12] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, NX];
 
+/// [`STAGE_SEEDS`] with the roll- and pitch-mode rates (`pitch_frequency` is not 0; the
+/// roll-mode rate's column is 0 when `roll_frequency` is).
+const STAGE_SEEDS_MODES: [usize; 13] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, PITCH_RATE, NX];
+
 /// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
-const STAGE_SEEDS_RELAX: [usize; 15] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 13, 14, 15, 16, NX];
+const STAGE_SEEDS_RELAX: [usize; 15] = [
+    0,
+    1,
+    2,
+    5,
+    6,
+    7,
+    8,
+    9,
+    10,
+    11,
+    LAGGED_SLIP,
+    LAGGED_SLIP + 1,
+    LAGGED_SLIP + 2,
+    LAGGED_SLIP + 3,
+    NX,
+];
 
 /// [`STAGE_SEEDS`] with the roll-mode rate and the lagged slips.
 const STAGE_SEEDS_RELAX_ROLL: [usize; 16] = [
-    0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, 13, 14, 15, 16, NX,
+    0,
+    1,
+    2,
+    5,
+    6,
+    7,
+    8,
+    9,
+    10,
+    11,
+    ROLL_RATE,
+    LAGGED_SLIP,
+    LAGGED_SLIP + 1,
+    LAGGED_SLIP + 2,
+    LAGGED_SLIP + 3,
+    NX,
 ];
 
-/// Number of dual directions per stage: plain, with the roll mode, with tyre relaxation,
-/// with both.
-pub const STAGE_DIRECTIONS: [usize; 4] = [
+/// [`STAGE_SEEDS`] with the roll- and pitch-mode rates and the lagged slips.
+const STAGE_SEEDS_RELAX_MODES: [usize; 17] = [
+    0,
+    1,
+    2,
+    5,
+    6,
+    7,
+    8,
+    9,
+    10,
+    11,
+    ROLL_RATE,
+    PITCH_RATE,
+    LAGGED_SLIP,
+    LAGGED_SLIP + 1,
+    LAGGED_SLIP + 2,
+    LAGGED_SLIP + 3,
+    NX,
+];
+
+/// Number of dual directions per stage: plain, with the roll mode, with the pitch mode (and
+/// the roll mode's rate), with tyre relaxation, with it and the roll mode, with it and both
+/// modes.
+pub const STAGE_DIRECTIONS: [usize; 6] = [
     STAGE_SEEDS.len(),
     STAGE_SEEDS_ROLL.len(),
+    STAGE_SEEDS_MODES.len(),
     STAGE_SEEDS_RELAX.len(),
     STAGE_SEEDS_RELAX_ROLL.len(),
+    STAGE_SEEDS_RELAX_MODES.len(),
 ];
 
 /// True when a relaxation length is not 0, i.e. the lagged slips are live states.
@@ -75,9 +136,15 @@ fn roll_on(p: &Params<f64>) -> bool {
     p.roll_frequency() != 0.0
 }
 
+/// True when the pitch mode is on, i.e. the pitch-mode rate is a live state.
+fn pitch_on(p: &Params<f64>) -> bool {
+    p.pitch_frequency() != 0.0
+}
+
 /// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du]
-/// over the first `R` states (the live ones: 12 without relaxation and roll mode, 13 with the
-/// roll mode, all 17 with relaxation; the rows and columns of the rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
+/// over the first `R` states (the live ones: 12 without relaxation and the modes, 13 with the
+/// roll mode, 14 with the pitch mode, all 18 with relaxation; the rows and columns of the
+/// rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
 /// direction per entry of `seeds`.
 fn stage_partials<const N: usize, const R: usize, const C: usize>(
     pd: &Params<DualSVec64<N>>,
@@ -118,7 +185,7 @@ fn stage_partials<const N: usize, const R: usize, const C: usize>(
 /// [`STAGE_DIRECTIONS`] dual directions gives the partials [df/ds | df/du] at s_i, and the
 /// chain rule ds_i/dz = [I 0] + h sum a_ij dk_j/dz, dk_i/dz = df/ds ds_i/dz + [0 df/du]
 /// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Without relaxation the
-/// chain runs over the 12 or 13 live states (the lagged slips' block is the identity). Exact
+/// chain runs over the 12 to 14 live states (the lagged slips' block is the identity). Exact
 /// (no finite differences); `next` is the `f64` step itself.
 pub fn step_jacobian_with(
     method: Integrator,
@@ -127,14 +194,26 @@ pub fn step_jacobian_with(
     u: &Input<f64>,
     h: f64,
 ) -> StepJacobian {
-    match (relaxation_on(p), roll_on(p)) {
-        (true, true) => {
+    match (relaxation_on(p), roll_on(p), pitch_on(p)) {
+        (true, _, true) => {
+            stages::<17, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_MODES)
+        }
+        (true, true, false) => {
             stages::<16, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_ROLL)
         }
-        (true, false) => {
+        (true, false, false) => {
             stages::<15, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
         }
-        (false, true) => stages::<12, LAGGED_SLIP, { LAGGED_SLIP + NU }>(
+        (false, _, true) => stages::<13, LAGGED_SLIP, { LAGGED_SLIP + NU }>(
+            method,
+            &p.cast(),
+            p,
+            x,
+            u,
+            h,
+            &STAGE_SEEDS_MODES,
+        ),
+        (false, true, false) => stages::<12, PITCH_RATE, { PITCH_RATE + NU }>(
             method,
             &p.cast(),
             p,
@@ -143,7 +222,7 @@ pub fn step_jacobian_with(
             h,
             &STAGE_SEEDS_ROLL,
         ),
-        (false, false) => {
+        (false, false, false) => {
             stages::<11, ROLL_RATE, { ROLL_RATE + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS)
         }
     }
@@ -208,7 +287,7 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 /// State directions of [`BrakeJacobian`]'s dual pass: vx, vy, the yaw rate and `ay_load`,
 /// the states the wheels' velocities, the compliance steer and the body equations depend on
 /// in many ways. The other live states' columns come without dual directions: the yaw
-/// angle's, the wheel speeds', `ax_load`'s and the roll-mode rate's from
+/// angle's, the wheel speeds', `ax_load`'s and the roll- and pitch-mode rates' from
 /// [`Rhs::state_columns`], the lagged slips' from [`Rhs::lagged_slip_columns`]; the ground-frame
 /// position's are 0 (nothing depends on it); no input directions (the brake columns come from
 /// [`spin_input_partials`]).
@@ -221,11 +300,11 @@ const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
 /// and drive-torque directions are not carried, and of the states only vx, vy, the yaw rate
 /// and `ay_load` are (4 dual directions). The other live states' columns are chain rules in
 /// `f64` through the tyre formula's jets of the same evaluation: the yaw angle's, the wheel
-/// speeds', `ax_load`'s and the roll-mode rate's the very numbers their dual directions gave
-/// (the same sums in the same order); with tyre relaxation the lagged slips' from
-/// [`Rhs::lagged_slip_columns`] (a lagged slip enters only its own tyre's formula input and
-/// its own lag equation). A 17 x 21 chain rule with tyre relaxation (13 x 17 with the roll
-/// mode alone, 12 x 16 without either). The next state is [`crate::step`]'s (the dual
+/// speeds', `ax_load`'s and the roll- and pitch-mode rates' the very numbers their dual
+/// directions gave (the same sums in the same order); with tyre relaxation the lagged slips'
+/// from [`Rhs::lagged_slip_columns`] (a lagged slip enters only its own tyre's formula input
+/// and its own lag equation). An 18 x 22 chain rule with tyre relaxation (14 x 18 with the
+/// pitch mode, 13 x 17 with the roll mode alone, 12 x 16 without either). The next state is [`crate::step`]'s (the dual
 /// numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
@@ -237,6 +316,8 @@ pub struct BrakeJacobian {
     relax: bool,
     /// The roll mode on: its rate is a live state.
     roll: bool,
+    /// The pitch mode on: its rate is a live state.
+    pitch: bool,
 }
 
 impl BrakeJacobian {
@@ -249,6 +330,7 @@ impl BrakeJacobian {
             method: Integrator::default(),
             relax: relaxation_on(p),
             roll: roll_on(p),
+            pitch: pitch_on(p),
         }
     }
 
@@ -277,12 +359,15 @@ impl BrakeJacobian {
         assert!(n >= 1, "at least one step");
         let rhs = Rhs::new(&*self.pd, &dual_input(u));
         let re = Rhs::new(&self.p, u);
-        match (self.relax, self.roll) {
-            (true, _) => self.chain(n, x, |x| self.step_n::<NX, { NX + 4 }>(&rhs, &re, x, u, h)),
-            (false, true) => self.chain(n, x, |x| {
+        match (self.relax, self.roll, self.pitch) {
+            (true, _, _) => self.chain(n, x, |x| self.step_n::<NX, { NX + 4 }>(&rhs, &re, x, u, h)),
+            (false, _, true) => self.chain(n, x, |x| {
                 self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(&rhs, &re, x, u, h)
             }),
-            (false, false) => self.chain(n, x, |x| {
+            (false, true, false) => self.chain(n, x, |x| {
+                self.step_n::<PITCH_RATE, { PITCH_RATE + 4 }>(&rhs, &re, x, u, h)
+            }),
+            (false, false, false) => self.chain(n, x, |x| {
                 self.step_n::<ROLL_RATE, { ROLL_RATE + 4 }>(&rhs, &re, x, u, h)
             }),
         }
@@ -371,6 +456,9 @@ impl BrakeJacobian {
             column(10, &cols.ax_load);
             if let Some(col) = &cols.roll_rate {
                 column(ROLL_RATE, col);
+            }
+            if let Some(col) = &cols.pitch_rate {
+                column(PITCH_RATE, col);
             }
             if self.relax {
                 let lagged = re.lagged_slip_columns_reusing(&self.p, &si, Some(&tyres));

@@ -20,7 +20,7 @@
 //!
 //! The same for the longitudinal transfer and the body pitch: with `pitch_frequency` f > 0,
 //! w = 2 pi f and zeta = `pitch_damping`, d^2 ax_load/dt^2 = w^2 (ax - ax_load) - 2 zeta w
-//! d ax_load/dt (state `ax_load_rate`, the last of the state vector), and the loads see
+//! d ax_load/dt (state `ax_load_rate`, after the roll mode's), and the loads see
 //! ax_load + (2 zeta / w) ax_load_rate. With f = 0 (the default) `ax_load` is the first-order
 //! lag of `load_transfer_lag` and `ax_load_rate` is unused and constant.
 //!
@@ -62,9 +62,9 @@ pub const NX: usize = 18;
 /// Index of the roll-mode state (`ay_load_rate`) in [`STATE_NAMES`].
 pub const ROLL_RATE: usize = 12;
 /// Index of the pitch-mode state (`ax_load_rate`) in [`STATE_NAMES`].
-pub const PITCH_RATE: usize = 17;
+pub const PITCH_RATE: usize = 13;
 /// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
-pub const LAGGED_SLIP: usize = 13;
+pub const LAGGED_SLIP: usize = 14;
 /// Number of input variables.
 pub const NU: usize = 9;
 
@@ -83,11 +83,11 @@ pub const STATE_NAMES: [&str; NX] = [
     "ax_load",
     "ay_load",
     "ay_load_rate",
+    "ax_load_rate",
     "tan_slip_angle_fl",
     "tan_slip_angle_fr",
     "tan_slip_angle_rl",
     "tan_slip_angle_rr",
-    "ax_load_rate",
 ];
 
 /// Names of the input vector entries, in [`Input::to_array`] order (CONVENTIONS.md names).
@@ -129,12 +129,12 @@ pub struct State<T> {
     /// d ay_load / dt of the roll mode (unused and constant when `roll_frequency` is 0)
     /// [m/s^3].
     pub ay_load_rate: T,
-    /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
-    /// an axle whose relaxation length is 0) \[1\].
-    pub tan_slip_angle: [T; 4],
     /// d ax_load / dt of the pitch mode (unused and constant when `pitch_frequency` is 0)
     /// [m/s^3].
     pub ax_load_rate: T,
+    /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
+    /// an axle whose relaxation length is 0) \[1\].
+    pub tan_slip_angle: [T; 4],
 }
 
 impl<T: Copy> State<T> {
@@ -157,11 +157,11 @@ impl<T: Copy> State<T> {
             self.ax_load,
             self.ay_load,
             self.ay_load_rate,
+            self.ax_load_rate,
             a[0],
             a[1],
             a[2],
             a[3],
-            self.ax_load_rate,
         ]
     }
 
@@ -179,8 +179,8 @@ impl<T: Copy> State<T> {
             ax_load: a[10],
             ay_load: a[11],
             ay_load_rate: a[12],
-            tan_slip_angle: [a[13], a[14], a[15], a[16]],
-            ax_load_rate: a[17],
+            ax_load_rate: a[13],
+            tan_slip_angle: [a[14], a[15], a[16], a[17]],
         }
     }
 }
@@ -566,7 +566,7 @@ fn evaluate_parts<T: Scalar>(
 
     let dx = [
         b.dvx, b.dvy, b.dr, b.dx, b.dy, r, domega[0], domega[1], domega[2], domega[3], dax_load,
-        day_load, droll, dlag[0], dlag[1], dlag[2], dlag[3], dpitch,
+        day_load, droll, dpitch, dlag[0], dlag[1], dlag[2], dlag[3],
     ];
     let eval = Eval {
         dx,
@@ -672,6 +672,8 @@ struct TyreDirection {
     ax_load: f64,
     /// d ay_load_rate.
     roll_rate: f64,
+    /// d ax_load_rate.
+    pitch_rate: f64,
 }
 
 /// Columns of df/ds that [`Rhs::<f64>::state_columns`] gives without dual numbers.
@@ -685,6 +687,8 @@ pub(crate) struct StateColumns {
     pub ax_load: [f64; NX],
     /// d f / d ay_load_rate (`None` without the roll mode: then nothing depends on it).
     pub roll_rate: Option<[f64; NX]>,
+    /// d f / d ax_load_rate (`None` without the pitch mode: then nothing depends on it).
+    pub pitch_rate: Option<[f64; NX]>,
 }
 
 impl Rhs<f64> {
@@ -761,7 +765,10 @@ impl Rhs<f64> {
             c[1] = ay;
             c[2] = (px * by - py * bx + mz) * inv_iz;
             c[6 + i] = fx * spin;
-            c[10] = ax * pre.inv_tau;
+            match pre.pitch {
+                None => c[10] = ax * pre.inv_tau,
+                Some((w2, _, _)) => c[PITCH_RATE] = ax * w2,
+            }
             match pre.roll {
                 None => c[11] = ay * pre.inv_tau,
                 Some((w2, _, _)) => c[ROLL_RATE] = ay * w2,
@@ -807,33 +814,52 @@ impl Rhs<f64> {
                 omega: [0.0; 4],
                 ax_load: 0.0,
                 roll_rate: 0.0,
+                pitch_rate: 0.0,
             };
             // kappa = (omega R - v_x) / d
             d.kappa[i] = radius * slip_denominator(p, t.vxw[i]).recip();
             d.omega[i] = 1.0;
             self.direction_column(p, p1, s, t, &d)
         });
-        // the loads' inputs: ax_load and the roll mode's ay_load + c ay_load_rate
+        // the loads' inputs: the pitch mode's ax_load + c ax_load_rate and the roll mode's
+        // ay_load + c ay_load_rate (without a mode, the filter state alone)
         let (ax_load, ay_load) = (s[10], s[11]);
+        let ax_pitch = match pre.pitch {
+            None => ax_load,
+            Some((_, _, c)) => ax_load + s[PITCH_RATE] * c,
+        };
         let ay_roll = match pre.roll {
             None => ay_load,
             Some((_, _, c)) => ay_load + s[ROLL_RATE] * c,
         };
         let loads = |ax: Dual64, ay: Dual64| normal_loads(p1, ax, ay).map(|f| f.eps);
         let by_ax = TyreDirection {
-            fz: loads(Dual64::new(ax_load, 1.0), Dual64::from(ay_roll)),
+            fz: loads(Dual64::new(ax_pitch, 1.0), Dual64::from(ay_roll)),
             kappa: [0.0; 4],
             omega: [0.0; 4],
             ax_load: 1.0,
             roll_rate: 0.0,
+            pitch_rate: 0.0,
         };
         let roll_rate = pre.roll.map(|(_, _, c)| {
             let d = TyreDirection {
-                fz: loads(Dual64::from(ax_load), Dual64::new(ay_roll, c)),
+                fz: loads(Dual64::from(ax_pitch), Dual64::new(ay_roll, c)),
                 kappa: [0.0; 4],
                 omega: [0.0; 4],
                 ax_load: 0.0,
                 roll_rate: 1.0,
+                pitch_rate: 0.0,
+            };
+            self.direction_column(p, p1, s, t, &d)
+        });
+        let pitch_rate = pre.pitch.map(|(_, _, c)| {
+            let d = TyreDirection {
+                fz: loads(Dual64::new(ax_pitch, c), Dual64::from(ay_roll)),
+                kappa: [0.0; 4],
+                omega: [0.0; 4],
+                ax_load: 0.0,
+                roll_rate: 0.0,
+                pitch_rate: 1.0,
             };
             self.direction_column(p, p1, s, t, &d)
         });
@@ -842,6 +868,7 @@ impl Rhs<f64> {
             wheel_speed,
             ax_load: self.direction_column(p, p1, s, t, &by_ax),
             roll_rate,
+            pitch_rate,
         }
     }
 
@@ -891,7 +918,13 @@ impl Rhs<f64> {
         c[0] = ax;
         c[1] = ay;
         c[2] = smz * p.yaw_inertia().recip();
-        c[10] = (ax - d.ax_load) * pre.inv_tau;
+        match pre.pitch {
+            None => c[10] = (ax - d.ax_load) * pre.inv_tau,
+            Some((w2, zw, _)) => {
+                c[10] = d.pitch_rate;
+                c[PITCH_RATE] = (ax - d.ax_load) * w2 - d.pitch_rate * zw;
+            }
+        }
         match pre.roll {
             None => c[11] = ay * pre.inv_tau,
             Some((w2, zw, _)) => {
@@ -1294,10 +1327,20 @@ mod tests {
     fn sets() -> Vec<Params<f64>> {
         let nominal = *nominal_vehicle7(&RefParams::default()).params();
         let mut v = vec![nominal];
-        for (roll, relax) in [(0.0, 0.0), (1.3, 0.0), (0.0, 0.4), (1.3, 0.4)] {
+        for (roll, relax, pitch) in [
+            (0.0, 0.0, 0.0),
+            (1.3, 0.0, 0.0),
+            (0.0, 0.4, 0.0),
+            (1.3, 0.4, 0.0),
+            (0.0, 0.0, 1.2),
+            (1.3, 0.0, 1.2),
+            (0.0, 0.4, 1.2),
+        ] {
             let mut p = Params::defaults();
             p[P::roll_frequency] = roll;
             p[P::roll_damping] = 0.28;
+            p[P::pitch_frequency] = pitch;
+            p[P::pitch_damping] = 0.33;
             p[P::relaxation_length_front] = relax;
             p[P::relaxation_length_rear] = relax;
             v.push(p);
@@ -1305,6 +1348,9 @@ mod tests {
         let mut compliant = nominal;
         compliant[P::roll_frequency] = 0.0;
         v.push(compliant);
+        let mut no_pitch = nominal;
+        no_pitch[P::pitch_frequency] = 0.0;
+        v.push(no_pitch);
         v
     }
 
@@ -1326,6 +1372,7 @@ mod tests {
         let mut rolling = x;
         rolling.ay_load_rate = 9.0;
         rolling.ax_load = -4.0;
+        rolling.ax_load_rate = -12.0;
         let mut lifted = x;
         lifted.ay_load = 14.0;
         let eps = p.brake_omega_eps();
@@ -1342,7 +1389,7 @@ mod tests {
     }
 
     /// The columns of `state_columns` are those of the dual directions they replace, bit for
-    /// bit: the right-hand side with every state seeded (17 directions) gives the same numbers.
+    /// bit: the right-hand side with every state seeded (18 directions) gives the same numbers.
     #[test]
     fn state_columns_are_the_dual_directions() {
         type D = DualSVec64<NX>;
@@ -1382,6 +1429,13 @@ mod tests {
                 }
                 if p.roll_frequency() == 0.0 {
                     assert!(col(ROLL_RATE).iter().all(|&v| v == 0.0), "rate unused");
+                }
+                match cols.pitch_rate {
+                    Some(c) => expect.push((PITCH_RATE, c)),
+                    None => assert!(p.pitch_frequency() == 0.0),
+                }
+                if p.pitch_frequency() == 0.0 {
+                    assert!(col(PITCH_RATE).iter().all(|&v| v == 0.0), "rate unused");
                 }
                 for (v, c) in expect {
                     assert_eq!(c, col(v), "column {v} ({})", STATE_NAMES[v]);

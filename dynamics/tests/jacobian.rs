@@ -15,8 +15,8 @@ use dynamics::{
 };
 
 const STATE_SCALE: [f64; NX] = [
-    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 0.1, 0.1, 0.1, 0.1,
-    20.0,
+    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 20.0, 0.1, 0.1, 0.1,
+    0.1,
 ];
 const INPUT_SCALE: [f64; NU] = [0.1, 10.0, 10.0, 10.0, 10.0, 50.0, 50.0, 50.0, 50.0];
 
@@ -207,6 +207,33 @@ fn points() -> Vec<Point> {
             u: pts[4].u,
         });
     }
+    // 12. pitch mode on (roll mode off), pitching (ax_load_rate away from 0), at high slip
+    //     with compliance steer
+    let mut pm = q;
+    pm[P::pitch_frequency] = 1.3;
+    pm[P::pitch_damping] = 0.32;
+    pts.push(Point {
+        name: "pitch mode + compliance, high slip",
+        p: pm,
+        x: State {
+            ax_load_rate: -20.0,
+            ..pts[4].x
+        },
+        u: pts[4].u,
+    });
+    // 13. pitch and roll modes and relaxation together, pitching and rolling
+    let mut all = mr;
+    all[P::pitch_frequency] = 1.1;
+    all[P::pitch_damping] = 0.6;
+    pts.push(Point {
+        name: "pitch + roll modes + relaxation, high slip",
+        p: all,
+        x: State {
+            ax_load_rate: 30.0,
+            ..pts[8].x
+        },
+        u: pts[8].u,
+    });
     pts
 }
 

@@ -215,9 +215,9 @@ fn braking_pitch_matches_pitch_stiffness() {
 /// RMS yaw-rate difference between the reference and Vehicle7 with the reference car's
 /// nominal parameters ([`nominal_vehicle7`]), relative to the larger peak yaw rate, for one
 /// 0.7 Hz sine period of steering-wheel amplitude `amp_deg` at 80 km/h (5 s); and the peak
-/// lateral acceleration of the reference. `roll_mode`: with the mapping's roll mode (else
-/// Vehicle7's first-order load-transfer lag).
-fn compare_with_vehicle7(amp_deg: f64, roll_mode: bool) -> (f64, f64) {
+/// lateral acceleration of the reference. `roll_mode`, `pitch_mode`: with the mapping's roll
+/// and pitch modes (else Vehicle7's first-order load-transfer lag for that direction).
+fn compare_with_vehicle7(amp_deg: f64, roll_mode: bool, pitch_mode: bool) -> (f64, f64) {
     let rp = RefParams::escort();
     let mut v = ReferenceVehicle::new(rp);
     let vx0 = 80.0 / 3.6;
@@ -225,6 +225,9 @@ fn compare_with_vehicle7(amp_deg: f64, roll_mode: bool) -> (f64, f64) {
     let mut p = *nominal_vehicle7(&rp).params();
     if !roll_mode {
         p[crate::P::roll_frequency] = 0.0;
+    }
+    if !pitch_mode {
+        p[crate::P::pitch_frequency] = 0.0;
     }
     let mut x = crate::vehicle::State::straight(&p, vx0);
     let (mut se, mut peak, mut peak_ay) = (0.0f64, 0.0f64, 0.0f64);
@@ -250,23 +253,33 @@ fn compare_with_vehicle7(amp_deg: f64, roll_mode: bool) -> (f64, f64) {
 
 #[test]
 fn agrees_with_vehicle7_at_low_ay_and_differs_near_the_limit() {
-    // 20 deg: about 0.28 g. Differences there: relaxation lag, roll, camber, compliance.
-    let (low, ay_low) = compare_with_vehicle7(20.0, true);
+    // 20 deg: about 0.28 g. Differences there: relaxation lag, roll, camber, compliance;
+    // with and without the pitch mode (the mapping's default has it).
+    let (low, ay_low) = compare_with_vehicle7(20.0, true, true);
+    let (low_no_pitch, _) = compare_with_vehicle7(20.0, true, false);
     // 150 deg: about 1.07 g, beyond the tyres' peak: the models part ways (less with the
-    // roll mode, whose underdamped load transfer the first-order lag lacks).
-    let (high, ay_high) = compare_with_vehicle7(150.0, true);
-    let (high_lag, _) = compare_with_vehicle7(150.0, false);
+    // roll mode, whose underdamped load transfer the first-order lag lacks). The roll mode's
+    // effect is compared without the pitch mode: with it, the uncalibrated mapping spins out
+    // in this sine where the reference recovers (about 30 %), a bifurcation rather than a
+    // measure of either mode.
+    let (high, ay_high) = compare_with_vehicle7(150.0, true, false);
+    let (high_lag, _) = compare_with_vehicle7(150.0, false, false);
+    let (high_pitch, _) = compare_with_vehicle7(150.0, true, true);
     println!(
-        "rms yaw-rate difference / peak: {:.1} % at peak ay {:.2} m/s2, {:.1} % at {:.2} m/s2 \
-         ({:.1} % with the first-order lag)",
+        "rms yaw-rate difference / peak: {:.1} % ({:.1} % without the pitch mode) at peak ay \
+         {:.2} m/s2, {:.1} % at {:.2} m/s2 ({:.1} % with the first-order lag, {:.1} % with \
+         the pitch mode as well)",
         low * 100.0,
+        low_no_pitch * 100.0,
         ay_low,
         high * 100.0,
         ay_high,
-        high_lag * 100.0
+        high_lag * 100.0,
+        high_pitch * 100.0
     );
     assert!(ay_low < 0.35 * GRAVITY && ay_high > 0.95 * GRAVITY);
     assert!(low < 0.05, "low-ay difference {low}");
+    assert!(low_no_pitch < 0.05, "low-ay difference {low_no_pitch}");
     assert!(high > 0.05, "near-limit difference {high}");
     assert!(
         high_lag > 0.15,
