@@ -59,8 +59,10 @@ pub fn normal_loads<T: Scalar>(p: &Params<T>, ax: T, ay: T) -> [T; 4] {
     let dx = mh * ax * inv_2l;
     let chi = p.roll_stiffness_front();
     let (tf, tr) = (p.track_front(), p.track_rear());
-    let dyf0 = mh * ay * chi * tf.recip();
-    let dyr0 = mh * ay * (-chi + 1.0) * tr.recip();
+    // the lateral transfer's moment: m h ay, plus the rolled body's CG shift
+    let mh_lat = mh * (p.roll_cg_shift() + 1.0);
+    let dyf0 = mh_lat * ay * chi * tf.recip();
+    let dyr0 = mh_lat * ay * (-chi + 1.0) * tr.recip();
     // each axle's transfer capped at its wheel load, the excess moment to the other axle
     let lift_floor = 2.0 * LIFT_ROUND;
     let (cap_f, cap_r) = (max_c(front - dx, lift_floor), max_c(rear + dx, lift_floor));
@@ -105,6 +107,24 @@ mod tests {
         let roll = (f[1] - f[0]) * p.track_front() / 2.0 + (f[3] - f[2]) * p.track_rear() / 2.0;
         assert!((roll - m * p.cg_height() * ay).abs() < 0.5, "{roll}");
         assert!(normal_loads(&p, 0.0, 40.0)[0] > 0.0);
+    }
+
+    /// The rolled body's CG shift scales the lateral transfer's moment by 1 + shift and
+    /// leaves the weight and the pitch moment alone.
+    #[test]
+    fn roll_cg_shift_adds_to_the_lateral_moment_only() {
+        let mut p = Params::defaults();
+        p[crate::P::roll_cg_shift] = 0.12;
+        let (ax, ay) = (-2.0, 3.0);
+        let f = normal_loads(&p, ax, ay);
+        let m = p.mass();
+        let sum: f64 = f.iter().sum();
+        assert!((sum - m * GRAVITY).abs() < 0.2, "{sum}");
+        let pitch = (f[2] + f[3]) * p.lr() - (f[0] + f[1]) * p.lf();
+        assert!((pitch - m * p.cg_height() * ax).abs() < 0.5, "{pitch}");
+        let roll = (f[1] - f[0]) * p.track_front() / 2.0 + (f[3] - f[2]) * p.track_rear() / 2.0;
+        let want = m * p.cg_height() * ay * 1.12;
+        assert!((roll - want).abs() < 0.5, "{roll} vs {want}");
     }
 
     /// The loads before the lift cap (the formula without it), for comparison.

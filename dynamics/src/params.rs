@@ -153,6 +153,8 @@ parameters! {
         "CG height above ground (CommonRoad BMW 320i)";
     roll_stiffness_front: Chassis, "1", 0.55, [0.05, 0.95], false,
         "front share of the roll stiffness, splits lateral load transfer (estimate)";
+    roll_cg_shift: Chassis, "1", 0.0, [0.0, 1.0], false,
+        "extra lateral load transfer from the body's CG moving outboard as it rolls, a share of m h ay; 0: rigid";
     load_transfer_lag: Chassis, "s", 0.05, [0.002, 1.0], false,
         "time constant of the accelerations that drive load transfer, i.e. roll/pitch lag (estimate)";
     roll_frequency: Chassis, "Hz", 0.0, [0.0, 10.0], false,

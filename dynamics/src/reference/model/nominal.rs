@@ -12,7 +12,8 @@ use crate::lanes::{self, L4};
 /// roll mode (natural frequency and damping ratio about the roll axis: springs and anti-roll
 /// bars in series with the tyres' vertical stiffness, less the gravity moment m_s g h';
 /// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis), the
-/// sprung mass's pitch mode (the same about the ground-level pitch axis: each wheel's spring
+/// lateral transfer the rolled body's CG shift adds (m_s g h' times the steady roll angle per
+/// m h ay), the sprung mass's pitch mode (the same about the ground-level pitch axis: each wheel's spring
 /// in series with its tyre at the sprung CG's distance to its axle),
 /// steering ratio and
 /// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
@@ -85,6 +86,12 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("track_rear", tr),
         ("cg_height", h_cg),
         ("roll_stiffness_front", ksf / (ksf + ksr)),
+        // the sprung CG moved outboard by the steady roll angle m_s ay h' / k_roll adds
+        // m_s g h' phi to the lateral transfer moment m ay h_cg
+        (
+            "roll_cg_shift",
+            d.ms * crate::GRAVITY * h_roll * d.ms * h_roll / (k_roll.max(1.0) * d.m * h_cg),
+        ),
         ("roll_frequency", roll_omega / std::f64::consts::TAU),
         ("roll_damping", c_roll / (2.0 * i_roll * roll_omega)),
         ("pitch_frequency", pitch_omega / std::f64::consts::TAU),
