@@ -304,8 +304,8 @@ const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
 /// directions gave (the same sums in the same order); with tyre relaxation the lagged slips'
 /// from [`Rhs::lagged_slip_columns`] (a lagged slip enters only its own tyre's formula input
 /// and its own lag equation). An 18 x 22 chain rule with tyre relaxation (14 x 18 with the
-/// pitch mode, 13 x 17 with the roll mode alone, 12 x 16 without either). The next state is [`crate::step`]'s (the dual
-/// numbers' real parts can differ from it in the last bit).
+/// pitch mode, 13 x 17 with the roll mode alone, 12 x 16 without either). The next state is
+/// [`crate::step`]'s (the dual numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
     p: Params<f64>,

@@ -1128,8 +1128,9 @@ pub fn init_state<T: Scalar>(
 }
 
 /// [`init_state`] with the load-transfer filter states given: `filters` = (ax_load, ay_load,
-/// ay_load_rate, ax_load_rate), e.g. from [`load_filters`] over the measured accelerations before the
-/// start (the car may be rolling there; [`init_state`] starts the roll mode at rest).
+/// ay_load_rate, ax_load_rate), e.g. from [`load_filters`] over the measured accelerations
+/// before the start (the car may be rolling or pitching there; [`init_state`] starts both
+/// modes at rest).
 pub fn init_state_filtered<T: Scalar>(
     p: &Params<T>,
     u: &Input<T>,
@@ -1160,8 +1161,8 @@ pub fn init_state_filtered<T: Scalar>(
 }
 
 /// How far back \[s\] the load-transfer filters remember their input: ten time constants
-/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll and pitch modes), after
-/// which an older input's share is below exp(-10).
+/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll and pitch
+/// modes), after which an older input's share is below exp(-10).
 pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
     let lag = p.load_transfer_lag().re();
     let decay = |f: f64, zeta: f64| {
@@ -1193,8 +1194,8 @@ pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T
     f
 }
 
-/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate, ax_load_rate) one Heun step of
-/// `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
+/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate, ax_load_rate) one
+/// Heun step of `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
 /// start and `to` at the end of the step: the model's own filter equations with the
 /// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
 /// an observer runs between calls).

@@ -414,10 +414,10 @@ pub struct SafetyFilter {
     /// The command issued at the last invocation, entered into `brake` at the next one.
     #[serde(default)]
     issued: Option<[f64; 4]>,
-    /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate, ax_load_rate) run over the
-    /// measured accelerations of the invocations so far, with the time and the measured
-    /// (ax, ay) of the last one: the prediction starts with the car's roll (not at rest at
-    /// the measured ay).
+    /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate, ax_load_rate) run
+    /// over the measured accelerations of the invocations so far, with the time and the
+    /// measured (ax, ay) of the last one: the prediction starts with the car's roll and pitch
+    /// (not at rest at the measured ax, ay).
     #[serde(default)]
     load_filters: Option<(f64, [f64; 4], (f64, f64))>,
     /// Per wheel, the passive guard's memory of the wheel's last lock (a cap on the proposal

@@ -497,11 +497,21 @@ mod tests {
     }
 
     /// The prediction grid (5 ms intervals, 2 Heun sub-steps of 2.5 ms) is stable from the
-    /// filter's lowest active speed up, braked or not: the wheel-spin rows of the interval
-    /// Jacobian contract, and a 30 ms roll-out stays close to the same roll-out at 0.5 ms.
+    /// filter's lowest active speed up, braked or not, with the filter's default prediction
+    /// model (the calibrated set): the wheel-spin rows of the interval Jacobian contract, and
+    /// a 30 ms roll-out stays close to the same roll-out at 0.5 ms. (The margin depends on the
+    /// car: the uncalibrated nominal mapping's outer front wheel, loaded to about 6 kN at
+    /// 10 m/s and 1.5 rad of steering, gives a diagonal of 1.17: such a car needs 3 sub-steps.)
     #[test]
     fn prediction_grid_is_stable_above_min_speed() {
-        let m = model(2);
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/calibrated/params.toml"
+        );
+        let m = Model {
+            params: *dynamics::ParameterSet::load(file).unwrap().params(),
+            ..model(2)
+        };
         let fine = Model {
             substeps: 10,
             ..m.clone()

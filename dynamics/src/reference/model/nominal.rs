@@ -13,10 +13,9 @@ use crate::lanes::{self, L4};
 /// bars in series with the tyres' vertical stiffness, less the gravity moment m_s g h';
 /// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis), the
 /// lateral transfer the rolled body's CG shift adds (m_s g h' times the steady roll angle per
-/// m h ay), the sprung mass's pitch mode (the same about the ground-level pitch axis: each wheel's spring
-/// in series with its tyre at the sprung CG's distance to its axle),
-/// steering ratio and
-/// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
+/// m h ay), the sprung mass's pitch mode (the same about the ground-level pitch axis: each
+/// wheel's spring in series with its tyre at the sprung CG's distance to its axle), steering
+/// ratio and Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
 /// dead time and lag (the same names and meaning: `crate::brake`), rolling resistance
