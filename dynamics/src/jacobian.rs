@@ -6,7 +6,7 @@ use num_dual::{Derivative, Dual64, DualSVec64};
 
 use crate::params::{Params, N_PARAMS};
 use crate::vehicle::{
-    derivative, step_with, Input, Integrator, Rhs, State, LAGGED_SLIP, NU, NX, PITCH_RATE,
+    derivative, step_with, Input, Integrator, Rhs, State, HEAVE, LAGGED_SLIP, NU, NX, PITCH_RATE,
     ROLL_RATE,
 };
 use crate::wheel::spin_input_partials;
@@ -39,8 +39,8 @@ pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) ->
 
 /// The dual directions of one stage: the state entries the right-hand side depends on (all
 /// but the ground-frame position x, y, which nothing depends on, the roll-mode rate when
-/// `roll_frequency` is 0, the pitch-mode rate when `pitch_frequency` is 0 and the lagged
-/// slips when both relaxation lengths are 0: then
+/// `roll_frequency` is 0, the pitch-mode rate when `pitch_frequency` is 0, the heave states
+/// when `heave_frequency` is 0 and the lagged slips when both relaxation lengths are 0: then
 /// nothing depends on them and their derivatives are 0, so their rows and columns of the step
 /// Jacobian are those of the identity) and the steering input. Brake pressures and drive
 /// torques enter only their own wheel's spin equation; their columns come from
@@ -53,6 +53,25 @@ const STAGE_SEEDS_ROLL: [usize; 12] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE
 /// [`STAGE_SEEDS`] with the roll- and pitch-mode rates (`pitch_frequency` is not 0; the
 /// roll-mode rate's column is 0 when `roll_frequency` is).
 const STAGE_SEEDS_MODES: [usize; 13] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, PITCH_RATE, NX];
+
+/// [`STAGE_SEEDS_MODES`] with the heave states (`heave_frequency` is not 0).
+const STAGE_SEEDS_HEAVE: [usize; 15] = [
+    0,
+    1,
+    2,
+    5,
+    6,
+    7,
+    8,
+    9,
+    10,
+    11,
+    ROLL_RATE,
+    PITCH_RATE,
+    HEAVE,
+    HEAVE + 1,
+    NX,
+];
 
 /// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
 const STAGE_SEEDS_RELAX: [usize; 15] = [
@@ -93,8 +112,9 @@ const STAGE_SEEDS_RELAX_ROLL: [usize; 16] = [
     NX,
 ];
 
-/// [`STAGE_SEEDS`] with the roll- and pitch-mode rates and the lagged slips.
-const STAGE_SEEDS_RELAX_MODES: [usize; 17] = [
+/// [`STAGE_SEEDS`] with the roll- and pitch-mode rates, the heave states and the lagged
+/// slips (the heave states' columns are 0 without the heave mode).
+const STAGE_SEEDS_RELAX_MODES: [usize; 19] = [
     0,
     1,
     2,
@@ -107,6 +127,8 @@ const STAGE_SEEDS_RELAX_MODES: [usize; 17] = [
     11,
     ROLL_RATE,
     PITCH_RATE,
+    HEAVE,
+    HEAVE + 1,
     LAGGED_SLIP,
     LAGGED_SLIP + 1,
     LAGGED_SLIP + 2,
@@ -115,12 +137,13 @@ const STAGE_SEEDS_RELAX_MODES: [usize; 17] = [
 ];
 
 /// Number of dual directions per stage: plain, with the roll mode, with the pitch mode (and
-/// the roll mode's rate), with tyre relaxation, with it and the roll mode, with it and both
-/// modes.
-pub const STAGE_DIRECTIONS: [usize; 6] = [
+/// the roll mode's rate), with the heave mode (and both rates), with tyre relaxation, with it
+/// and the roll mode, with it and every mode.
+pub const STAGE_DIRECTIONS: [usize; 7] = [
     STAGE_SEEDS.len(),
     STAGE_SEEDS_ROLL.len(),
     STAGE_SEEDS_MODES.len(),
+    STAGE_SEEDS_HEAVE.len(),
     STAGE_SEEDS_RELAX.len(),
     STAGE_SEEDS_RELAX_ROLL.len(),
     STAGE_SEEDS_RELAX_MODES.len(),
@@ -141,10 +164,15 @@ fn pitch_on(p: &Params<f64>) -> bool {
     p.pitch_frequency() != 0.0
 }
 
+/// True when the heave mode is on, i.e. the heave states are live.
+fn heave_on(p: &Params<f64>) -> bool {
+    p.heave_frequency() != 0.0
+}
+
 /// The right-hand side f(s, u) at one stage and its partial derivatives [df/ds | df/du]
 /// over the first `R` states (the live ones: 12 without relaxation and the modes, 13 with the
-/// roll mode, 14 with the pitch mode, all 18 with relaxation; the rows and columns of the
-/// rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
+/// roll mode, 14 with the pitch mode, 16 with the heave mode, all 20 with relaxation; the rows
+/// and columns of the rest are 0) and the inputs (columns R..R+NU; C = R + NU), with one dual
 /// direction per entry of `seeds`.
 fn stage_partials<const N: usize, const R: usize, const C: usize>(
     pd: &Params<DualSVec64<N>>,
@@ -185,7 +213,7 @@ fn stage_partials<const N: usize, const R: usize, const C: usize>(
 /// [`STAGE_DIRECTIONS`] dual directions gives the partials [df/ds | df/du] at s_i, and the
 /// chain rule ds_i/dz = [I 0] + h sum a_ij dk_j/dz, dk_i/dz = df/ds ds_i/dz + [0 df/du]
 /// assembles dx_{n+1}/dz = [I 0] + h sum b_i dk_i/dz, z = (x, u). Without relaxation the
-/// chain runs over the 12 to 14 live states (the lagged slips' block is the identity). Exact
+/// chain runs over the 12 to 16 live states (the lagged slips' block is the identity). Exact
 /// (no finite differences); `next` is the `f64` step itself.
 pub fn step_jacobian_with(
     method: Integrator,
@@ -194,9 +222,10 @@ pub fn step_jacobian_with(
     u: &Input<f64>,
     h: f64,
 ) -> StepJacobian {
-    match (relaxation_on(p), roll_on(p), pitch_on(p)) {
+    let (pitch, heave) = (pitch_on(p), heave_on(p));
+    match (relaxation_on(p), roll_on(p), pitch || heave) {
         (true, _, true) => {
-            stages::<17, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_MODES)
+            stages::<19, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_MODES)
         }
         (true, true, false) => {
             stages::<16, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX_ROLL)
@@ -204,15 +233,18 @@ pub fn step_jacobian_with(
         (true, false, false) => {
             stages::<15, NX, { NX + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_RELAX)
         }
-        (false, _, true) => stages::<13, LAGGED_SLIP, { LAGGED_SLIP + NU }>(
+        (false, _, true) if heave => stages::<15, LAGGED_SLIP, { LAGGED_SLIP + NU }>(
             method,
             &p.cast(),
             p,
             x,
             u,
             h,
-            &STAGE_SEEDS_MODES,
+            &STAGE_SEEDS_HEAVE,
         ),
+        (false, _, true) => {
+            stages::<13, HEAVE, { HEAVE + NU }>(method, &p.cast(), p, x, u, h, &STAGE_SEEDS_MODES)
+        }
         (false, true, false) => stages::<12, PITCH_RATE, { PITCH_RATE + NU }>(
             method,
             &p.cast(),
@@ -287,8 +319,8 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 /// State directions of [`BrakeJacobian`]'s dual pass: vx, vy, the yaw rate and `ay_load`,
 /// the states the wheels' velocities, the compliance steer and the body equations depend on
 /// in many ways. The other live states' columns come without dual directions: the yaw
-/// angle's, the wheel speeds', `ax_load`'s and the roll- and pitch-mode rates' from
-/// [`Rhs::state_columns`], the lagged slips' from [`Rhs::lagged_slip_columns`]; the ground-frame
+/// angle's, the wheel speeds', `ax_load`'s, the roll- and pitch-mode rates' and the heave
+/// states' from [`Rhs::state_columns`], the lagged slips' from [`Rhs::lagged_slip_columns`]; the ground-frame
 /// position's are 0 (nothing depends on it); no input directions (the brake columns come from
 /// [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
@@ -300,11 +332,12 @@ const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
 /// and drive-torque directions are not carried, and of the states only vx, vy, the yaw rate
 /// and `ay_load` are (4 dual directions). The other live states' columns are chain rules in
 /// `f64` through the tyre formula's jets of the same evaluation: the yaw angle's, the wheel
-/// speeds', `ax_load`'s and the roll- and pitch-mode rates' the very numbers their dual
+/// speeds', `ax_load`'s, the modes' rates' and the heave states' the very numbers their dual
 /// directions gave (the same sums in the same order); with tyre relaxation the lagged slips'
 /// from [`Rhs::lagged_slip_columns`] (a lagged slip enters only its own tyre's formula input
-/// and its own lag equation). An 18 x 22 chain rule with tyre relaxation (14 x 18 with the
-/// pitch mode, 13 x 17 with the roll mode alone, 12 x 16 without either). The next state is
+/// and its own lag equation). A 20 x 24 chain rule with tyre relaxation (16 x 20 with the
+/// heave mode, 14 x 18 with the pitch mode, 13 x 17 with the roll mode alone, 12 x 16 without
+/// any). The next state is
 /// [`crate::step`]'s (the dual numbers' real parts can differ from it in the last bit).
 #[derive(Clone, Debug)]
 pub struct BrakeJacobian {
@@ -318,6 +351,8 @@ pub struct BrakeJacobian {
     roll: bool,
     /// The pitch mode on: its rate is a live state.
     pitch: bool,
+    /// The heave mode on: its states are live.
+    heave: bool,
 }
 
 impl BrakeJacobian {
@@ -331,6 +366,7 @@ impl BrakeJacobian {
             relax: relaxation_on(p),
             roll: roll_on(p),
             pitch: pitch_on(p),
+            heave: heave_on(p),
         }
     }
 
@@ -361,8 +397,11 @@ impl BrakeJacobian {
         let re = Rhs::new(&self.p, u);
         match (self.relax, self.roll, self.pitch) {
             (true, _, _) => self.chain(n, x, |x| self.step_n::<NX, { NX + 4 }>(&rhs, &re, x, u, h)),
-            (false, _, true) => self.chain(n, x, |x| {
+            _ if self.heave => self.chain(n, x, |x| {
                 self.step_n::<LAGGED_SLIP, { LAGGED_SLIP + 4 }>(&rhs, &re, x, u, h)
+            }),
+            (false, _, true) => self.chain(n, x, |x| {
+                self.step_n::<HEAVE, { HEAVE + 4 }>(&rhs, &re, x, u, h)
             }),
             (false, true, false) => self.chain(n, x, |x| {
                 self.step_n::<PITCH_RATE, { PITCH_RATE + 4 }>(&rhs, &re, x, u, h)
@@ -459,6 +498,10 @@ impl BrakeJacobian {
             }
             if let Some(col) = &cols.pitch_rate {
                 column(PITCH_RATE, col);
+            }
+            if let Some([h, hr]) = &cols.heave {
+                column(HEAVE, h);
+                column(HEAVE + 1, hr);
             }
             if self.relax {
                 let lagged = re.lagged_slip_columns_reusing(&self.p, &si, Some(&tyres));

@@ -77,9 +77,10 @@ pub use params::{
 pub use scalar::Scalar;
 pub use vehicle::{
     advance_load_filters, derivative, free_rolling_wheel_speeds, init_state, init_state_filtered,
-    kinematic_tan_slip, linear_handling, load_filter_memory, load_filters, outputs, step,
-    step_substeps, step_with, substeps, Input, Integrator, LinearHandling, Measurement, Outputs,
-    State, INPUT_NAMES, LAGGED_SLIP, NU, NX, PITCH_RATE, ROLL_RATE, STATE_NAMES,
+    kinematic_tan_slip, linear_handling, load_filter_memory, load_filters, load_filters_at_rest,
+    outputs, step, step_substeps, step_with, substeps, Input, Integrator, LinearHandling,
+    Measurement, Outputs, State, HEAVE, INPUT_NAMES, LAGGED_SLIP, NU, NX, N_LOAD_FILTERS,
+    PITCH_RATE, ROLL_RATE, STATE_NAMES,
 };
 
 /// Standard gravity [m/s^2] (the value the control crate uses too).

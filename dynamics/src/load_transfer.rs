@@ -50,12 +50,24 @@ fn soft_cap<T: Scalar>(x: T, cap: T) -> T {
 /// the right wheels).
 #[inline(always)]
 pub fn normal_loads<T: Scalar>(p: &Params<T>, ax: T, ay: T) -> [T; 4] {
+    normal_loads_heaved(p, ax, ay, None)
+}
+
+/// [`normal_loads`] with the total vertical load changed by `heave` \[N\] (the body's heave
+/// acceleration times the mass, see `dynamics::vehicle`), shared by the axles as the weight
+/// is; `None` is [`normal_loads`] exactly.
+#[inline(always)]
+pub fn normal_loads_heaved<T: Scalar>(p: &Params<T>, ax: T, ay: T, heave: Option<T>) -> [T; 4] {
     let m = p.mass();
     let l = p.lf() + p.lr();
     let inv_2l = (l * 2.0).recip();
     let mh = m * p.cg_height();
-    let front = m * GRAVITY * p.lr() * inv_2l;
-    let rear = m * GRAVITY * p.lf() * inv_2l;
+    let weight = match heave {
+        None => m * GRAVITY,
+        Some(h) => m * GRAVITY + h,
+    };
+    let front = weight * p.lr() * inv_2l;
+    let rear = weight * p.lf() * inv_2l;
     let dx = mh * ax * inv_2l;
     let chi = p.roll_stiffness_front();
     let (tf, tr) = (p.track_front(), p.track_rear());

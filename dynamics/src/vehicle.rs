@@ -1,5 +1,5 @@
 //! Vehicle7: the 7-DOF double-track model (body vx, vy, yaw rate + four wheel spins, plus the
-//! pose, the three load-transfer filter states and the four lagged slip angles), composed of
+//! pose, the six load-transfer filter states and the four lagged slip angles), composed of
 //! the subsystem modules in one data flow per evaluation: steering -> loads -> slips -> tyres
 //! -> wheels -> aero -> body.
 //!
@@ -24,6 +24,19 @@
 //! ax_load + (2 zeta / w) ax_load_rate. With f = 0 (the default) `ax_load` is the first-order
 //! lag of `load_transfer_lag` and `ax_load_rate` is unused and constant.
 //!
+//! # Heave mode of the total vertical load
+//!
+//! The loads of a rigid body always sum to m g; a sprung body bounces when it pitches and
+//! rolls (the springs are not symmetric about the pitch axis, the lateral forces jack it up),
+//! and while it accelerates vertically the wheels carry more or less (the reference plant's
+//! total load swings by +-700 N around a braking in a turn). With `heave_frequency` f > 0 the
+//! states `heave` (h) and `heave_rate` follow d^2 h/dt^2 = w^2 (h* - h) - 2 zeta w dh/dt,
+//! w = 2 pi f, zeta = `heave_damping`, towards the quasi-static heave
+//! h* = `heave_pitch_gain` ax_load + `heave_roll_gain` ay_load^2 (driven by the load filters:
+//! the body's pitch and roll displacements), and the total load changes by m d^2 h/dt^2,
+//! shared by the axles as the weight is. In steady state it is 0. With f = 0 (the default)
+//! both states are unused and constant.
+//!
 //! # Tyre lateral relaxation
 //!
 //! A tyre builds up side force over a rolling distance, not at once (Pacejka 2006, sect. 7.2;
@@ -45,7 +58,7 @@
 
 use crate::aero::{aero_forces, AeroForces};
 use crate::body::{body_rates, wheel_positions};
-use crate::load_transfer::normal_loads;
+use crate::load_transfer::{normal_loads, normal_loads_heaved};
 use num_dual::{Dual64, DualNum};
 
 use crate::params::Params;
@@ -57,14 +70,19 @@ use crate::wheel::{brake_torques, slip_denominator, slips, spin_acceleration};
 use crate::GRAVITY;
 
 /// Number of state variables.
-pub const NX: usize = 18;
+pub const NX: usize = 20;
 
 /// Index of the roll-mode state (`ay_load_rate`) in [`STATE_NAMES`].
 pub const ROLL_RATE: usize = 12;
 /// Index of the pitch-mode state (`ax_load_rate`) in [`STATE_NAMES`].
 pub const PITCH_RATE: usize = 13;
+/// Index of the heave-mode states (`heave`, then `heave_rate`) in [`STATE_NAMES`].
+pub const HEAVE: usize = 14;
 /// Index of the first lagged slip state (`tan_slip_angle_fl`) in [`STATE_NAMES`].
-pub const LAGGED_SLIP: usize = 14;
+pub const LAGGED_SLIP: usize = 16;
+/// Number of load-transfer filter states ([`load_filters`]: ax_load, ay_load, ay_load_rate,
+/// ax_load_rate, heave, heave_rate).
+pub const N_LOAD_FILTERS: usize = 6;
 /// Number of input variables.
 pub const NU: usize = 9;
 
@@ -84,6 +102,8 @@ pub const STATE_NAMES: [&str; NX] = [
     "ay_load",
     "ay_load_rate",
     "ax_load_rate",
+    "heave",
+    "heave_rate",
     "tan_slip_angle_fl",
     "tan_slip_angle_fr",
     "tan_slip_angle_rl",
@@ -132,6 +152,11 @@ pub struct State<T> {
     /// d ax_load / dt of the pitch mode (unused and constant when `pitch_frequency` is 0)
     /// [m/s^3].
     pub ax_load_rate: T,
+    /// The heave mode's body height change (unused and constant when `heave_frequency` is 0)
+    /// \[m\].
+    pub heave: T,
+    /// d heave / dt [m/s].
+    pub heave_rate: T,
     /// Lagged tan(slip angle) each tyre sees (tyre lateral relaxation; unused and constant on
     /// an axle whose relaxation length is 0) \[1\].
     pub tan_slip_angle: [T; 4],
@@ -158,6 +183,8 @@ impl<T: Copy> State<T> {
             self.ay_load,
             self.ay_load_rate,
             self.ax_load_rate,
+            self.heave,
+            self.heave_rate,
             a[0],
             a[1],
             a[2],
@@ -180,7 +207,9 @@ impl<T: Copy> State<T> {
             ay_load: a[11],
             ay_load_rate: a[12],
             ax_load_rate: a[13],
-            tan_slip_angle: [a[14], a[15], a[16], a[17]],
+            heave: a[14],
+            heave_rate: a[15],
+            tan_slip_angle: [a[16], a[17], a[18], a[19]],
         }
     }
 }
@@ -202,6 +231,8 @@ impl<T: Scalar> State<T> {
             ay_load_rate: T::c(0.0),
             tan_slip_angle: [T::c(0.0); 4],
             ax_load_rate: T::c(0.0),
+            heave: T::c(0.0),
+            heave_rate: T::c(0.0),
         }
     }
 
@@ -342,6 +373,8 @@ struct Prepared<T> {
     /// The pitch mode (w^2, 2 zeta w, 2 zeta / w); `None` when `pitch_frequency` is 0 (the
     /// first-order lag `inv_tau` drives the longitudinal transfer).
     pitch: Option<(T, T, T)>,
+    /// The heave mode; `None` when `heave_frequency` is 0.
+    heave: Option<HeaveMode<T>>,
     tyre: TyreModel<T>,
     /// 1 / relaxation length of the front and rear tyres; `None` where it is 0 (quasi-static).
     inv_sigma: [Option<T>; 2],
@@ -370,6 +403,40 @@ fn pitch_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
     })
 }
 
+/// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the quasi-static
+/// heave's gains on ax_load and ay_load^2, and the mass that turns its acceleration into load.
+#[derive(Clone, Copy, Debug)]
+struct HeaveMode<T> {
+    w2: T,
+    zw: T,
+    pitch_gain: T,
+    roll_gain: T,
+    mass: T,
+}
+
+/// The heave mode of `p`; `None` when the frequency is 0 (as [`roll_mode`]).
+#[inline(always)]
+fn heave_mode<T: Scalar>(p: &Params<T>) -> Option<HeaveMode<T>> {
+    (p.heave_frequency().re() != 0.0).then(|| {
+        let w = p.heave_frequency() * std::f64::consts::TAU;
+        HeaveMode {
+            w2: w * w,
+            zw: p.heave_damping() * w * 2.0,
+            pitch_gain: p.heave_pitch_gain(),
+            roll_gain: p.heave_roll_gain(),
+            mass: p.mass(),
+        }
+    })
+}
+
+/// The heave acceleration d heave_rate / dt = w^2 (h* - heave) - 2 zeta w heave_rate towards
+/// the quasi-static heave h* = pitch_gain ax_load + roll_gain ay_load^2 [m/s^2].
+#[inline(always)]
+fn heave_acceleration<T: Scalar>(h: &HeaveMode<T>, ax_load: T, ay_load: T, heave: T, rate: T) -> T {
+    let target = ax_load * h.pitch_gain + ay_load * ay_load * h.roll_gain;
+    (target - heave) * h.w2 - rate * h.zw
+}
+
 #[inline(always)]
 fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
     let delta_kin = kinematic_angles(p, u.steering_wheel_angle);
@@ -388,6 +455,7 @@ fn prepare<T: Scalar>(p: &Params<T>, u: &Input<T>) -> Prepared<T> {
         inv_tau: p.load_transfer_lag().recip(),
         roll: roll_mode(p),
         pitch: pitch_mode(p),
+        heave: heave_mode(p),
         tyre: TyreModel::new(p),
         // a length of 0 switches the lag off whatever its derivative parts (the derivative
         // w.r.t. it is then 0: the model without relaxation does not depend on it)
@@ -427,6 +495,8 @@ struct TyreInputs<T> {
     dlag: [T; 4],
     /// Longitudinal wheel-frame speeds.
     vxw: [T; 4],
+    /// The heave mode's acceleration d heave_rate / dt (0 without the mode) [m/s^2].
+    heave_acc: T,
 }
 
 #[inline(always)]
@@ -453,7 +523,15 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
         None => s[10],
         Some((_, _, c)) => s[10] + s[PITCH_RATE] * c,
     };
-    let fz = normal_loads(p, ax_pitch, ay_roll);
+    // the heave: the body's vertical acceleration times the mass on the wheels
+    let heave_acc = match &pre.heave {
+        None => T::c(0.0),
+        Some(h) => heave_acceleration(h, s[10], ay_load, s[HEAVE], s[HEAVE + 1]),
+    };
+    let fz = match &pre.heave {
+        None => normal_loads(p, ax_pitch, ay_roll),
+        Some(h) => normal_loads_heaved(p, ax_pitch, ay_roll, Some(h.mass * heave_acc)),
+    };
 
     // slips
     let zero = T::c(0.0);
@@ -492,6 +570,7 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
         tan_tyre,
         dlag,
         vxw: vxws,
+        heave_acc,
     }
 }
 
@@ -519,6 +598,7 @@ fn evaluate_parts<T: Scalar>(
         tan_alpha,
         tan_tyre,
         dlag,
+        heave_acc,
         ..
     } = inputs;
     let zero = T::c(0.0);
@@ -565,8 +645,30 @@ fn evaluate_parts<T: Scalar>(
     };
 
     let dx = [
-        b.dvx, b.dvy, b.dr, b.dx, b.dy, r, domega[0], domega[1], domega[2], domega[3], dax_load,
-        day_load, droll, dpitch, dlag[0], dlag[1], dlag[2], dlag[3],
+        b.dvx,
+        b.dvy,
+        b.dr,
+        b.dx,
+        b.dy,
+        r,
+        domega[0],
+        domega[1],
+        domega[2],
+        domega[3],
+        dax_load,
+        day_load,
+        droll,
+        dpitch,
+        if pre.heave.is_some() {
+            s[HEAVE + 1]
+        } else {
+            zero
+        },
+        heave_acc,
+        dlag[0],
+        dlag[1],
+        dlag[2],
+        dlag[3],
     ];
     let eval = Eval {
         dx,
@@ -674,6 +776,26 @@ struct TyreDirection {
     roll_rate: f64,
     /// d ax_load_rate.
     pitch_rate: f64,
+    /// d heave_rate.
+    heave_rate: f64,
+    /// d (d heave_rate / dt), the heave acceleration's derivative along the direction.
+    heave_acc: f64,
+}
+
+impl TyreDirection {
+    /// A direction that moves only the wheels (no load-filter state).
+    fn wheels() -> Self {
+        TyreDirection {
+            fz: [0.0; 4],
+            kappa: [0.0; 4],
+            omega: [0.0; 4],
+            ax_load: 0.0,
+            roll_rate: 0.0,
+            pitch_rate: 0.0,
+            heave_rate: 0.0,
+            heave_acc: 0.0,
+        }
+    }
 }
 
 /// Columns of df/ds that [`Rhs::<f64>::state_columns`] gives without dual numbers.
@@ -689,6 +811,8 @@ pub(crate) struct StateColumns {
     pub roll_rate: Option<[f64; NX]>,
     /// d f / d ax_load_rate (`None` without the pitch mode: then nothing depends on it).
     pub pitch_rate: Option<[f64; NX]>,
+    /// d f / d heave and d f / d heave_rate (`None` without the heave mode).
+    pub heave: Option<[[f64; NX]; 2]>,
 }
 
 impl Rhs<f64> {
@@ -778,14 +902,15 @@ impl Rhs<f64> {
         cols
     }
 
-    /// The columns d f / d s of the yaw angle, the four wheel speeds, `ax_load` and (with the
-    /// roll mode) `ay_load_rate` at state `s`, from the tyre data `t` of an evaluation there
-    /// (`p1`: the parameters as [`Dual64`]), without carrying them as dual directions.
+    /// The columns d f / d s of the yaw angle, the four wheel speeds, `ax_load` and (with
+    /// their modes) `ay_load_rate`, `ax_load_rate`, `heave` and `heave_rate` at state `s`, from
+    /// the tyre data `t` of an evaluation there (`p1`: the parameters as [`Dual64`]), without
+    /// carrying them as dual directions.
     ///
     /// The yaw angle enters only the ground-frame velocity (its column: that velocity rotated
-    /// by 90 degrees); a wheel speed only its own slip ratio and spin equation; `ax_load` and
-    /// `ay_load_rate` only the normal loads (through [`normal_loads`]' two inputs) and the load
-    /// filters' rates. So each of the others is the tyres' force-to-derivative map of
+    /// by 90 degrees); a wheel speed only its own slip ratio and spin equation; the load
+    /// filters' states only the normal loads (through [`normal_loads_heaved`]' inputs) and the
+    /// load filters' rates. So each of the others is the tyres' force-to-derivative map of
     /// [`derivative`] applied to the formula's jets along the load and the slip ratio, plus
     /// those direct terms. The sums and products are those the dual numbers of [`derivative`]
     /// carry for that direction, in the same order (terms that are exactly zero for it left
@@ -808,60 +933,59 @@ impl Rhs<f64> {
         yaw[4] = t.ground_velocity.0;
         let radius = p.wheel_radius();
         let wheel_speed = std::array::from_fn(|i| {
-            let mut d = TyreDirection {
-                fz: [0.0; 4],
-                kappa: [0.0; 4],
-                omega: [0.0; 4],
-                ax_load: 0.0,
-                roll_rate: 0.0,
-                pitch_rate: 0.0,
-            };
+            let mut d = TyreDirection::wheels();
             // kappa = (omega R - v_x) / d
             d.kappa[i] = radius * slip_denominator(p, t.vxw[i]).recip();
             d.omega[i] = 1.0;
             self.direction_column(p, p1, s, t, &d)
         });
-        // the loads' inputs: the pitch mode's ax_load + c ax_load_rate and the roll mode's
-        // ay_load + c ay_load_rate (without a mode, the filter state alone)
-        let (ax_load, ay_load) = (s[10], s[11]);
-        let ax_pitch = match pre.pitch {
-            None => ax_load,
-            Some((_, _, c)) => ax_load + s[PITCH_RATE] * c,
-        };
-        let ay_roll = match pre.roll {
-            None => ay_load,
-            Some((_, _, c)) => ay_load + s[ROLL_RATE] * c,
-        };
-        let loads = |ax: Dual64, ay: Dual64| normal_loads(p1, ax, ay).map(|f| f.eps);
-        let by_ax = TyreDirection {
-            fz: loads(Dual64::new(ax_pitch, 1.0), Dual64::from(ay_roll)),
-            kappa: [0.0; 4],
-            omega: [0.0; 4],
-            ax_load: 1.0,
-            roll_rate: 0.0,
-            pitch_rate: 0.0,
-        };
-        let roll_rate = pre.roll.map(|(_, _, c)| {
-            let d = TyreDirection {
-                fz: loads(Dual64::from(ax_pitch), Dual64::new(ay_roll, c)),
-                kappa: [0.0; 4],
-                omega: [0.0; 4],
-                ax_load: 0.0,
-                roll_rate: 1.0,
-                pitch_rate: 0.0,
+        // the loads' inputs: the pitch mode's ax_load + c ax_load_rate, the roll mode's
+        // ay_load + c ay_load_rate (without a mode, the filter state alone) and the heave
+        // mode's load; `e`: the direction's (ax_load, ay_load_rate, ax_load_rate, heave,
+        // heave_rate), through the same functions as the dual numbers
+        let heave1 = heave_mode(p1);
+        let direction = |e: [f64; 5]| -> TyreDirection {
+            let axl = Dual64::new(s[10], e[0]);
+            let ayl = Dual64::from(s[11]);
+            let ax_pitch = match pre.pitch {
+                None => axl,
+                Some((_, _, c)) => axl + Dual64::new(s[PITCH_RATE], e[2]) * c,
             };
-            self.direction_column(p, p1, s, t, &d)
-        });
-        let pitch_rate = pre.pitch.map(|(_, _, c)| {
-            let d = TyreDirection {
-                fz: loads(Dual64::new(ax_pitch, c), Dual64::from(ay_roll)),
-                kappa: [0.0; 4],
-                omega: [0.0; 4],
-                ax_load: 0.0,
-                roll_rate: 0.0,
-                pitch_rate: 1.0,
+            let ay_roll = match pre.roll {
+                None => ayl,
+                Some((_, _, c)) => ayl + Dual64::new(s[ROLL_RATE], e[1]) * c,
             };
-            self.direction_column(p, p1, s, t, &d)
+            let (fz, heave_acc) = match &heave1 {
+                None => (normal_loads(p1, ax_pitch, ay_roll), 0.0),
+                Some(h) => {
+                    let (hv, hr) = (Dual64::new(s[HEAVE], e[3]), Dual64::new(s[HEAVE + 1], e[4]));
+                    let acc = heave_acceleration(h, axl, ayl, hv, hr);
+                    let fz = normal_loads_heaved(p1, ax_pitch, ay_roll, Some(h.mass * acc));
+                    (fz, acc.eps)
+                }
+            };
+            TyreDirection {
+                fz: fz.map(|f| f.eps),
+                ax_load: e[0],
+                roll_rate: e[1],
+                pitch_rate: e[2],
+                heave_rate: e[4],
+                heave_acc,
+                ..TyreDirection::wheels()
+            }
+        };
+        let by_ax = direction([1.0, 0.0, 0.0, 0.0, 0.0]);
+        let roll_rate = pre
+            .roll
+            .map(|_| self.direction_column(p, p1, s, t, &direction([0.0, 1.0, 0.0, 0.0, 0.0])));
+        let pitch_rate = pre
+            .pitch
+            .map(|_| self.direction_column(p, p1, s, t, &direction([0.0, 0.0, 1.0, 0.0, 0.0])));
+        let heave = pre.heave.as_ref().map(|_| {
+            [
+                self.direction_column(p, p1, s, t, &direction([0.0, 0.0, 0.0, 1.0, 0.0])),
+                self.direction_column(p, p1, s, t, &direction([0.0, 0.0, 0.0, 0.0, 1.0])),
+            ]
         });
         StateColumns {
             yaw,
@@ -869,6 +993,7 @@ impl Rhs<f64> {
             ax_load: self.direction_column(p, p1, s, t, &by_ax),
             roll_rate,
             pitch_rate,
+            heave,
         }
     }
 
@@ -931,6 +1056,10 @@ impl Rhs<f64> {
                 c[11] = d.roll_rate;
                 c[ROLL_RATE] = ay * w2 - d.roll_rate * zw;
             }
+        }
+        if pre.heave.is_some() {
+            c[HEAVE] = d.heave_rate;
+            c[HEAVE + 1] = d.heave_acc;
         }
         c
     }
@@ -1124,18 +1253,29 @@ pub fn init_state<T: Scalar>(
     u: &Input<T>,
     m: &Measurement<T>,
 ) -> (State<T>, Outputs<T>) {
-    init_state_filtered(p, u, m, [m.ax, m.ay, T::c(0.0), T::c(0.0)])
+    init_state_filtered(p, u, m, load_filters_at_rest(p, m.ax, m.ay))
+}
+
+/// The load-transfer filter states at rest at the accelerations (ax, ay): the filtered
+/// accelerations equal to them, the modes' rates 0, the heave at its quasi-static value.
+pub fn load_filters_at_rest<T: Scalar>(p: &Params<T>, ax: T, ay: T) -> [T; N_LOAD_FILTERS] {
+    let zero = T::c(0.0);
+    let heave = match heave_mode(p) {
+        None => zero,
+        Some(h) => ax * h.pitch_gain + ay * ay * h.roll_gain,
+    };
+    [ax, ay, zero, zero, heave, zero]
 }
 
 /// [`init_state`] with the load-transfer filter states given: `filters` = (ax_load, ay_load,
-/// ay_load_rate, ax_load_rate), e.g. from [`load_filters`] over the measured accelerations
-/// before the start (the car may be rolling or pitching there; [`init_state`] starts both
-/// modes at rest).
+/// ay_load_rate, ax_load_rate, heave, heave_rate), e.g. from [`load_filters`] over the
+/// measured accelerations before the start (the car may be rolling, pitching or bouncing
+/// there; [`init_state`] starts every mode at rest).
 pub fn init_state_filtered<T: Scalar>(
     p: &Params<T>,
     u: &Input<T>,
     m: &Measurement<T>,
-    filters: [T; 4],
+    filters: [T; N_LOAD_FILTERS],
 ) -> (State<T>, Outputs<T>) {
     let zero = T::c(0.0);
     let x = State {
@@ -1149,8 +1289,10 @@ pub fn init_state_filtered<T: Scalar>(
         ax_load: filters[0],
         ay_load: filters[1],
         ay_load_rate: filters[2],
-        tan_slip_angle: [zero; 4],
         ax_load_rate: filters[3],
+        heave: filters[4],
+        heave_rate: filters[5],
+        tan_slip_angle: [zero; 4],
     };
     let x = State {
         tan_slip_angle: kinematic_tan_slip(p, &x, u),
@@ -1161,8 +1303,8 @@ pub fn init_state_filtered<T: Scalar>(
 }
 
 /// How far back \[s\] the load-transfer filters remember their input: ten time constants
-/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll and pitch
-/// modes), after which an older input's share is below exp(-10).
+/// of the slowest (the lag `load_transfer_lag`, and 1 / (zeta w) of the roll, pitch and
+/// heave modes), after which an older input's share is below exp(-10).
 pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
     let lag = p.load_transfer_lag().re();
     let decay = |f: f64, zeta: f64| {
@@ -1174,42 +1316,43 @@ pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
     };
     let roll = decay(p.roll_frequency().re(), p.roll_damping().re());
     let pitch = decay(p.pitch_frequency().re(), p.pitch_damping().re());
-    10.0 * lag.max(roll).max(pitch)
+    let heave = decay(p.heave_frequency().re(), p.heave_damping().re());
+    10.0 * lag.max(roll).max(pitch).max(heave)
 }
 
-/// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate) after the model's
-/// filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
+/// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate, heave,
+/// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
 /// (oldest first; a Heun step per interval, the measurements at its two ends where the model
 /// evaluates its own accelerations), from rest at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
-pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; 4] {
+pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; N_LOAD_FILTERS] {
     let Some(&(ax0, ay0)) = acc.first() else {
-        return [T::c(0.0); 4];
+        return [T::c(0.0); N_LOAD_FILTERS];
     };
-    let mut f = [T::c(ax0), T::c(ay0), T::c(0.0), T::c(0.0)];
+    let mut f = load_filters_at_rest(p, T::c(ax0), T::c(ay0));
     for w in acc.windows(2) {
         f = advance_load_filters(p, &f, w[0], w[1], dt);
     }
     f
 }
 
-/// The load-transfer filter states `f` = (ax_load, ay_load, ay_load_rate, ax_load_rate) one
-/// Heun step of `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
+/// The load-transfer filter states `f` (as [`load_filters`] gives them) one Heun step of `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
 /// start and `to` at the end of the step: the model's own filter equations with the
 /// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
 /// an observer runs between calls).
 pub fn advance_load_filters<T: Scalar>(
     p: &Params<T>,
-    f: &[T; 4],
+    f: &[T; N_LOAD_FILTERS],
     from: (f64, f64),
     to: (f64, f64),
     dt: f64,
-) -> [T; 4] {
+) -> [T; N_LOAD_FILTERS] {
     let inv_tau = p.load_transfer_lag().recip();
     let roll = roll_mode(p);
     let pitch = pitch_mode(p);
-    let rate = |f: &[T; 4], (ax, ay): (f64, f64)| -> [T; 4] {
+    let heave = heave_mode(p);
+    let rate = |f: &[T; N_LOAD_FILTERS], (ax, ay): (f64, f64)| -> [T; N_LOAD_FILTERS] {
         let (dax, dpitch) = match pitch {
             None => ((T::c(ax) - f[0]) * inv_tau, T::c(0.0)),
             Some((w2, zw, _)) => (f[3], (T::c(ax) - f[0]) * w2 - f[3] * zw),
@@ -1218,10 +1361,14 @@ pub fn advance_load_filters<T: Scalar>(
             None => ((T::c(ay) - f[1]) * inv_tau, T::c(0.0)),
             Some((w2, zw, _)) => (f[2], (T::c(ay) - f[1]) * w2 - f[2] * zw),
         };
-        [dax, day, droll, dpitch]
+        let (dheave, dheave_rate) = match &heave {
+            None => (T::c(0.0), T::c(0.0)),
+            Some(h) => (f[5], heave_acceleration(h, f[0], f[1], f[4], f[5])),
+        };
+        [dax, day, droll, dpitch, dheave, dheave_rate]
     };
     let k1 = rate(f, from);
-    let s1: [T; 4] = std::array::from_fn(|i| f[i] + k1[i] * dt);
+    let s1: [T; N_LOAD_FILTERS] = std::array::from_fn(|i| f[i] + k1[i] * dt);
     let k2 = rate(&s1, to);
     std::array::from_fn(|i| f[i] + (k1[i] + k2[i]) * (0.5 * dt))
 }
@@ -1352,6 +1499,17 @@ mod tests {
         let mut no_pitch = nominal;
         no_pitch[P::pitch_frequency] = 0.0;
         v.push(no_pitch);
+        // the heave mode with its couplings, with and without the other modes
+        let mut heave = nominal;
+        heave[P::heave_pitch_gain] = 0.002;
+        heave[P::heave_roll_gain] = 5e-5;
+        v.push(heave);
+        let mut heave_alone = Params::defaults();
+        heave_alone[P::heave_frequency] = 1.8;
+        heave_alone[P::heave_damping] = 0.3;
+        heave_alone[P::heave_pitch_gain] = -0.003;
+        heave_alone[P::heave_roll_gain] = 1e-4;
+        v.push(heave_alone);
         v
     }
 
@@ -1374,6 +1532,8 @@ mod tests {
         rolling.ay_load_rate = 9.0;
         rolling.ax_load = -4.0;
         rolling.ax_load_rate = -12.0;
+        rolling.heave = -0.005;
+        rolling.heave_rate = 0.04;
         let mut lifted = x;
         lifted.ay_load = 14.0;
         let eps = p.brake_omega_eps();
@@ -1390,7 +1550,7 @@ mod tests {
     }
 
     /// The columns of `state_columns` are those of the dual directions they replace, bit for
-    /// bit: the right-hand side with every state seeded (18 directions) gives the same numbers.
+    /// bit: the right-hand side with every state seeded (20 directions) gives the same numbers.
     #[test]
     fn state_columns_are_the_dual_directions() {
         type D = DualSVec64<NX>;
@@ -1437,6 +1597,18 @@ mod tests {
                 }
                 if p.pitch_frequency() == 0.0 {
                     assert!(col(PITCH_RATE).iter().all(|&v| v == 0.0), "rate unused");
+                }
+                match cols.heave {
+                    Some([h, hr]) => {
+                        expect.push((HEAVE, h));
+                        expect.push((HEAVE + 1, hr));
+                    }
+                    None => assert!(p.heave_frequency() == 0.0),
+                }
+                if p.heave_frequency() == 0.0 {
+                    for v in [HEAVE, HEAVE + 1] {
+                        assert!(col(v).iter().all(|&c| c == 0.0), "heave unused");
+                    }
                 }
                 for (v, c) in expect {
                     assert_eq!(c, col(v), "column {v} ({})", STATE_NAMES[v]);

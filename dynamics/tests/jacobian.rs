@@ -15,8 +15,8 @@ use dynamics::{
 };
 
 const STATE_SCALE: [f64; NX] = [
-    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 20.0, 0.1, 0.1, 0.1,
-    0.1,
+    10.0, 1.0, 1.0, 10.0, 10.0, 1.0, 50.0, 50.0, 50.0, 50.0, 5.0, 5.0, 20.0, 20.0, 0.01, 0.1, 0.1,
+    0.1, 0.1, 0.1,
 ];
 const INPUT_SCALE: [f64; NU] = [0.1, 10.0, 10.0, 10.0, 10.0, 50.0, 50.0, 50.0, 50.0];
 
@@ -77,6 +77,8 @@ fn points() -> Vec<Point> {
             ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
             ax_load_rate: 0.0,
+            heave: 0.0,
+            heave_rate: 0.0,
         },
         u: Input {
             steering_wheel_angle: 1.5,
@@ -101,6 +103,8 @@ fn points() -> Vec<Point> {
             ay_load_rate: 0.0,
             tan_slip_angle: [0.0; 4],
             ax_load_rate: 0.0,
+            heave: 0.0,
+            heave_rate: 0.0,
         },
         u: Input {
             steering_wheel_angle: 0.5,
@@ -221,15 +225,54 @@ fn points() -> Vec<Point> {
         },
         u: pts[4].u,
     });
-    // 13. pitch and roll modes and relaxation together, pitching and rolling
+    // 13. heave mode on (pitch mode too), bouncing (heave and its rate away from their rest),
+    //     at high slip with compliance steer
+    let mut hv = pm;
+    hv[P::heave_frequency] = 1.8;
+    hv[P::heave_damping] = 0.25;
+    hv[P::heave_pitch_gain] = 0.002;
+    hv[P::heave_roll_gain] = 5e-5;
+    pts.push(Point {
+        name: "heave + pitch modes + compliance, high slip",
+        p: hv,
+        x: State {
+            heave: -0.004,
+            heave_rate: 0.03,
+            ..pts[11].x
+        },
+        u: pts[11].u,
+    });
+    // 14. heave mode alone (no pitch mode)
+    let mut h0 = q;
+    h0[P::heave_frequency] = 2.2;
+    h0[P::heave_damping] = 0.4;
+    h0[P::heave_pitch_gain] = -0.003;
+    h0[P::heave_roll_gain] = 1e-4;
+    pts.push(Point {
+        name: "heave mode alone, high slip",
+        p: h0,
+        x: State {
+            heave: 0.006,
+            heave_rate: -0.02,
+            ..pts[4].x
+        },
+        u: pts[4].u,
+    });
+    // 15. pitch and roll modes and relaxation together, pitching and rolling
     let mut all = mr;
     all[P::pitch_frequency] = 1.1;
     all[P::pitch_damping] = 0.6;
+    all[P::heave_frequency] = 1.5;
+    all[P::heave_damping] = 0.3;
+    all[P::heave_pitch_gain] = 0.0025;
+    all[P::heave_roll_gain] = -4e-5;
     pts.push(Point {
-        name: "pitch + roll modes + relaxation, high slip",
+        name: "every mode + relaxation, high slip",
         p: all,
         x: State {
             ax_load_rate: 30.0,
+            heave: 0.002,
+            heave_rate: -0.05,
             ..pts[8].x
         },
         u: pts[8].u,

@@ -519,7 +519,7 @@ fn roll_mode_overshoots_the_load_transfer_and_keeps_the_steady_state() {
     // the filters run over the car's own accelerations reproduce its filter states (up to the
     // sample-and-hold of the acceleration within each step)
     for (k, tol) in [(300, 0.01), (1200, 0.01), (n, 0.01)] {
-        let f: [f64; 4] = dynamics::load_filters(&p, &acc[..=k], H);
+        let f: [f64; dynamics::N_LOAD_FILTERS] = dynamics::load_filters(&p, &acc[..=k], H);
         let mut x = State::straight(&p, v0);
         for _ in 0..k {
             x = dynamics::step(&p, &x, &u, H);

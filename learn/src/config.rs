@@ -18,8 +18,9 @@
 //! lr_final = 0.1           # cosine schedule to lr * lr_final at the end of each stage
 //! frozen = ["mu", "mass"]  # never fitted; REPLACES the default list ALWAYS_FROZEN (mu, air
 //!                          # density, MF nominal load and radius, numerical speeds, mass, lf,
-//!                          # lr, tracks): a name left out is fitted where a stage's group
-//!                          # frees it (`yawguard calibrate` warns about each one)
+//!                          # lr, tracks, heave_pitch_gain): a name left out is fitted
+//!                          # where a stage's group frees it (`yawguard calibrate` warns
+//!                          # about each one)
 //!
 //! [weights]                # loss weight per observable (0 leaves it out); wheel_speed sets all four
 //! yaw_rate = 1.0
@@ -160,8 +161,10 @@ pub struct Config {
 /// reference surface, its effect is the tyre's friction coefficients'), constants of the
 /// environment and of the Magic Formula set (air density, the MF nominal load and radius,
 /// which only rescale other coefficients), geometry known from the vehicle's configuration
-/// (mass, lf, lr, tracks, wheel radius), and numerical regularisation speeds.
-pub const ALWAYS_FROZEN: [&str; 11] = [
+/// (mass, lf, lr, tracks), numerical regularisation speeds, and the heave mode's
+/// pitch coupling, which the reference's springs give (fitted, it turns to the opposite sign
+/// and the validation traces get worse: BENCHMARKS.md, "The heave mode").
+pub const ALWAYS_FROZEN: [&str; 12] = [
     "mu",
     "air_density",
     "tyre_fz0",
@@ -173,6 +176,7 @@ pub const ALWAYS_FROZEN: [&str; 11] = [
     "lr",
     "track_front",
     "track_rear",
+    "heave_pitch_gain",
 ];
 
 impl Default for Config {

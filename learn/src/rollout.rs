@@ -57,7 +57,8 @@
 
 use dynamics::{
     derivative, free_rolling_wheel_speeds, init_state_filtered, load_filter_memory, load_filters,
-    step_substeps, BrakeLine, Input, Measurement, Params, Scalar, State,
+    load_filters_at_rest, step_substeps, BrakeLine, Input, Measurement, Params, Scalar, State,
+    N_LOAD_FILTERS,
 };
 use num_dual::{Derivative, DualSVec64};
 
@@ -133,7 +134,7 @@ fn measurement(t: &Trace, k: usize) -> Measurement<f64> {
 /// measured accelerations of the samples before it (as far back as they remember, or from
 /// the trace start), so a window that starts while the car rolls starts rolling. Where an
 /// acceleration is missing (NaN) in that span, the filters start at rest at sample `k`.
-fn filters_at<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> [T; 4] {
+fn filters_at<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> [T; N_LOAD_FILTERS] {
     let n = (load_filter_memory(p) / t.dt).ceil() as usize + 1;
     let acc: Vec<(f64, f64)> = t.obs[k.saturating_sub(n)..=k]
         .iter()
@@ -143,7 +144,7 @@ fn filters_at<T: Scalar>(p: &Params<T>, t: &Trace, k: usize) -> [T; 4] {
         load_filters(p, &acc, t.dt)
     } else {
         let o = &t.obs[k];
-        [T::c(o[4]), T::c(o[5]), T::c(0.0), T::c(0.0)]
+        load_filters_at_rest(p, T::c(o[4]), T::c(o[5]))
     }
 }
 

@@ -59,7 +59,9 @@ pub mod warm;
 #[cfg(test)]
 mod tests;
 
-use dynamics::{init_state_filtered, BrakeLine, Measurement, ParameterSet, Params, State};
+use dynamics::{
+    init_state_filtered, BrakeLine, Measurement, ParameterSet, Params, State, N_LOAD_FILTERS,
+};
 use num_dual::DualSVec64;
 use serde::{Deserialize, Serialize};
 
@@ -414,12 +416,13 @@ pub struct SafetyFilter {
     /// The command issued at the last invocation, entered into `brake` at the next one.
     #[serde(default)]
     issued: Option<[f64; 4]>,
-    /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate, ax_load_rate) run
+    /// The model's load-transfer filters (ax_load, ay_load, ay_load_rate, ax_load_rate, heave,
+    /// heave_rate; `dynamics::load_filters`) run
     /// over the measured accelerations of the invocations so far, with the time and the
     /// measured (ax, ay) of the last one: the prediction starts with the car's roll and pitch
     /// (not at rest at the measured ax, ay).
     #[serde(default)]
-    load_filters: Option<(f64, [f64; 4], (f64, f64))>,
+    load_filters: Option<(f64, [f64; N_LOAD_FILTERS], (f64, f64))>,
     /// Per wheel, the passive guard's memory of the wheel's last lock (a cap on the proposal
     /// there, see [`SafetyFilter::guard_proposal`]); forgotten when the optimisation runs.
     #[serde(default)]
@@ -655,8 +658,13 @@ impl SafetyFilter {
     /// The load-transfer filter states at time `t`: the last invocation's advanced by the
     /// measured accelerations over the time since (at most [`LOAD_FILTER_GAP`]; after a longer
     /// gap, at the first invocation, or on non-finite values, at rest at the measured ones).
-    fn advance_load_filters(&mut self, p: &Params<f64>, t: f64, m: &Measurement<f64>) -> [f64; 4] {
-        let at_rest = [m.ax, m.ay, 0.0, 0.0];
+    fn advance_load_filters(
+        &mut self,
+        p: &Params<f64>,
+        t: f64,
+        m: &Measurement<f64>,
+    ) -> [f64; N_LOAD_FILTERS] {
+        let at_rest = dynamics::load_filters_at_rest(p, m.ax, m.ay);
         let acc = (m.ax, m.ay);
         let f = match self.load_filters {
             Some((t0, f, _)) if t == t0 => f,

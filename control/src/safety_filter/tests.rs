@@ -612,9 +612,16 @@ fn load_filters_carry_the_roll_across_invocations() {
         }
         samples.push((inp.measurement.ax, inp.measurement.ay));
         let (_, x0) = f.horizon_inputs(k as f64 * 0.005, &inp);
-        let want: [f64; 4] = dynamics::load_filters(&p, &samples, 0.005);
+        let want: [f64; dynamics::N_LOAD_FILTERS] = dynamics::load_filters(&p, &samples, 0.005);
         // (to rounding: the filter steps over differences of invocation times)
-        let got = [x0.ax_load, x0.ay_load, x0.ay_load_rate, x0.ax_load_rate];
+        let got = [
+            x0.ax_load,
+            x0.ay_load,
+            x0.ay_load_rate,
+            x0.ax_load_rate,
+            x0.heave,
+            x0.heave_rate,
+        ];
         for (g, w) in got.iter().zip(want) {
             assert!(
                 (g - w).abs() <= 1e-12 * w.abs().max(1.0),
@@ -629,8 +636,15 @@ fn load_filters_carry_the_roll_across_invocations() {
     let inp = input_at(&p, &x, 0.8, x.yaw_rate, [0.0; 4]);
     let (_, x0) = f.horizon_inputs(0.2 + 2.0 * LOAD_FILTER_GAP, &inp);
     assert_eq!(
-        [x0.ax_load, x0.ay_load, x0.ay_load_rate, x0.ax_load_rate],
-        [inp.measurement.ax, inp.measurement.ay, 0.0, 0.0]
+        [
+            x0.ax_load,
+            x0.ay_load,
+            x0.ay_load_rate,
+            x0.ax_load_rate,
+            x0.heave,
+            x0.heave_rate
+        ],
+        dynamics::load_filters_at_rest(&p, inp.measurement.ax, inp.measurement.ay)
     );
     // non-finite: at rest, and the next finite invocation starts from there
     let mut bad = inp;

@@ -14,7 +14,9 @@ use crate::lanes::{self, L4};
 /// dampers; roll inertia plus m_s h'^2, h' the sprung CG's height above the roll axis), the
 /// lateral transfer the rolled body's CG shift adds (m_s g h' times the steady roll angle per
 /// m h ay), the sprung mass's pitch mode (the same about the ground-level pitch axis: each
-/// wheel's spring in series with its tyre at the sprung CG's distance to its axle), steering
+/// wheel's spring in series with its tyre at the sprung CG's distance to its axle), the sprung
+/// mass's heave mode (frequency and damping of the same springs and dampers, the quasi-static
+/// heave of the pitch under braking and of the roll centres' jacking), steering
 /// ratio and Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
 /// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
@@ -76,6 +78,26 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
     let c_pitch = 2.0 * (p.damper_rate_front() * a * a + p.damper_rate_rear() * b * b);
     let i_pitch = p.pitch_inertia() + d.ms * h_pitch * h_pitch;
     let pitch_omega = (k_pitch.max(1.0) / i_pitch).sqrt();
+    // the heave mode: the sprung mass on the four springs in series with the tyres, the
+    // dampers alone. Quasi-static couplings: the pitch under braking, theta = m_s h (-ax) /
+    // k_pitch, moves the body up by theta (K_f a - K_r b) / (K_f + K_r) (K_f, K_r the axles'
+    // stiffnesses: the vertical forces balance); the jacking forces 2 h_rc / T (Fy_out - Fy_in)
+    // lift it by their sum over K_f + K_r, with each axle's side-force difference from its
+    // share of the lateral transfer (tyre forces in proportion to their loads):
+    // Fy_out - Fy_in = 2 ay dFz / g, dFz = m ay h (1 + shift) chi / T
+    let (k_f, k_r) = (
+        2.0 * wheel_series(p.spring_rate_front()),
+        2.0 * wheel_series(p.spring_rate_rear()),
+    );
+    let k_heave = k_f + k_r;
+    let c_heave = 2.0 * (p.damper_rate_front() + p.damper_rate_rear());
+    let heave_omega = (k_heave / d.ms).sqrt();
+    let heave_pitch_gain = d.ms * h_pitch * (k_r * b - k_f * a) / (k_pitch.max(1.0) * k_heave);
+    let chi = ksf / (ksf + ksr);
+    let shift = d.ms * crate::GRAVITY * h_roll * d.ms * h_roll / (k_roll.max(1.0) * d.m * h_cg);
+    let heave_roll_gain = 4.0 * d.m * h_cg * (1.0 + shift) / (crate::GRAVITY * k_heave)
+        * (p.roll_centre_height_front() * chi / (tf * tf)
+            + p.roll_centre_height_rear() * (1.0 - chi) / (tr * tr));
     let values: &[(&str, f64)] = &[
         ("mass", d.m),
         ("yaw_inertia", p.yaw_inertia()),
@@ -87,14 +109,15 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("roll_stiffness_front", ksf / (ksf + ksr)),
         // the sprung CG moved outboard by the steady roll angle m_s ay h' / k_roll adds
         // m_s g h' phi to the lateral transfer moment m ay h_cg
-        (
-            "roll_cg_shift",
-            d.ms * crate::GRAVITY * h_roll * d.ms * h_roll / (k_roll.max(1.0) * d.m * h_cg),
-        ),
+        ("roll_cg_shift", shift),
         ("roll_frequency", roll_omega / std::f64::consts::TAU),
         ("roll_damping", c_roll / (2.0 * i_roll * roll_omega)),
         ("pitch_frequency", pitch_omega / std::f64::consts::TAU),
         ("pitch_damping", c_pitch / (2.0 * i_pitch * pitch_omega)),
+        ("heave_frequency", heave_omega / std::f64::consts::TAU),
+        ("heave_damping", c_heave / (2.0 * d.ms * heave_omega)),
+        ("heave_pitch_gain", heave_pitch_gain),
+        ("heave_roll_gain", heave_roll_gain),
         ("steering_ratio", p.steering_ratio()),
         ("ackermann", p.ackermann()),
         (
