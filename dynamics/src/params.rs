@@ -169,9 +169,9 @@ parameters! {
         "natural frequency of the heave mode that changes the total vertical load; 0: rigid body (loads sum to m g)";
     heave_damping: Chassis, "1", 0.5, [0.05, 3.0], false,
         "damping ratio of the heave mode (used when heave_frequency > 0)";
-    heave_pitch_gain: Chassis, "s^2", 0.0, [-0.05, 0.05], false,
+    heave_pitch_gain: Chassis, "s2", 0.0, [-0.05, 0.05], false,
         "quasi-static heave per m/s^2 of ax_load (the pitch-heave coupling)";
-    heave_roll_gain: Chassis, "s^4/m", 0.0, [-0.005, 0.005], false,
+    heave_roll_gain: Chassis, "s4/m", 0.0, [-0.005, 0.005], false,
         "quasi-static heave per (m/s^2)^2 of ay_load (jacking of the lateral forces)";
     // ---- steering
     steering_ratio: Steering, "1", 15.0, [5.0, 40.0], false,

@@ -19,6 +19,9 @@ const KNOWN: &[Known] = &[
     ("m/s", BaseUnit::si(0, 1, -1, 0), &[("km/h", 3.6)]),
     ("m/s2", BaseUnit::si(0, 1, -2, 0), &[]),
     ("s2/m", BaseUnit::si(0, -1, 2, 0), &[]),
+    // heave per longitudinal acceleration, and per squared lateral acceleration
+    ("s2", BaseUnit::si(0, 0, 2, 0), &[]),
+    ("s4/m", BaseUnit::si(0, -1, 4, 0), &[]),
     ("rad", BaseUnit::si(0, 0, 0, 1), &[("deg", DEG_PER_RAD)]),
     (
         "rad/s",
