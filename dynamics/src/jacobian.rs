@@ -45,96 +45,69 @@ pub fn step_jacobian(p: &Params<f64>, x: &State<f64>, u: &Input<f64>, h: f64) ->
 /// Jacobian are those of the identity) and the steering input. Brake pressures and drive
 /// torques enter only their own wheel's spin equation; their columns come from
 /// [`spin_input_partials`].
-const STAGE_SEEDS: [usize; 11] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, NX];
+const STAGE_SEEDS: [usize; 11] = seeds(&[]);
+
+/// The state entries every stage seeds (vx, vy, the yaw rate, the wheel speeds, the load
+/// filters' ax_load and ay_load).
+const BASE_SEEDS: [usize; 10] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11];
+
+/// The four lagged slips' entries.
+const LAGGED: [usize; 4] = [
+    LAGGED_SLIP,
+    LAGGED_SLIP + 1,
+    LAGGED_SLIP + 2,
+    LAGGED_SLIP + 3,
+];
+
+/// [`BASE_SEEDS`], then `extra` (state entries, in order), then the steering input (NX).
+const fn seeds<const N: usize>(extra: &[usize]) -> [usize; N] {
+    assert!(
+        N == BASE_SEEDS.len() + extra.len() + 1,
+        "N = base + extra + steering"
+    );
+    let mut out = [NX; N];
+    let mut i = 0;
+    while i < BASE_SEEDS.len() {
+        out[i] = BASE_SEEDS[i];
+        i += 1;
+    }
+    let mut j = 0;
+    while j < extra.len() {
+        out[i + j] = extra[j];
+        j += 1;
+    }
+    out
+}
 
 /// [`STAGE_SEEDS`] with the roll-mode rate (`roll_frequency` is not 0).
-const STAGE_SEEDS_ROLL: [usize; 12] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, NX];
+const STAGE_SEEDS_ROLL: [usize; 12] = seeds(&[ROLL_RATE]);
 
 /// [`STAGE_SEEDS`] with the roll- and pitch-mode rates (`pitch_frequency` is not 0; the
 /// roll-mode rate's column is 0 when `roll_frequency` is).
-const STAGE_SEEDS_MODES: [usize; 13] = [0, 1, 2, 5, 6, 7, 8, 9, 10, 11, ROLL_RATE, PITCH_RATE, NX];
+const STAGE_SEEDS_MODES: [usize; 13] = seeds(&[ROLL_RATE, PITCH_RATE]);
 
 /// [`STAGE_SEEDS_MODES`] with the heave states (`heave_frequency` is not 0).
-const STAGE_SEEDS_HEAVE: [usize; 15] = [
-    0,
-    1,
-    2,
-    5,
-    6,
-    7,
-    8,
-    9,
-    10,
-    11,
-    ROLL_RATE,
-    PITCH_RATE,
-    HEAVE,
-    HEAVE + 1,
-    NX,
-];
+const STAGE_SEEDS_HEAVE: [usize; 15] = seeds(&[ROLL_RATE, PITCH_RATE, HEAVE, HEAVE + 1]);
 
 /// [`STAGE_SEEDS`] with the four lagged slips (a relaxation length is not 0).
-const STAGE_SEEDS_RELAX: [usize; 15] = [
-    0,
-    1,
-    2,
-    5,
-    6,
-    7,
-    8,
-    9,
-    10,
-    11,
-    LAGGED_SLIP,
-    LAGGED_SLIP + 1,
-    LAGGED_SLIP + 2,
-    LAGGED_SLIP + 3,
-    NX,
-];
+const STAGE_SEEDS_RELAX: [usize; 15] = seeds(&LAGGED);
 
 /// [`STAGE_SEEDS`] with the roll-mode rate and the lagged slips.
-const STAGE_SEEDS_RELAX_ROLL: [usize; 16] = [
-    0,
-    1,
-    2,
-    5,
-    6,
-    7,
-    8,
-    9,
-    10,
-    11,
-    ROLL_RATE,
-    LAGGED_SLIP,
-    LAGGED_SLIP + 1,
-    LAGGED_SLIP + 2,
-    LAGGED_SLIP + 3,
-    NX,
-];
+const STAGE_SEEDS_RELAX_ROLL: [usize; 16] =
+    seeds(&[ROLL_RATE, LAGGED[0], LAGGED[1], LAGGED[2], LAGGED[3]]);
 
 /// [`STAGE_SEEDS`] with the roll- and pitch-mode rates, the heave states and the lagged
 /// slips (the heave states' columns are 0 without the heave mode).
-const STAGE_SEEDS_RELAX_MODES: [usize; 19] = [
-    0,
-    1,
-    2,
-    5,
-    6,
-    7,
-    8,
-    9,
-    10,
-    11,
+const STAGE_SEEDS_RELAX_MODES: [usize; 19] = seeds(&[
     ROLL_RATE,
     PITCH_RATE,
     HEAVE,
     HEAVE + 1,
-    LAGGED_SLIP,
-    LAGGED_SLIP + 1,
-    LAGGED_SLIP + 2,
-    LAGGED_SLIP + 3,
-    NX,
-];
+    LAGGED[0],
+    LAGGED[1],
+    LAGGED[2],
+    LAGGED[3],
+]);
 
 /// Number of dual directions per stage: plain, with the roll mode, with the pitch mode (and
 /// the roll mode's rate), with the heave mode (and both rates), with tyre relaxation, with it

@@ -385,10 +385,17 @@ struct Prepared<T> {
 /// relaxation lengths are).
 #[inline(always)]
 fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
-    (p.roll_frequency().re() != 0.0).then(|| {
-        let w = p.roll_frequency() * std::f64::consts::TAU;
-        let zw = p.roll_damping() * w * 2.0;
-        (w * w, zw, p.roll_damping() * 2.0 * w.recip())
+    second_order(p.roll_frequency(), p.roll_damping())
+}
+
+/// (w^2, 2 zeta w, 2 zeta / w) of a mode of frequency `f` \[Hz\] (w = 2 pi f) and damping
+/// ratio `zeta`; `None` when `f` is 0.
+#[inline(always)]
+fn second_order<T: Scalar>(f: T, zeta: T) -> Option<(T, T, T)> {
+    (f.re() != 0.0).then(|| {
+        let w = f * std::f64::consts::TAU;
+        let zw = zeta * w * 2.0;
+        (w * w, zw, zeta * 2.0 * w.recip())
     })
 }
 
@@ -396,11 +403,7 @@ fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
 /// `None` when the frequency is 0 (as [`roll_mode`]).
 #[inline(always)]
 fn pitch_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
-    (p.pitch_frequency().re() != 0.0).then(|| {
-        let w = p.pitch_frequency() * std::f64::consts::TAU;
-        let zw = p.pitch_damping() * w * 2.0;
-        (w * w, zw, p.pitch_damping() * 2.0 * w.recip())
-    })
+    second_order(p.pitch_frequency(), p.pitch_damping())
 }
 
 /// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the quasi-static
@@ -417,15 +420,12 @@ struct HeaveMode<T> {
 /// The heave mode of `p`; `None` when the frequency is 0 (as [`roll_mode`]).
 #[inline(always)]
 fn heave_mode<T: Scalar>(p: &Params<T>) -> Option<HeaveMode<T>> {
-    (p.heave_frequency().re() != 0.0).then(|| {
-        let w = p.heave_frequency() * std::f64::consts::TAU;
-        HeaveMode {
-            w2: w * w,
-            zw: p.heave_damping() * w * 2.0,
-            pitch_gain: p.heave_pitch_gain(),
-            roll_gain: p.heave_roll_gain(),
-            mass: p.mass(),
-        }
+    second_order(p.heave_frequency(), p.heave_damping()).map(|(w2, zw, _)| HeaveMode {
+        w2,
+        zw,
+        pitch_gain: p.heave_pitch_gain(),
+        roll_gain: p.heave_roll_gain(),
+        mass: p.mass(),
     })
 }
 
