@@ -406,8 +406,9 @@ fn pitch_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
     second_order(p.pitch_frequency(), p.pitch_damping())
 }
 
-/// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the quasi-static
-/// heave's gains on ax_load and ay_load^2, and the mass that turns its acceleration into load.
+/// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the
+/// quasi-static heave's gains on ax_load and ay_load^2, and the mass that turns its
+/// acceleration into load.
 #[derive(Clone, Copy, Debug)]
 struct HeaveMode<T> {
     w2: T,
@@ -1321,8 +1322,8 @@ pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
 }
 
 /// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate, heave,
-/// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
-/// (oldest first; a Heun step per interval, the measurements at its two ends where the model
+/// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay)
+/// [m/s^2] sampled every `dt` \[s\] (oldest first; a Heun step per interval, the measurements at its two ends where the model
 /// evaluates its own accelerations), from rest at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
@@ -1337,7 +1338,8 @@ pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T
     f
 }
 
-/// The load-transfer filter states `f` (as [`load_filters`] gives them) one Heun step of `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
+/// The load-transfer filter states `f` (as [`load_filters`] gives them) one Heun step of
+/// `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
 /// start and `to` at the end of the step: the model's own filter equations with the
 /// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
 /// an observer runs between calls).

@@ -16,9 +16,9 @@ use crate::lanes::{self, L4};
 /// m h ay), the sprung mass's pitch mode (the same about the ground-level pitch axis: each
 /// wheel's spring in series with its tyre at the sprung CG's distance to its axle), the sprung
 /// mass's heave mode (frequency and damping of the same springs and dampers, the quasi-static
-/// heave of the pitch under braking and of the roll centres' jacking), steering
-/// ratio and Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load
-/// over twice the kingpin stiffness, per newton of front-axle lateral force), the effective
+/// heave of the pitch under braking and of the roll centres' jacking), steering ratio and
+/// Ackermann factor, compliance steer (caster plus pneumatic trail at the static front load over
+/// twice the kingpin stiffness, per newton of front-axle lateral force), the effective
 /// rolling radius at the static front load, wheel inertia, brake gains, the brake hydraulics'
 /// dead time and lag (the same names and meaning: `crate::brake`), rolling resistance
 /// (QSY1 R0 / R), the lateral relaxation lengths of the front and rear tyres at their static
