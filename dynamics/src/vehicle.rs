@@ -385,10 +385,17 @@ struct Prepared<T> {
 /// relaxation lengths are).
 #[inline(always)]
 fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
-    (p.roll_frequency().re() != 0.0).then(|| {
-        let w = p.roll_frequency() * std::f64::consts::TAU;
-        let zw = p.roll_damping() * w * 2.0;
-        (w * w, zw, p.roll_damping() * 2.0 * w.recip())
+    second_order(p.roll_frequency(), p.roll_damping())
+}
+
+/// (w^2, 2 zeta w, 2 zeta / w) of a mode of frequency `f` \[Hz\] (w = 2 pi f) and damping
+/// ratio `zeta`; `None` when `f` is 0.
+#[inline(always)]
+fn second_order<T: Scalar>(f: T, zeta: T) -> Option<(T, T, T)> {
+    (f.re() != 0.0).then(|| {
+        let w = f * std::f64::consts::TAU;
+        let zw = zeta * w * 2.0;
+        (w * w, zw, zeta * 2.0 * w.recip())
     })
 }
 
@@ -396,15 +403,12 @@ fn roll_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
 /// `None` when the frequency is 0 (as [`roll_mode`]).
 #[inline(always)]
 fn pitch_mode<T: Scalar>(p: &Params<T>) -> Option<(T, T, T)> {
-    (p.pitch_frequency().re() != 0.0).then(|| {
-        let w = p.pitch_frequency() * std::f64::consts::TAU;
-        let zw = p.pitch_damping() * w * 2.0;
-        (w * w, zw, p.pitch_damping() * 2.0 * w.recip())
-    })
+    second_order(p.pitch_frequency(), p.pitch_damping())
 }
 
-/// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the quasi-static
-/// heave's gains on ax_load and ay_load^2, and the mass that turns its acceleration into load.
+/// The heave mode's coefficients: w^2 and 2 zeta w (w = 2 pi `heave_frequency`), the
+/// quasi-static heave's gains on ax_load and ay_load^2, and the mass that turns its
+/// acceleration into load.
 #[derive(Clone, Copy, Debug)]
 struct HeaveMode<T> {
     w2: T,
@@ -417,15 +421,12 @@ struct HeaveMode<T> {
 /// The heave mode of `p`; `None` when the frequency is 0 (as [`roll_mode`]).
 #[inline(always)]
 fn heave_mode<T: Scalar>(p: &Params<T>) -> Option<HeaveMode<T>> {
-    (p.heave_frequency().re() != 0.0).then(|| {
-        let w = p.heave_frequency() * std::f64::consts::TAU;
-        HeaveMode {
-            w2: w * w,
-            zw: p.heave_damping() * w * 2.0,
-            pitch_gain: p.heave_pitch_gain(),
-            roll_gain: p.heave_roll_gain(),
-            mass: p.mass(),
-        }
+    second_order(p.heave_frequency(), p.heave_damping()).map(|(w2, zw, _)| HeaveMode {
+        w2,
+        zw,
+        pitch_gain: p.heave_pitch_gain(),
+        roll_gain: p.heave_roll_gain(),
+        mass: p.mass(),
     })
 }
 
@@ -1321,8 +1322,8 @@ pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
 }
 
 /// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate, heave,
-/// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay) [m/s^2] sampled every `dt` \[s\]
-/// (oldest first; a Heun step per interval, the measurements at its two ends where the model
+/// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay)
+/// [m/s^2] sampled every `dt` \[s\] (oldest first; a Heun step per interval, the measurements at its two ends where the model
 /// evaluates its own accelerations), from rest at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
@@ -1337,7 +1338,8 @@ pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T
     f
 }
 
-/// The load-transfer filter states `f` (as [`load_filters`] gives them) one Heun step of `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
+/// The load-transfer filter states `f` (as [`load_filters`] gives them) one Heun step of
+/// `dt` \[s\] later, driven by the measured accelerations (ax, ay) [m/s^2] `from` at the
 /// start and `to` at the end of the step: the model's own filter equations with the
 /// measurement in place of the model's accelerations (what [`load_filters`] repeats, and what
 /// an observer runs between calls).
