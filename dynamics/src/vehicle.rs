@@ -525,13 +525,15 @@ fn tyre_inputs<T: Scalar>(p: &Params<T>, pre: &Prepared<T>, s: &[T; NX]) -> Tyre
         Some((_, _, c)) => s[10] + s[PITCH_RATE] * c,
     };
     // the heave: the body's vertical acceleration times the mass on the wheels
-    let heave_acc = match &pre.heave {
-        None => T::c(0.0),
-        Some(h) => heave_acceleration(h, s[10], ay_load, s[HEAVE], s[HEAVE + 1]),
-    };
-    let fz = match &pre.heave {
-        None => normal_loads(p, ax_pitch, ay_roll),
-        Some(h) => normal_loads_heaved(p, ax_pitch, ay_roll, Some(h.mass * heave_acc)),
+    let (fz, heave_acc) = match &pre.heave {
+        None => (normal_loads(p, ax_pitch, ay_roll), T::c(0.0)),
+        Some(h) => {
+            let acc = heave_acceleration(h, s[10], ay_load, s[HEAVE], s[HEAVE + 1]);
+            (
+                normal_loads_heaved(p, ax_pitch, ay_roll, Some(h.mass * acc)),
+                acc,
+            )
+        }
     };
 
     // slips

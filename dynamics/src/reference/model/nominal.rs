@@ -106,7 +106,7 @@ pub fn nominal_vehicle7(p: &RefParams) -> crate::ParameterSet {
         ("track_front", tf),
         ("track_rear", tr),
         ("cg_height", h_cg),
-        ("roll_stiffness_front", ksf / (ksf + ksr)),
+        ("roll_stiffness_front", chi),
         // the sprung CG moved outboard by the steady roll angle m_s ay h' / k_roll adds
         // m_s g h' phi to the lateral transfer moment m ay h_cg
         ("roll_cg_shift", shift),
