@@ -6,6 +6,10 @@
 #   structure  the model-structure bound: the committed set fitted further on the validation
 #              traces themselves, by the validation metric (whole traces, log objective,
 #              scripts/calib/structure.toml)
+#   structure-yaw  the same bound by the yaw rate alone: the structure run with the other
+#              observables' loss weights at 1/50 (wheel speeds 1/100), then 60 more epochs
+#              from its result (the targets are yaw-rate RMSEs; this is the lowest the
+#              structure allows on all nine traces at once)
 #   single     the same bound for each trace in $SINGLE alone (default: the three near-limit
 #              validation traces), 150 epochs
 #   ablation   which reference effect is the gap: the full reference against variants with
@@ -50,6 +54,18 @@ structure)
     ln -sfn "$(realpath "$TRACES/validation")" "$s/validation"
     run structure --traces "$s" --config scripts/calib/structure.toml
     ;;
+structure-yaw)
+    s="$OUT/validation_as_training"
+    mkdir -p "$s"
+    ln -sfn "$(realpath "$TRACES/validation")" "$s/train"
+    ln -sfn "$(realpath "$TRACES/validation")" "$s/validation"
+    w='[weights]\nyaw_rate = 1.0\nvx = 0.02\nvy = 0.02\nax = 0.02\nay = 0.02\nwheel_speed = 0.01\n'
+    { cat scripts/calib/structure.toml; printf "$w"; } > "$OUT/structure_yaw.toml"
+    run structure_yaw --traces "$s" --config "$OUT/structure_yaw.toml"
+    sed -e "s|^start = .*|start = \"$OUT/structure_yaw/params.toml\"|" -e 's/^epochs = 40/epochs = 60/' \
+        -e 's/^patience = 40/patience = 60/' "$OUT/structure_yaw.toml" > "$OUT/structure_yaw_more.toml"
+    run structure_yaw_more --traces "$s" --config "$OUT/structure_yaw_more.toml"
+    ;;
 single)
     sed -e 's/^epochs = 40/epochs = 150/' -e 's/^patience = 40/patience = 150/' \
         -e 's/^lr = 0.002/lr = 0.004/' scripts/calib/structure.toml > "$OUT/single.toml"
@@ -77,7 +93,7 @@ ablation)
     done
     ;;
 summary) ;;
-*) echo "unknown mode '$mode' (default, windows, structure, single, ablation, summary)" >&2; exit 2 ;;
+*) echo "unknown mode '$mode' (default, windows, structure, structure-yaw, single, ablation, summary)" >&2; exit 2 ;;
 esac
 python3 - "$OUT" <<'PY'
 import json, pathlib, sys
