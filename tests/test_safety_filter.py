@@ -129,10 +129,15 @@ def test_parameter_file_is_replaceable(tmp_path):
     slippery.write_text(re.sub(r"(?m)^mu = .*$", "mu = 0.1", text))
     s = straight()
     ai = [60.0] * 4
-    # an 80 ms horizon: long enough for the wheels to spin down on the slippery road
-    base = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0, horizon=16)
-    low = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0, horizon=16, params_file=str(slippery))
+    # an 80 ms horizon: long enough for the wheels to spin down on the slippery road; QP mode,
+    # whose reported prediction is its own plan (the limit-slip cap acts on the command after it)
+    base = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0, horizon=16, mode=1)
+    low = run_filter(s, 0.0, 0.0, ai, weight_slip=0.0, horizon=16, mode=1,
+                     params_file=str(slippery))
     assert low["predicted_slip_max"][-1] > 1.5 * base["predicted_slip_max"][-1]
+    # and the limit-slip cap follows the file's tyre: on the slippery road a fraction of 60 bar
+    # keeps the wheels within their limits
+    assert np.all(out_pressures(low) < 0.5 * out_pressures(base))
     with pytest.raises(FMICallException):
         run_filter(s, 0.0, 0.0, ai, params_file=str(tmp_path / "missing.toml"))
 
@@ -174,12 +179,14 @@ def test_brake_line_is_the_plants_unless_set(tmp_path):
     assert np.array_equal(go(params_file=str(no_line), plant_params_file="vehicle7.toml"),
                           out_pressures(calibrated))
     assert np.array_equal(go(params_file=str(no_line)), out_pressures(defaults))
-    # the file's line is used exactly as if it were set
-    assert np.array_equal(go(brake_lag=lag, brake_dead_time=dead), out_pressures(calibrated))
-    # explicit values override the file's
+    # the file's line is used exactly as if it were set (on a plant file with the same tyre
+    # relaxation, which the limit-slip cap takes from the plant's file too)
+    assert np.array_equal(go(plant_params_file=str(no_line), brake_lag=lag, brake_dead_time=dead),
+                          out_pressures(calibrated))
+    # explicit values override the file's (the same as a file without the line)
     over = run(plant_params_file="vehicle7.toml", brake_lag=0.0, brake_dead_time=0.0)
     assert prediction(over) == (0.0, 0.0, 6.0)
-    assert np.array_equal(out_pressures(over), out_pressures(defaults))
+    assert np.array_equal(out_pressures(over), go(plant_params_file=str(no_line)))
     # other negative values are refused, a missing plant file is an error
     with pytest.raises(FMICallException):
         go(brake_lag=-0.5)

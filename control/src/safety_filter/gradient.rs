@@ -91,7 +91,7 @@ pub fn value_and_gradient_from(
 
 /// `iterations` steps of projected gradient descent from `p` (in place), the states over the
 /// dead time given (`prefix`, [`fixed_prefix`]): on the pressures q = P / [`P_REF`],
-/// q <- q - a dJ/dq, then each pressure clipped into [0, p_max]; a = alpha, or with
+/// q <- q - a dJ/dq, then each pressure clipped into [0, upper_w] (per wheel); a = alpha, or with
 /// [`StepRule::BarzilaiBorwein`] from the second iteration on a = s.s / s.y (s the last
 /// projected step in q, y the change of dJ/dq over it) kept within [alpha, max(alpha, alpha_max)].
 /// The gradients stay exact; only the step length adapts.
@@ -108,7 +108,7 @@ pub fn descend(
     alpha: f64,
     alpha_max: f64,
     rule: StepRule,
-    p_max: f64,
+    upper: [f64; 4],
 ) -> bool {
     // the last iterate and its gradient (Barzilai-Borwein)
     let mut last: Option<(Pressures, Pressures)> = None;
@@ -137,8 +137,8 @@ pub fn descend(
         }
         let step = a * P_REF * P_REF;
         for (pk, gk) in p.iter_mut().zip(&g) {
-            for (v, d) in pk.iter_mut().zip(gk) {
-                *v = (*v - step * d).clamp(0.0, p_max);
+            for ((v, d), u) in pk.iter_mut().zip(gk).zip(upper) {
+                *v = (*v - step * d).clamp(0.0, u.max(0.0));
             }
         }
     }

@@ -15,10 +15,13 @@
 //! 4. [`gradient`] mode: projected gradient descent on J(P) ([`loss`]) with exact adjoint
 //!    gradients; or [`qp`] mode: one condensed QP with hard bounds and rate limits and
 //!    slack-softened linearised slip limits, solved by Clarabel.
-//! 5. The first interval's pressures are applied; the solution is kept for the next warm
-//!    start. If the optimisation fails (non-finite values, solver failure) the output is the
-//!    AI proposal clipped to the bounds and guarded against locking a wheel (below), with
-//!    [`Status::Fallback`]; on non-finite inputs the clipped proposal itself.
+//! 5. The first interval's pressures are applied, each wheel's capped at the command that
+//!    keeps the prediction's tyre within its slip limit where the command acts
+//!    ([`SafetyFilter::limit_slip_cap`]; in gradient mode the same cap bounds the descent); the
+//!    solution is kept for the next warm start. If the optimisation fails (non-finite values,
+//!    solver failure) the output is the AI proposal clipped to the bounds and guarded against
+//!    locking a wheel (below), with [`Status::Fallback`]; on non-finite inputs the clipped
+//!    proposal itself.
 //!
 //! Brake hydraulics ([`actuator`]): the model is driven by the wheel pressures the commands
 //! produce through the brake line of `dynamics::brake` (dead time, fractional intervals
@@ -202,6 +205,12 @@ pub struct Config {
     /// while that wheel's slip is within its limit (`SafetyFilter::guard_proposal`); > 0.
     #[serde(default = "default_lock_recovery_rate")]
     pub lock_recovery_rate: f64,
+    /// The share of the prediction model's tyre force at the limit slip that the cap on the
+    /// optimiser's command allows ([`SafetyFilter::limit_slip_cap`]); in (0, 1]. Near its
+    /// peak the slip is ill-conditioned in the force: a model tyre a few per cent stronger
+    /// than the car's at large slip angles lets the wheel far past the limit.
+    #[serde(default = "default_slip_cap_grip")]
+    pub slip_cap_grip: f64,
     /// Loss weights and limits.
     pub weights: Weights,
     /// QP mode settings.
@@ -236,6 +245,13 @@ fn default_lock_recovery_rate() -> f64 {
     100.0
 }
 
+/// 0.85: of 1.0, 0.9 and 0.85, the largest that kept every braked wheel of the reference
+/// plant's four maneuvers within its limit in both modes (RESULTS.md, section 5: at 0.9 the
+/// J-turn's outer front wheel reached -0.124 for 30 ms; at 1.0, -0.144 for 80 ms).
+fn default_slip_cap_grip() -> f64 {
+    0.85
+}
+
 /// [`Config::horizon`] for a horizon that follows from the brake line's dead time.
 pub const AUTO_HORIZON: usize = 0;
 
@@ -263,6 +279,7 @@ impl Default for Config {
             min_speed: 10.0,
             guard_cutoff_speed: default_guard_cutoff_speed(),
             lock_recovery_rate: default_lock_recovery_rate(),
+            slip_cap_grip: default_slip_cap_grip(),
             weights: Weights::default(),
             qp: QpSettings::default(),
             brake_lag: None,
@@ -327,6 +344,12 @@ impl Config {
             ));
         }
         pos("lock_recovery_rate", self.lock_recovery_rate)?;
+        if !(self.slip_cap_grip > 0.0 && self.slip_cap_grip <= 1.0) {
+            return Err(format!(
+                "slip_cap_grip = {}: must be in (0, 1]",
+                self.slip_cap_grip
+            ));
+        }
         let w = &self.weights;
         for (n, v) in [
             ("weight_yaw_rate", w.yaw),
@@ -410,6 +433,11 @@ pub struct SafetyFilter {
     solution: Vec<[f64; 4]>,
     /// The pressures applied last.
     applied: [f64; 4],
+    /// The tyre relaxation lengths (front, rear) \[m\] of the plant's parameter set (the
+    /// one the brake line comes from): the lead of the slip on the force that
+    /// [`SafetyFilter::limit_slip_cap`] allows for (0: a plant whose tyres have none).
+    #[serde(default)]
+    plant_relaxation: [f64; 2],
     /// The brake line on the prediction grid run on the issued commands: the estimated
     /// pressure at the wheels at the last invocation and the commands on their way.
     brake: BrakeLine<f64>,
@@ -478,7 +506,8 @@ impl SafetyFilter {
 
     /// A filter predicting with the parameter set `set` and the brake line (`brake_lag`,
     /// `brake_dead_time`) of `plant`, the set of the plant it brakes (unless the config
-    /// overrides them); fails on invalid settings.
+    /// overrides them), whose tyre relaxation lengths the limit-slip cap allows for
+    /// ([`SafetyFilter::limit_slip_cap`]); fails on invalid settings.
     pub fn with_brake_line(
         config: Config,
         set: &ParameterSet,
@@ -494,9 +523,11 @@ impl SafetyFilter {
         }
         params[dynamics::P::brake_lag] = lag;
         params[dynamics::P::brake_dead_time] = dead;
+        let pp = plant.params();
         let mut filter = SafetyFilter {
             config,
             params: params.v.to_vec(),
+            plant_relaxation: [pp.relaxation_length_front(), pp.relaxation_length_rear()],
             horizon: 0,
             solution: Vec::new(),
             applied: [0.0; 4],
@@ -707,6 +738,11 @@ impl SafetyFilter {
         let prefix = gradient::fixed_prefix(&model, &h, &x0, &p);
         let iterations = match c.mode {
             Mode::Gradient => {
+                // the wheels' limit-slip caps at the warm start's roll-out bound the descent, so
+                // it plans with the pressures the cap lets through (the other wheels take over)
+                let warm = model.rollout_from(&prefix, &h.swa, &h.actuator.wheel_pressures(&p));
+                let cap = self.limit_slip_cap(&model, &h, &warm, p[0]);
+                let upper = cap.map(|v| v.min(c.max_pressure));
                 let ok = gradient::descend(
                     &model,
                     &prep,
@@ -718,7 +754,7 @@ impl SafetyFilter {
                     c.step_size,
                     c.step_size_max,
                     c.step_rule,
-                    c.max_pressure,
+                    upper,
                 );
                 if !ok {
                     let guarded = self.guard_proposal(&x0, swa, ai);
@@ -763,7 +799,9 @@ impl SafetyFilter {
             let guarded = self.guard_proposal(&x0, swa, ai);
             return self.finish_passthrough(guarded, ai, Status::Fallback);
         }
-        let applied = p[0];
+        let cap = self.limit_slip_cap(&model, &h, &x, p[0]);
+        let applied: [f64; 4] = std::array::from_fn(|w| p[0][w].min(cap[w]));
+        p[0] = applied;
         self.lock_memory = [None; 4];
         self.solution = p;
         self.record(applied);
@@ -776,6 +814,87 @@ impl SafetyFilter {
             status: Status::Ok,
         };
         self.output
+    }
+
+    /// Per wheel, the largest command that, held, keeps the prediction model's tyre within the
+    /// axle's slip limit where it acts (the intervals after the dead time, at the loads and
+    /// slip angles of the roll-out `x` of the pressures `p0` first; infinite where nothing
+    /// limits it): the cap on the optimiser's first command (both modes) and the gradient
+    /// mode's upper bound.
+    ///
+    /// Per wheel and acting interval k the cap is the wheel pressure whose brake torque equals
+    /// [`Config::slip_cap_grip`] times the tyre's braking force at the limit slip (as in
+    /// [`SafetyFilter::guard_proposal`], there without the factor), applied to
+    /// Q_k + tau dQ_k/dt with tau = sigma / max(|vx|, `slip_v_low`) (sigma the axle's
+    /// relaxation length of the plant's set, as for the brake line: 0 for a plant whose tyres
+    /// have none, e.g. Vehicle7 with its defaults): a tyre whose force lags its slip by tau
+    /// lets the wheel's slip lead the force, so a wheel whose brake pressure rises at dQ/dt
+    /// reaches the slip of the steady pressure Q + tau dQ/dt. Q_k is affine in the held command
+    /// through the brake line (the commands already on their way, plus the step response), so
+    /// the cap is the smallest over k of (limit pressure - the part already in the line) / the
+    /// step response; a wheel the line alone takes past its limit gets 0 bar. A wheel whose
+    /// measured braking slip (the state `x[0]`) is already past its limit, where the model's
+    /// tyre was stronger than the car's, gets at most its estimated pressure now times
+    /// limit / |slip|.
+    fn limit_slip_cap(
+        &self,
+        model: &Model,
+        h: &Horizon,
+        x: &[[f64; dynamics::NX]],
+        p0: [f64; 4],
+    ) -> [f64; 4] {
+        let p = &model.params;
+        let n = h.swa.len();
+        let d = h.fixed_intervals();
+        // the wheel pressures of the commands already issued, and those of 1 bar held from now
+        let pending = h.actuator.wheel_pressures(&vec![[0.0; 4]; n]);
+        let unit = Actuator::from_line(BrakeLine::new(*h.actuator.line.coefficients()))
+            .wheel_pressures(&vec![[1.0; 4]; n]);
+        let now = h.actuator.line.pressure();
+        let gain = [
+            p.brake_gain_front(),
+            p.brake_gain_front(),
+            p.brake_gain_rear(),
+            p.brake_gain_rear(),
+        ];
+        let [front, rear] = self.plant_relaxation;
+        let sigma = [front, front, rear, rear];
+        let grip = self.config.slip_cap_grip;
+        let mut cap = [f64::INFINITY; 4];
+        for k in d..n {
+            let xe = State::from_array(&x[k + 1]);
+            let q: [f64; 4] = std::array::from_fn(|w| pending[k][w] + p0[w] * unit[k][w]);
+            let o = dynamics::outputs(p, &xe, &predict::input(h.swa[k], q));
+            let v = xe.vx.abs().max(p.slip_v_low());
+            for w in 0..4 {
+                let limit = self.config.weights.slip_limit(w);
+                let fx =
+                    dynamics::tyre::magic_formula(p, o.fz[w], o.slip_angle[w].tan(), -limit).fx;
+                let limit_pressure = grip * fx.abs() * p.wheel_radius() / gain[w];
+                let lead = sigma[w] / (v * h.interval);
+                let (before, unit_before) = if k == 0 {
+                    (now[w], 0.0)
+                } else {
+                    (pending[k - 1][w], unit[k - 1][w])
+                };
+                let a = pending[k][w] + lead * (pending[k][w] - before);
+                let b = unit[k][w] + lead * (unit[k][w] - unit_before);
+                if b > 1e-9 && limit_pressure.is_finite() {
+                    cap[w] = cap[w].min(((limit_pressure - a) / b).max(0.0));
+                }
+            }
+        }
+        // a wheel the measurements show past its limit already: at most its pressure now scaled
+        // by limit / |slip| (the model's tyre was too strong for it)
+        let p4: Params<DualSVec64<4>> = p.cast();
+        let (measured, _) = predict::slip_ratios(&p4, &model.layout, &x[0], h.swa[0]);
+        for (w, c) in cap.iter_mut().enumerate() {
+            let limit = self.config.weights.slip_limit(w);
+            if measured[w] < -limit {
+                *c = c.min(now[w] * limit / -measured[w]);
+            }
+        }
+        cap
     }
 
     /// Keeps the command issued now (warm start, smoothness, the hydraulics' history).

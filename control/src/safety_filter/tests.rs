@@ -1066,3 +1066,112 @@ fn guard_settings_are_validated() {
         assert!(e.contains("lock_recovery_rate"), "{bad}: {e}");
     }
 }
+
+/// A left turn on the reference plant (`dynamics::reference`: its own tyres with longitudinal
+/// relaxation, its own brake line) at 22 m/s, the steering ramped to 2.5 rad in 0.25 s and
+/// held, with a target yaw rate of 0 and the AI proposing nothing: everything the filter
+/// brakes is its own, the yaw it fights asks for the outer front wheel's whole grip. Returns
+/// the plant's slip ratios every 1 ms and the filter's commands every 5 ms (from 0.3 s).
+fn own_pressure_in_a_turn_on_reference(mode: Mode) -> (Vec<[f64; 4]>, Vec<[f64; 4]>) {
+    use dynamics::reference::ReferenceVehicle;
+    let mut car = ReferenceVehicle::straight(RefParams::default(), 22.0, 0.0);
+    let mut f = SafetyFilter::new(
+        Config {
+            mode,
+            ..Config::default()
+        },
+        &set(),
+    )
+    .unwrap();
+    let (mut slips, mut commands) = (Vec::new(), Vec::new());
+    let mut u = Input::steer(0.0);
+    for i in 0..1300 {
+        let t = i as f64 * 1e-3;
+        let swa = 2.5 * (t / 0.25).min(1.0);
+        u.steering_wheel_angle = swa;
+        let o = car.outputs();
+        if i % 5 == 0 {
+            let inp = FilterInput {
+                measurement: Measurement {
+                    ax: o.ax,
+                    ay: o.ay,
+                    vx: o.vx,
+                    vy: o.vy,
+                    yaw_rate: o.yaw_rate,
+                    wheel_speed: o.wheel_speed,
+                },
+                steering_wheel_angle: swa,
+                yaw_rate_target: 0.0,
+                ai_pressure: [0.0; 4],
+            };
+            let out = f.step(t, &inp);
+            assert_eq!(out.status, Status::Ok, "at {t} s");
+            u.brake_pressure = out.pressure;
+            if t >= 0.3 {
+                commands.push(out.pressure);
+            }
+        }
+        slips.push(o.slip_ratio);
+        car.step(&u, 1e-3);
+    }
+    (slips, commands)
+}
+
+/// The filter's own added pressure at the grip limit keeps the real wheels within their
+/// limits: in [`own_pressure_in_a_turn_on_reference`], in both modes, the filter brakes the
+/// outer front wheel with tens of bar (it is at the grip limit: that wheel's slip passes
+/// half its limit) and no wheel's braking slip on the reference plant passes its axle's limit
+/// on any 1 ms step (-0.103 and -0.106 at the deepest, with 111-112 bar at most; without the
+/// cap on the optimiser's command, `limit_slip_cap`, 197 / 159 bar and -0.29 / -0.32).
+#[test]
+fn own_pressure_at_the_grip_limit_keeps_the_wheels_within_the_limit() {
+    let limits = Weights::default();
+    let runs: Vec<_> = [Mode::Gradient, Mode::Qp]
+        .into_iter()
+        .map(|m| (m, own_pressure_in_a_turn_on_reference(m)))
+        .collect();
+    for (mode, (slips, commands)) in runs {
+        let most = commands.iter().map(|c| c[1]).fold(0.0, f64::max);
+        assert!(
+            most > 30.0,
+            "{mode:?}: outer front wheel braked {most} bar at most"
+        );
+        let deepest = slips.iter().map(|s| s[1]).fold(0.0, f64::min);
+        assert!(
+            deepest < -0.5 * limits.slip_limit(1),
+            "{mode:?}: outer front wheel's slip {deepest}: not at the grip limit"
+        );
+        for (i, s) in slips.iter().enumerate() {
+            for (w, k) in s.iter().enumerate() {
+                assert!(
+                    *k >= -limits.slip_limit(w),
+                    "{mode:?} at {} ms: wheel {w} slip {k} past -{}",
+                    i,
+                    limits.slip_limit(w)
+                );
+            }
+        }
+    }
+}
+
+/// `slip_cap_grip` is a share of the model tyre's force: in (0, 1], anything else refused with
+/// a message naming it.
+#[test]
+fn slip_cap_grip_is_validated() {
+    let ok = Config::default();
+    assert!(Config {
+        slip_cap_grip: 1.0,
+        ..ok
+    }
+    .validate()
+    .is_ok());
+    for bad in [f64::NAN, 0.0, -0.5, 1.01, f64::INFINITY] {
+        let e = Config {
+            slip_cap_grip: bad,
+            ..ok
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.contains("slip_cap_grip"), "{bad}: {e}");
+    }
+}

@@ -27,7 +27,9 @@
 //! values are refused at initialisation. The horizon follows from that line unless set
 //! (`horizon` = 0, the start value: the dead time's whole intervals plus 6, see
 //! `control::safety_filter`); the calculated parameters `prediction_brake_lag`,
-//! `prediction_brake_dead_time` and `prediction_horizon` say what the filter uses.
+//! `prediction_brake_dead_time` and `prediction_horizon` say what the filter uses. The same
+//! file's tyre relaxation lengths are the lead of the slip on the pressure rise that the cap
+//! on the filter's command allows for (`slip_cap_grip`; 0 with the Vehicle7 defaults).
 //!
 //! One invocation per doStep: the step size is the execution length (5 ms with `every = 5`
 //! in the master); the outputs hold until the next step.
@@ -303,7 +305,7 @@ impl FmuModel for SafetyFilterFmu {
                 .describe("Prediction model parameter file (dynamics format): relative to the FMU's resources/ or absolute"),
             Variable::string("plant_params_file", 2, |m: &Self| m.plant_params_file.clone())
                 .set_string(|m, s| m.plant_params_file = s).parameter(Start::String(String::new()))
-                .describe("The plant's parameter file (dynamics format; relative to resources/ or absolute), whose brake line (brake_lag, brake_dead_time) the prediction uses: empty (start), the Vehicle7 defaults (no brake line: plant7 with its defaults); for plant7 with a parameter file the same file; for a plant that is not Vehicle7 the set fitted to it (vehicle7.toml: the calibrated set in resources/)"),
+                .describe("The plant's parameter file (dynamics format; relative to resources/ or absolute), whose brake line (brake_lag, brake_dead_time) the prediction uses and whose tyre relaxation lengths the limit-slip cap allows for: empty (start), the Vehicle7 defaults (no brake line: plant7 with its defaults); for plant7 with a parameter file the same file; for a plant that is not Vehicle7 the set fitted to it (vehicle7.toml: the calibrated set in resources/)"),
             int_param("mode", 40, |c| c.mode.code(), |c, x| c.mode = Mode::from_code(x).unwrap_or_default(), (0, 1), "0 gradient descent (soft penalties), 1 QP with hard bounds and rate limits (Clarabel)"),
             int_param("horizon", 41, |c| c.horizon as i32, |c, x| c.horizon = x.max(0) as usize, (0, 50), "Horizon length N in intervals of the step size; 0 (start): automatic, the brake line's dead time in whole intervals plus 6 (6 without a brake line, 16 for the calibrated set's 54 ms at 5 ms)"),
             int_param("substeps", 42, |c| c.substeps as i32, |c, x| c.substeps = x.max(0) as usize, (1, 20), "Heun steps of the prediction model per interval (2: 2.5 ms at 5 ms)"),
@@ -319,6 +321,7 @@ impl FmuModel for SafetyFilterFmu {
             real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it), guarded against wheel lock above guard_cutoff_speed"),
             real_param("guard_cutoff_speed", 69, |c| c.guard_cutoff_speed, |c, x| c.guard_cutoff_speed = x, "m/s", (0.0, 100.0), "Below this |vx| the guard of the passed proposal hands the brakes back: the clipped proposal passes unguarded (as ABS below its cut-off speed: near standstill the slip ratio says little); at most min_speed (refused at initialisation otherwise)"),
             real_param("lock_recovery_rate", 70, |c| c.lock_recovery_rate, |c, x| c.lock_recovery_rate = x, "bar/s", (1.0, 1e6), "Rate at which the guard's cap on a wheel it released (the pressure at its brake at the lock's onset) rises again while the wheel's slip is within its limit; forgotten at max_pressure"),
+            real_param("slip_cap_grip", 71, |c| c.slip_cap_grip, |c, x| c.slip_cap_grip = x, "1", (0.01, 1.0), "Share of the prediction tyre's braking force at the slip limit that the cap on the optimiser's command allows (per wheel, at the predicted load and slip angle where the command acts, with the tyre's relaxation lead on the pressure rise)"),
             real_param("weight_yaw_rate", 53, |c| c.weights.yaw, |c, x| c.weights.yaw = x, "1", (0.0, 1e9), "Weight of yaw-rate tracking (error scale 0.01 rad/s)"),
             real_param("yaw_rate_tolerance", 54, |c| c.weights.yaw_tolerance, |c, x| c.weights.yaw_tolerance = x, "rad/s", (0.0, 10.0), "Yaw-rate error left unpenalised"),
             real_param("weight_ai", 55, |c| c.weights.ai, |c, x| c.weights.ai = x, "1", (0.0, 1e9), "Weight of closeness to the AI proposal (scale 100 bar)"),
