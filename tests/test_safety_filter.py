@@ -142,6 +142,35 @@ def test_parameter_file_is_replaceable(tmp_path):
         run_filter(s, 0.0, 0.0, ai, params_file=str(tmp_path / "missing.toml"))
 
 
+def test_unstable_prediction_grid_is_warned(tmp_path, slave_factory):
+    """A prediction set for which the filter's grid (5 ms steps, 2 sub-steps) is unstable from
+    min_speed up (here wheels of half the inertia: a stiffer wheel-spin mode) is accepted but
+    warned about at initialisation, through the logger, with the sub-steps that fix it; with
+    those sub-steps, and with the calibrated default set, nothing is warned."""
+    text = zipfile.ZipFile(fmu_path("safety_filter")).read("resources/vehicle7.toml").decode()
+    light = tmp_path / "light_wheels.toml"
+    light.write_text(re.sub(r"(?m)^wheel_inertia = .*$", "wheel_inertia = 0.8", text))
+
+    def warnings(params_file=None, substeps=None):
+        s = slave_factory("safety_filter", logging_on=True)
+        s.fmu.setupExperiment(startTime=0.0)
+        if params_file is not None:
+            s.fmu.setString([s.vr["params_file"]], [str(params_file)])
+        if substeps is not None:
+            s.fmu.setInteger([s.vr["substeps"]], [substeps])
+        s.fmu.enterInitializationMode()
+        s.fmu.exitInitializationMode()
+        s.fmu.doStep(0.0, 0.005)  # the filter runs all the same
+        return [m for _, _, m in s.messages if "prediction grid" in m]
+
+    assert warnings() == []
+    (w,) = warnings(light)
+    assert "substeps = 2" in w and "unstable" in w, w
+    fix = int(re.search(r"substeps = (\d+) makes it stable", w).group(1))
+    assert 2 < fix <= 20, w
+    assert warnings(light, substeps=fix) == []
+
+
 def test_brake_line_is_the_plants_unless_set(tmp_path):
     """The brake line the filter predicts is that of the plant's parameter file
     (plant_params_file; empty, the start value: the Vehicle7 defaults, none), not the

@@ -43,7 +43,11 @@
 //! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms) are stable from
 //! `min_speed` = 10 m/s up (wheel spin is stiff at low speed: at 5 ms steps the nominal
 //! reference vehicle's wheels go unstable below about 15 m/s, at 2.5 ms below about 8 m/s;
-//! `predict::tests::prediction_grid_is_stable_above_min_speed`). Below `min_speed` the filter
+//! `predict::tests::prediction_grid_is_stable_above_min_speed`). The margin depends on the
+//! car (the calibrated set's least stable wheel-spin multiplier is 0.99, the uncalibrated
+//! nominal mapping's 1.17: it needs 3 sub-steps): [`SafetyFilter::grid_margin`] finds the
+//! least stable point for the filter's prediction set and [`SafetyFilter::stable_substeps`]
+//! the sub-steps that fix it (the FMU warns at initialisation). Below `min_speed` the filter
 //! passes the clipped proposal through ([`Status::Passive`]), guarded against locking a wheel
 //! without the prediction: a wheel whose measured braking slip is beyond its axle's limit is
 //! released, any other capped at the pressure whose brake torque the tyre takes at the limit
@@ -645,6 +649,28 @@ impl SafetyFilter {
             substeps: self.config.substeps,
             layout: Layout::new(),
         }
+    }
+
+    /// Where the prediction grid (interval, `substeps`) is least stable for this filter's
+    /// prediction set from `min_speed` up ([`predict::Model::grid_margin`]); where it is
+    /// [`predict::GridMargin::unstable`], a wheel-speed error grows over the horizon that
+    /// the car itself would damp.
+    pub fn grid_margin(&self) -> predict::GridMargin {
+        self.model().grid_margin(self.config.min_speed)
+    }
+
+    /// The fewest sub-steps (from the configured ones up to 20) with which the grid is stable
+    /// for this prediction set from `min_speed` up; `None` if none of them is.
+    pub fn stable_substeps(&self) -> Option<usize> {
+        let model = self.model();
+        (self.config.substeps..=20).find(|&n| {
+            !Model {
+                substeps: n,
+                ..model.clone()
+            }
+            .grid_margin(self.config.min_speed)
+            .unstable()
+        })
     }
 
     /// The last solution over the horizon (the next warm start).

@@ -321,6 +321,115 @@ pub fn slip_ratios(
     (kappa, d)
 }
 
+/// The speeds above `min_speed` at which [`Model::grid_margin`] looks (with `min_speed`
+/// itself), m/s.
+const GRID_SPEEDS: [f64; 4] = [10.0, 15.0, 22.0, 30.0];
+/// Steering wheel angles of the grid check \[rad\]: straight, and a turn that loads the
+/// outer front wheel to about 6 kN at 10 m/s.
+const GRID_STEERING: [f64; 2] = [0.0, 1.5];
+/// Pressures of the grid check on the left wheels \[bar\] (front; the rear gets half, the
+/// right wheels none: a yaw moment as the filter brakes it): unbraked, braked, hard.
+const GRID_PRESSURE: [f64; 3] = [0.0, 50.0, 120.0];
+
+/// Sub-steps of the converged grid that [`Model::grid_margin`] compares with.
+const CONVERGED_SUBSTEPS: usize = 20;
+
+/// Where one prediction interval is least stable over the filter's operating range
+/// ([`Model::grid_margin`]): the wheel-spin mode is the stiff one, so the interval's
+/// multiplier of a wheel-speed perturbation, d omega_w(T) / d omega_w(0), decides, against
+/// the same multiplier on a converged grid: a tyre past its peak makes a wheel unstable on
+/// any grid (the physics), a grid too coarse for a stiff wheel makes it unstable on its own.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridMargin {
+    /// |d omega_w(T) / d omega_w(0)| on this grid (infinite if not finite).
+    pub multiplier: f64,
+    /// The same on the converged grid (20 sub-steps).
+    pub converged: f64,
+    /// Its wheel (FL, FR, RL, RR).
+    pub wheel: usize,
+    /// Its speed \[m/s\] (before settling).
+    pub vx: f64,
+    /// Its steering wheel angle \[rad\].
+    pub steering: f64,
+    /// Its front left pressure \[bar\] (rear left half of it, the right wheels none).
+    pub pressure: f64,
+}
+
+impl GridMargin {
+    /// The grid itself is unstable here: the multiplier is at least 1 and more than 1 %
+    /// above the converged grid's (which it would equal, were the grid fine enough).
+    pub fn unstable(&self) -> bool {
+        self.multiplier >= 1.0 && self.multiplier > 1.01 * self.converged
+    }
+}
+
+impl Model {
+    /// The state `vx`, `swa`, `p` settle to in 0.3 s at 1 ms steps from straight running.
+    pub fn settled(&self, vx: f64, swa: f64, p: [f64; 4]) -> State<f64> {
+        let mut x = State::straight(&self.params, vx);
+        for _ in 0..300 {
+            x = dynamics::step(&self.params, &x, &input(swa, p), 1e-3);
+        }
+        x
+    }
+
+    /// The least stable point of this grid (interval, sub-steps) for this car from
+    /// `min_speed` up: straight and turning (1.5 rad) as settled unbraked, the interval
+    /// unbraked or at 50 or 120 bar front left (half at the rear left), at `min_speed` and
+    /// every speed of 10, 15, 22, 30 m/s above it. Of the points where the grid itself is
+    /// unstable ([`GridMargin::unstable`]) the one with the largest multiplier; if there is
+    /// none, the largest multiplier of all (the margin). The margin depends on the car: the
+    /// safety filter's FMU checks it at initialisation.
+    pub fn grid_margin(&self, min_speed: f64) -> GridMargin {
+        let converged = Model {
+            substeps: CONVERGED_SUBSTEPS,
+            ..self.clone()
+        };
+        let speeds =
+            std::iter::once(min_speed).chain(GRID_SPEEDS.into_iter().filter(|&v| v > min_speed));
+        let mut worst: Option<GridMargin> = None;
+        for vx in speeds {
+            for swa in GRID_STEERING {
+                for pb in GRID_PRESSURE {
+                    // settled unbraked: a wheel already locked by the pressure would be the
+                    // tyre's own instability past its peak, not the grid's
+                    let p = [pb, 0.0, pb * 0.5, 0.0];
+                    let x = self.settled(vx, swa, [0.0; 4]);
+                    let (fine, coarse) = (
+                        converged.linearise(&x, &[swa], &[p]),
+                        self.linearise(&x, &[swa], &[p]),
+                    );
+                    let (a, c) = (coarse.a(0), fine.a(0));
+                    for (w, &o) in self.layout.omega.iter().enumerate() {
+                        let finite = |v: f64| {
+                            if v.is_finite() {
+                                v.abs()
+                            } else {
+                                f64::INFINITY
+                            }
+                        };
+                        let here = GridMargin {
+                            multiplier: finite(a[(o, o)]),
+                            converged: finite(c[(o, o)]),
+                            wheel: w,
+                            vx,
+                            steering: swa,
+                            pressure: pb,
+                        };
+                        let worse = worst.is_none_or(|m| {
+                            (here.unstable(), here.multiplier) > (m.unstable(), m.multiplier)
+                        });
+                        if worse {
+                            worst = Some(here);
+                        }
+                    }
+                }
+            }
+        }
+        worst.expect("the grid check has points")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -336,11 +445,7 @@ mod tests {
     }
 
     fn turning_state(m: &Model, vx: f64, swa: f64, p: [f64; 4]) -> State<f64> {
-        let mut x = State::straight(&m.params, vx);
-        for _ in 0..300 {
-            x = dynamics::step(&m.params, &x, &input(swa, p), 1e-3);
-        }
-        x
+        m.settled(vx, swa, p)
     }
 
     /// The slip ratios agree with the model's own outputs (the nominal set has compliance
@@ -498,10 +603,9 @@ mod tests {
 
     /// The prediction grid (5 ms intervals, 2 Heun sub-steps of 2.5 ms) is stable from the
     /// filter's lowest active speed up, braked or not, with the filter's default prediction
-    /// model (the calibrated set): the wheel-spin rows of the interval Jacobian contract, and
-    /// a 30 ms roll-out stays close to the same roll-out at 0.5 ms. (The margin depends on the
-    /// car: the uncalibrated nominal mapping's outer front wheel, loaded to about 6 kN at
-    /// 10 m/s and 1.5 rad of steering, gives a diagonal of 1.17: such a car needs 3 sub-steps.)
+    /// model (the calibrated set): the wheel-spin rows of the interval Jacobian contract
+    /// ([`Model::grid_margin`]), and a 30 ms roll-out at the same points stays close to the
+    /// same roll-out at 0.5 ms.
     #[test]
     fn prediction_grid_is_stable_above_min_speed() {
         let file = concat!(
@@ -512,13 +616,15 @@ mod tests {
             params: *dynamics::ParameterSet::load(file).unwrap().params(),
             ..model(2)
         };
+        let margin = m.grid_margin(10.0);
+        assert!(!margin.unstable() && margin.multiplier < 1.0, "{margin:?}");
         let fine = Model {
             substeps: 10,
             ..m.clone()
         };
-        for &vx in &[10.0, 15.0, 22.0, 30.0] {
-            for &swa in &[0.0, 1.5] {
-                for &pb in &[0.0, 50.0, 120.0] {
+        for vx in GRID_SPEEDS {
+            for swa in GRID_STEERING {
+                for pb in GRID_PRESSURE {
                     let p = [pb, 0.0, pb * 0.5, 0.0];
                     let x = turning_state(&m, vx, swa, [0.0; 4]);
                     let lin = m.linearise(&x, &[swa; 6], &[p; 6]);
@@ -529,14 +635,31 @@ mod tests {
                         let o = m.layout.omega[w];
                         let dw = (lin.x[6][o] - reference[6][o]).abs();
                         assert!(dw < 0.5, "vx {vx} swa {swa} p {pb} wheel {w}: {dw} rad/s");
-                        let diag = lin.a(0)[(o, o)];
-                        assert!(
-                            diag.abs() < 1.0,
-                            "vx {vx} swa {swa} p {pb} wheel {w}: {diag}"
-                        );
                     }
                 }
             }
+        }
+    }
+
+    /// The margin depends on the car: the uncalibrated nominal mapping's outer front wheel,
+    /// loaded to about 6 kN at 10 m/s and 1.5 rad of steering, makes 2 sub-steps unstable
+    /// there (a multiplier of 1.17 where the converged grid's is far below 1: a wheel-speed
+    /// error grows over the horizon), 3 stable; from 15 m/s up 2 suffice. The multiplier is
+    /// the interval Jacobian's own entry.
+    #[test]
+    fn grid_margin_finds_the_unstable_car_and_the_sub_steps_that_fix_it() {
+        let m2 = model(2);
+        let two = m2.grid_margin(10.0);
+        assert!(two.unstable() && two.multiplier > 1.1, "{two:?}");
+        assert!(two.converged < 0.5, "{two:?}");
+        assert_eq!((two.vx, two.steering), (10.0, 1.5), "{two:?}");
+        let p = [two.pressure, 0.0, two.pressure * 0.5, 0.0];
+        let x = m2.settled(two.vx, two.steering, [0.0; 4]);
+        let lin = m2.linearise(&x, &[two.steering], &[p]);
+        let o = m2.layout.omega[two.wheel];
+        assert_eq!(lin.a(0)[(o, o)].abs(), two.multiplier);
+        for m in [model(3).grid_margin(10.0), m2.grid_margin(15.0)] {
+            assert!(!m.unstable(), "{m:?}");
         }
     }
 }

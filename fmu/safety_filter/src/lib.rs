@@ -308,7 +308,7 @@ impl FmuModel for SafetyFilterFmu {
                 .describe("The plant's parameter file (dynamics format; relative to resources/ or absolute), whose brake line (brake_lag, brake_dead_time) the prediction uses and whose tyre relaxation lengths the limit-slip cap allows for: empty (start), the Vehicle7 defaults (no brake line: plant7 with its defaults); for plant7 with a parameter file the same file; for a plant that is not Vehicle7 the set fitted to it (vehicle7.toml: the calibrated set in resources/)"),
             int_param("mode", 40, |c| c.mode.code(), |c, x| c.mode = Mode::from_code(x).unwrap_or_default(), (0, 1), "0 gradient descent (soft penalties), 1 QP with hard bounds and rate limits (Clarabel)"),
             int_param("horizon", 41, |c| c.horizon as i32, |c, x| c.horizon = x.max(0) as usize, (0, 50), "Horizon length N in intervals of the step size; 0 (start): automatic, the brake line's dead time in whole intervals plus 6 (6 without a brake line, 16 for the calibrated set's 54 ms at 5 ms)"),
-            int_param("substeps", 42, |c| c.substeps as i32, |c, x| c.substeps = x.max(0) as usize, (1, 20), "Heun steps of the prediction model per interval (2: 2.5 ms at 5 ms)"),
+            int_param("substeps", 42, |c| c.substeps as i32, |c, x| c.substeps = x.max(0) as usize, (1, 20), "Heun steps of the prediction model per interval (2: 2.5 ms at 5 ms); too few for the prediction set (an unstable wheel-spin mode from min_speed up) is warned about at initialisation, with the number that fixes it"),
             int_param("gradient_iterations", 43, |c| c.iterations as i32, |c, x| c.iterations = x.max(0) as usize, (0, 100), "Gradient-descent iterations per invocation"),
             int_param("init_mode", 44, |c| c.init_mode.code(), |c, x| c.init_mode = InitMode::from_code(x).unwrap_or_default(), (0, 1), "0 first interval from the AI proposal, the rest from the shifted previous solution; 1 pure warm start"),
             int_param("extrapolation", 45, |c| c.extrapolation.code(), |c, x| c.extrapolation = Extrapolation::from_code(x).unwrap_or_default(), (0, 1), "Steering and target over the horizon: 0 hold, 1 first-order from the previous sample"),
@@ -318,7 +318,7 @@ impl FmuModel for SafetyFilterFmu {
             real_param("step_size", 50, |c| c.step_size, |c, x| c.step_size = x, "1", (0.0, 100.0), "Gradient step size alpha on pressures scaled by 100 bar"),
             real_param("step_size_max", 66, |c| c.step_size_max, |c, x| c.step_size_max = x, "1", (0.0, 100.0), "Largest gradient step of step_rule 1 (Barzilai-Borwein), same scale as step_size"),
             real_param("max_pressure", 51, |c| c.max_pressure, |c, x| c.max_pressure = x, "bar", (1.0, 400.0), "Largest pressure (hard bound in both modes)"),
-            real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid is stable above it), guarded against wheel lock above guard_cutoff_speed"),
+            real_param("min_speed", 52, |c| c.min_speed, |c, x| c.min_speed = x, "m/s", (0.0, 100.0), "Below this speed the proposal passes (the prediction grid must be stable above it: checked at initialisation, see substeps), guarded against wheel lock above guard_cutoff_speed"),
             real_param("guard_cutoff_speed", 69, |c| c.guard_cutoff_speed, |c, x| c.guard_cutoff_speed = x, "m/s", (0.0, 100.0), "Below this |vx| the guard of the passed proposal hands the brakes back: the clipped proposal passes unguarded (as ABS below its cut-off speed: near standstill the slip ratio says little); at most min_speed (refused at initialisation otherwise)"),
             real_param("lock_recovery_rate", 70, |c| c.lock_recovery_rate, |c, x| c.lock_recovery_rate = x, "bar/s", (1.0, 1e6), "Rate at which the guard's cap on a wheel it released (the pressure at its brake at the lock's onset) rises again while the wheel's slip is within its limit; forgotten at max_pressure"),
             real_param("slip_cap_grip", 71, |c| c.slip_cap_grip, |c, x| c.slip_cap_grip = x, "1", (0.01, 1.0), "Share of the prediction tyre's braking force at the slip limit that the cap on the optimiser's command allows (per wheel, at the predicted load and slip angle where the command acts, with the tyre's relaxation lead on the pressure rise)"),
@@ -388,7 +388,7 @@ impl FmuModel for SafetyFilterFmu {
         Ok(m)
     }
 
-    fn initialize(&mut self, _log: &Log, _start_time: f64) -> Result<(), String> {
+    fn initialize(&mut self, log: &Log, _start_time: f64) -> Result<(), String> {
         check_brake_override("brake_lag", self.cfg.brake_lag)?;
         check_brake_override("brake_dead_time", self.cfg.brake_dead_time)?;
         let plant = self.plant_set()?;
@@ -401,6 +401,7 @@ impl FmuModel for SafetyFilterFmu {
             .map_err(|e| format!("prediction parameter file (parameter 'params_file'): {e}"))?;
         let mut filter = SafetyFilter::with_brake_line(self.cfg, set, &plant)?;
         filter.reset();
+        warn_if_grid_unstable(log, &filter);
         // before the first step the clipped proposal passes
         let ai = self.input.ai.map(|p| p.clamp(0.0, self.cfg.max_pressure));
         self.out = FilterOutput {
@@ -412,12 +413,13 @@ impl FmuModel for SafetyFilterFmu {
         Ok(())
     }
 
-    fn do_step(&mut self, _log: &Log, t: f64, h: f64) -> Result<StepOutcome, String> {
+    fn do_step(&mut self, log: &Log, t: f64, h: f64) -> Result<StepOutcome, String> {
         let inp = self.filter_input();
         let filter = self.filter.as_mut().ok_or("doStep before initialisation")?;
         if (filter.config.interval - h).abs() > 1e-12 * h.max(1.0) {
             // the execution length is the step size; a new one starts a fresh horizon
             filter.set_interval(h)?;
+            warn_if_grid_unstable(log, filter);
         }
         self.out = filter.step(t, &inp);
         Ok(StepOutcome::Done)
@@ -426,6 +428,37 @@ impl FmuModel for SafetyFilterFmu {
     fn generated_resources() -> Vec<(String, String)> {
         vec![(PARAMETER_FILE.to_string(), default_parameter_file())]
     }
+}
+
+/// Logs a warning when the prediction grid (step size, `substeps`) is unstable for the
+/// prediction set from `min_speed` up (`SafetyFilter::grid_margin`): the filter still runs,
+/// but a wheel-speed error grows over its horizon there; the message says which `substeps`
+/// would fix it.
+fn warn_if_grid_unstable(log: &Log, filter: &SafetyFilter) {
+    let m = filter.grid_margin();
+    if !m.unstable() {
+        return;
+    }
+    let c = &filter.config;
+    let fix = match filter.stable_substeps() {
+        Some(n) => format!("substeps = {n} makes it stable"),
+        None => "no substeps up to 20 make it stable: raise min_speed".to_string(),
+    };
+    log.warning(&format!(
+        "the prediction grid ({} s steps, substeps = {}) is unstable for the prediction set \
+         (params_file) from min_speed = {} m/s: at {} m/s, {} rad of steering and {} bar, \
+         wheel {} multiplies a wheel-speed error by {:.3} per step (on a converged grid by \
+         {:.3}); {fix}",
+        c.interval,
+        c.substeps,
+        c.min_speed,
+        m.vx,
+        m.steering,
+        m.pressure,
+        ["FL", "FR", "RL", "RR"][m.wheel],
+        m.multiplier,
+        m.converged
+    ));
 }
 
 export_fmu!(SafetyFilterFmu);
