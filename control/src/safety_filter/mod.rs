@@ -17,7 +17,7 @@
 //!    slack-softened linearised slip limits, solved by Clarabel.
 //! 5. The first interval's pressures are applied, each wheel's capped at the command that
 //!    keeps the prediction's tyre within its slip limit where the command acts
-//!    ([`SafetyFilter::limit_slip_cap`]; in gradient mode the same cap bounds the descent); the
+//!    (`SafetyFilter::limit_slip_cap`; in gradient mode the same cap bounds the descent); the
 //!    solution is kept for the next warm start. If the optimisation fails (non-finite values,
 //!    solver failure) the output is the AI proposal clipped to the bounds and guarded against
 //!    locking a wheel (below), with [`Status::Fallback`]; on non-finite inputs the clipped
@@ -41,13 +41,14 @@
 //!
 //! Prediction grid: intervals of `interval` (the execution length) with `substeps` Heun
 //! steps each. The defaults (5 ms, 2 sub-steps of 2.5 ms) are stable from
-//! `min_speed` = 10 m/s up (wheel spin is stiff at low speed: at 5 ms steps the nominal
-//! reference vehicle's wheels go unstable below about 15 m/s, at 2.5 ms below about 8 m/s;
+//! `min_speed` = 10 m/s up with the default prediction set, the calibrated one (wheel spin
+//! is stiff at low speed and high load;
 //! `predict::tests::prediction_grid_is_stable_above_min_speed`). The margin depends on the
-//! car (the calibrated set's least stable wheel-spin multiplier is 0.99, the uncalibrated
-//! nominal mapping's 1.17: it needs 3 sub-steps): [`SafetyFilter::grid_margin`] finds the
-//! least stable point for the filter's prediction set and [`SafetyFilter::stable_substeps`]
-//! the sub-steps that fix it (the FMU warns at initialisation). Below `min_speed` the filter
+//! car (the calibrated set's largest wheel-spin multiplier is 0.99; the uncalibrated nominal
+//! mapping's is 1.17 at 10 m/s and 1.5 rad of steering, where its outer front wheel carries
+//! about 6 kN: it needs 3 sub-steps): [`SafetyFilter::grid_margin`] finds the least stable
+//! point for the filter's prediction set and [`SafetyFilter::stable_substeps`] the sub-steps
+//! that fix it (the FMU warns at initialisation). Below `min_speed` the filter
 //! passes the clipped proposal through ([`Status::Passive`]), guarded against locking a wheel
 //! without the prediction: a wheel whose measured braking slip is beyond its axle's limit is
 //! released, any other capped at the pressure whose brake torque the tyre takes at the limit
@@ -210,7 +211,7 @@ pub struct Config {
     #[serde(default = "default_lock_recovery_rate")]
     pub lock_recovery_rate: f64,
     /// The share of the prediction model's tyre force at the limit slip that the cap on the
-    /// optimiser's command allows ([`SafetyFilter::limit_slip_cap`]); in (0, 1]. Near its
+    /// optimiser's command allows (`SafetyFilter::limit_slip_cap`); in (0, 1]. Near its
     /// peak the slip is ill-conditioned in the force: a model tyre a few per cent stronger
     /// than the car's at large slip angles lets the wheel far past the limit.
     #[serde(default = "default_slip_cap_grip")]
@@ -511,7 +512,7 @@ impl SafetyFilter {
     /// A filter predicting with the parameter set `set` and the brake line (`brake_lag`,
     /// `brake_dead_time`) of `plant`, the set of the plant it brakes (unless the config
     /// overrides them), whose tyre relaxation lengths the limit-slip cap allows for
-    /// ([`SafetyFilter::limit_slip_cap`]); fails on invalid settings.
+    /// (`SafetyFilter::limit_slip_cap`); fails on invalid settings.
     pub fn with_brake_line(
         config: Config,
         set: &ParameterSet,
