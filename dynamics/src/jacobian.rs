@@ -294,8 +294,8 @@ fn stages<const N: usize, const R: usize, const C: usize>(
 /// in many ways. The other live states' columns come without dual directions: the yaw
 /// angle's, the wheel speeds', `ax_load`'s, the roll- and pitch-mode rates' and the heave
 /// states' from [`Rhs::state_columns`], the lagged slips' from [`Rhs::lagged_slip_columns`];
-/// the ground-frame position's are 0 (nothing depends on it); no input directions (the brake columns come from
-/// [`spin_input_partials`]).
+/// the ground-frame position's are 0 (nothing depends on it); no input directions (the brake
+/// columns come from [`spin_input_partials`]).
 const BRAKE_SEEDS: [usize; 4] = [0, 1, 2, 11];
 
 /// Exact Jacobians of steps with respect to the state and the four brake pressures only,

@@ -430,12 +430,19 @@ fn heave_mode<T: Scalar>(p: &Params<T>) -> Option<HeaveMode<T>> {
     })
 }
 
+impl<T: Scalar> HeaveMode<T> {
+    /// The quasi-static heave h* = pitch_gain ax_load + roll_gain ay_load^2 \[m\].
+    #[inline(always)]
+    fn target(&self, ax_load: T, ay_load: T) -> T {
+        ax_load * self.pitch_gain + ay_load * ay_load * self.roll_gain
+    }
+}
+
 /// The heave acceleration d heave_rate / dt = w^2 (h* - heave) - 2 zeta w heave_rate towards
-/// the quasi-static heave h* = pitch_gain ax_load + roll_gain ay_load^2 [m/s^2].
+/// the quasi-static heave h* ([`HeaveMode::target`]) [m/s^2].
 #[inline(always)]
 fn heave_acceleration<T: Scalar>(h: &HeaveMode<T>, ax_load: T, ay_load: T, heave: T, rate: T) -> T {
-    let target = ax_load * h.pitch_gain + ay_load * ay_load * h.roll_gain;
-    (target - heave) * h.w2 - rate * h.zw
+    (h.target(ax_load, ay_load) - heave) * h.w2 - rate * h.zw
 }
 
 #[inline(always)]
@@ -1265,7 +1272,7 @@ pub fn load_filters_at_rest<T: Scalar>(p: &Params<T>, ax: T, ay: T) -> [T; N_LOA
     let zero = T::c(0.0);
     let heave = match heave_mode(p) {
         None => zero,
-        Some(h) => ax * h.pitch_gain + ay * ay * h.roll_gain,
+        Some(h) => h.target(ax, ay),
     };
     [ax, ay, zero, zero, heave, zero]
 }
@@ -1325,8 +1332,9 @@ pub fn load_filter_memory<T: Scalar>(p: &Params<T>) -> f64 {
 
 /// The load-transfer filter states (ax_load, ay_load, ay_load_rate, ax_load_rate, heave,
 /// heave_rate) after the model's filters ran over measured accelerations `acc` = (ax, ay)
-/// [m/s^2] sampled every `dt` \[s\] (oldest first; a Heun step per interval, the measurements at its two ends where the model
-/// evaluates its own accelerations), from rest at the first:
+/// [m/s^2] sampled every `dt` \[s\] (oldest first; a Heun step per interval, the
+/// measurements at its two ends where the model evaluates its own accelerations), from rest
+/// at the first:
 /// the filter part of InitState when the measurements before the start are known (see
 /// [`load_filter_memory`] for how many matter). Empty `acc` gives zeros.
 pub fn load_filters<T: Scalar>(p: &Params<T>, acc: &[(f64, f64)], dt: f64) -> [T; N_LOAD_FILTERS] {

@@ -26,13 +26,19 @@ pub const SLIP_V_ABS_EPS: f64 = 0.01;
 /// pressures count as 0).
 #[inline]
 pub fn brake_torques<T: Scalar>(p: &Params<T>, pressure_bar: &[T; 4]) -> [T; 4] {
-    let g = [
-        p.brake_gain_front(),
-        p.brake_gain_front(),
-        p.brake_gain_rear(),
-        p.brake_gain_rear(),
-    ];
+    let g = brake_gains(p);
     std::array::from_fn(|i| g[i] * max_c(pressure_bar[i], 0.0))
+}
+
+/// Brake torque per bar of each wheel (FL, FR, RL, RR) \[N m/bar\]: the axle's gain.
+#[inline(always)]
+pub fn brake_gains<T: Scalar>(p: &Params<T>) -> [T; 4] {
+    [
+        p.brake_gain_front(),
+        p.brake_gain_front(),
+        p.brake_gain_rear(),
+        p.brake_gain_rear(),
+    ]
 }
 
 /// Slip denominator: a smooth max(|v_x|, slip_v_low), never below either.

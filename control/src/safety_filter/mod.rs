@@ -502,6 +502,14 @@ fn norm(a: [f64; 4], b: [f64; 4]) -> f64 {
         .sqrt()
 }
 
+/// The pressure \[bar\] at wheel `w` whose brake torque equals its tyre's braking force at
+/// the slip ratio -`limit` (the prediction model's tyre at the load and slip angle of the
+/// outputs `o`): the largest steady pressure that keeps that wheel within the limit.
+fn limit_slip_pressure(p: &Params<f64>, o: &dynamics::Outputs<f64>, w: usize, limit: f64) -> f64 {
+    let fx = dynamics::tyre::magic_formula(p, o.fz[w], o.slip_angle[w].tan(), -limit).fx;
+    fx.abs() * p.wheel_radius() / dynamics::wheel::brake_gains(p)[w]
+}
+
 impl SafetyFilter {
     /// A filter predicting with the parameter set `set` and its brake line (unless the config
     /// overrides it); fails on invalid settings.
@@ -878,12 +886,6 @@ impl SafetyFilter {
         let unit = Actuator::from_line(BrakeLine::new(*h.actuator.line.coefficients()))
             .wheel_pressures(&vec![[1.0; 4]; n]);
         let now = h.actuator.line.pressure();
-        let gain = [
-            p.brake_gain_front(),
-            p.brake_gain_front(),
-            p.brake_gain_rear(),
-            p.brake_gain_rear(),
-        ];
         let [front, rear] = self.plant_relaxation;
         let sigma = [front, front, rear, rear];
         let grip = self.config.slip_cap_grip;
@@ -895,9 +897,7 @@ impl SafetyFilter {
             let v = xe.vx.abs().max(p.slip_v_low());
             for w in 0..4 {
                 let limit = self.config.weights.slip_limit(w);
-                let fx =
-                    dynamics::tyre::magic_formula(p, o.fz[w], o.slip_angle[w].tan(), -limit).fx;
-                let limit_pressure = grip * fx.abs() * p.wheel_radius() / gain[w];
+                let limit_pressure = grip * limit_slip_pressure(p, &o, w, limit);
                 let lead = sigma[w] / (v * h.interval);
                 let (before, unit_before) = if k == 0 {
                     (now[w], 0.0)
@@ -964,12 +964,6 @@ impl SafetyFilter {
         let p4: Params<DualSVec64<4>> = p.cast();
         let (kappa, _) = predict::slip_ratios(&p4, &model.layout, &x0.to_array(), swa);
         let o = dynamics::outputs(p, x0, &predict::input(swa, self.brake.pressure()));
-        let gain = [
-            p.brake_gain_front(),
-            p.brake_gain_front(),
-            p.brake_gain_rear(),
-            p.brake_gain_rear(),
-        ];
         let wheel = self.brake.pressure();
         let rise = c.lock_recovery_rate * c.interval;
         let mut out = [0.0; 4];
@@ -996,9 +990,7 @@ impl SafetyFilter {
             if memory.is_some_and(|m| m.pressure >= c.max_pressure) {
                 *memory = None;
             }
-            let tan_alpha = o.slip_angle[w].tan();
-            let fx = dynamics::tyre::magic_formula(p, o.fz[w], tan_alpha, -limit).fx;
-            let cap = (fx.abs() * p.wheel_radius() / gain[w])
+            let cap = limit_slip_pressure(p, &o, w, limit)
                 .min(memory.map_or(f64::INFINITY, |m| m.pressure));
             if cap.is_finite() {
                 out[w] = ai[w].min(cap);
